@@ -1,0 +1,69 @@
+"""Tier-B actions (spec §3.1): mapping (x, y, r) ∈ [0,1]³ to a red ball, validity, quantisation.
+
+Everything is vectorised over a batch of actions, because the action cache checks thousands of actions
+against the same scene.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from .constants import MAX_RADIUS, MIN_RADIUS, SCENE_SIZE
+
+OCCLUSION_TOLERANCE = 1e-5
+
+
+def to_pixels(actions) -> np.ndarray:
+    """N×3 actions → N×3 continuous (x_px, y_px, r_px)."""
+    a = np.asarray(actions, dtype=np.float64).reshape(-1, 3)
+    return np.stack([a[:, 0] * (SCENE_SIZE - 1), a[:, 1] * (SCENE_SIZE - 1),
+                     MIN_RADIUS + a[:, 2] * (MAX_RADIUS - MIN_RADIUS)], axis=1)
+
+
+def mapping_reasons(actions) -> np.ndarray:
+    """Per action: '' when range and in-scene checks pass, else the reason it is invalid."""
+    a = np.asarray(actions, dtype=np.float64).reshape(-1, 3)
+    px = to_pixels(a)
+    reasons = np.full(len(a), "", dtype=object)
+    x, y, r = px[:, 0], px[:, 1], px[:, 2]
+    outside = (x < r) | (x > SCENE_SIZE - r) | (y < r) | (y > SCENE_SIZE - r)
+    reasons[outside] = "ball does not fit inside the scene"
+    bad = ~np.isfinite(a).all(axis=1) | (a < 0).any(axis=1) | (a > 1).any(axis=1)
+    reasons[bad] = "action components must be finite and in [0, 1]"
+    return reasons
+
+
+def quantise(pixels: np.ndarray) -> np.ndarray:
+    """Continuous N×3 pixels → integer centre (truncated) and radius (rounded), as float64."""
+    return np.stack([np.trunc(pixels[:, 0]), np.trunc(pixels[:, 1]),
+                     np.floor(pixels[:, 2] + 0.5)], axis=1)
+
+
+def _segment_distance(points: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    ab = b - a
+    t = np.clip(((points - a) @ ab) / max(float(ab @ ab), 1e-12), 0.0, 1.0)
+    closest = a + t[:, None] * ab
+    return np.linalg.norm(points - closest, axis=1)
+
+
+def occludes(balls: np.ndarray, parts) -> np.ndarray:
+    """Which quantised balls (N×3 x, y, r) overlap any of the given world parts (spec §3.1)."""
+    centres, radii = balls[:, :2], balls[:, 2]
+    hit = np.zeros(len(balls), dtype=bool)
+    for kind, pts, radius in parts:
+        if kind == "circle":
+            hit |= np.linalg.norm(centres - pts, axis=1) < radii + radius
+            continue
+        inside = np.ones(len(balls), dtype=bool)
+        dist = np.full(len(balls), np.inf)
+        for a, b in zip(pts, np.roll(pts, -1, axis=0)):
+            edge, rel = b - a, centres - a
+            inside &= edge[0] * rel[:, 1] - edge[1] * rel[:, 0] >= 0
+            dist = np.minimum(dist, _segment_distance(centres, a, b))
+        hit |= inside | (dist < radii - OCCLUSION_TOLERANCE)
+    return hit
+
+
+def neighbourhood(pixels: np.ndarray) -> np.ndarray:
+    """The 8 neighbours of one continuous ball (3,), moved by ±0.5 px (PHYRE's stability test)."""
+    offsets = [(dx, dy) for dx in (-0.5, 0.0, 0.5) for dy in (-0.5, 0.0, 0.5) if dx or dy]
+    return np.array([[pixels[0] + dx, pixels[1] + dy, pixels[2]] for dx, dy in offsets])

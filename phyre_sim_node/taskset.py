@@ -1,0 +1,56 @@
+"""Building candidate tasks from templates, and the shipped task set (data/tasks.json.gz)."""
+from __future__ import annotations
+
+import gzip
+import json
+from functools import lru_cache
+from pathlib import Path
+
+from .creator import Skip, Task, Template
+from .templates import TEMPLATES
+from .world import initial_overlaps
+
+DATA_DIR = Path(__file__).resolve().parent.parent / "data"
+TASKS_FILE = DATA_DIR / "tasks.json.gz"
+TASKSET_VERSION = 1
+
+
+def build_candidate(template: Template, params: dict, task_id: str = "") -> Task:
+    """A template's task for ``params``; raises Skip if it is invalid or objects overlap at start."""
+    task = template.make(params, task_id)
+    overlaps = initial_overlaps(task)
+    if overlaps:
+        raise Skip(f"objects overlap at the start: {overlaps}")
+    return task
+
+
+def buildable_candidates(template: Template, limit: int | None = None):
+    """Yield (candidate number, params, task) for candidates that build, in PHYRE's shuffled order.
+
+    The candidate number is the task's instance index NNN in its id, so ids have gaps where
+    candidates were skipped or rejected, as in PHYRE.
+    """
+    number = 0
+    for params in template.candidates():
+        if limit is not None and number >= limit:
+            return
+        try:
+            task = build_candidate(template, params, f"{template.template_id}:{number:03d}")
+        except Skip:
+            continue
+        yield number, params, task
+        number += 1
+
+
+@lru_cache(maxsize=2)
+def _load(path: str) -> dict:
+    with gzip.open(path, "rt") as f:
+        return json.load(f)
+
+
+def load_tasks(path: Path | str = TASKS_FILE) -> dict[str, Task]:
+    """All shipped tasks by id, in id order."""
+    data = _load(str(path))
+    if data.get("version") != TASKSET_VERSION:
+        raise ValueError(f"{path}: task-set version {data.get('version')} != {TASKSET_VERSION}")
+    return {t["id"]: Task.from_dict(t) for t in data["tasks"]}
