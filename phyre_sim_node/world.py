@@ -243,7 +243,16 @@ def simulate(task: Task, action=None, *, stride: int = DEFAULT_STRIDE, frames: b
         ball, reason = check_action(task, action)
         if ball is None:
             return Simulation(INVALID, reason=reason)
-    world = World(task, ball)
+    return run_world(World(task, ball), stride=stride, frames=frames, features=features,
+                     early_stop=early_stop, max_steps=max_steps)
+
+
+def run_world(world: World, *, stride: int = DEFAULT_STRIDE, frames: bool = False,
+              features: bool = False, early_stop: bool = True,
+              max_steps: int = MAX_STEPS) -> Simulation:
+    """The step loop: record every ``stride`` steps, stop when solved or (early_stop) frozen."""
+    if stride < 1:
+        raise ValueError("stride must be >= 1")
     frame_list, feature_list = [], []
     streak = 0
     status, last_step = NOT_SOLVED, max_steps - 1
@@ -265,12 +274,11 @@ def simulate(task: Task, action=None, *, stride: int = DEFAULT_STRIDE, frames: b
             remaining = max_steps - 1 - step
             if streak and streak + remaining >= STEPS_FOR_SOLUTION:
                 status, last_step = SOLVED, step + STEPS_FOR_SOLUTION - streak
-            if frames or features:
-                copies = sum(1 for s in range(step + 1, last_step + 1) if s % stride == 0)
-                if frames:
-                    frame_list += [frame_list[-1] if step % stride == 0 else world.render()] * copies
-                if features:
-                    feature_list += [world.features()] * copies
+            copies = sum(1 for s in range(step + 1, last_step + 1) if s % stride == 0)
+            if frames and copies:
+                frame_list += [world.render()] * copies
+            if features and copies:
+                feature_list += [world.features()] * copies
             break
     return Simulation(status,
                       np.stack(frame_list) if frames else None,

@@ -1,0 +1,47 @@
+# One-command set-up: `make demo` and `make test` create .venv from requirements.lock, build the
+# phyre_msgs interfaces into it and install this project; a second run with nothing changed does
+# nothing (stamp files in .venv record what is installed).
+SHELL := /bin/bash
+PYTHON ?= python3
+VENV := .venv
+BIN := $(VENV)/bin
+MSG_SOURCES := $(shell find msgs -type f)
+export AMENT_PREFIX_PATH := $(abspath $(VENV))
+export ROS_AUTOMATIC_DISCOVERY_RANGE := LOCALHOST
+
+.PHONY: setup demo test bench clean-build
+
+setup: $(VENV)/.deps-stamp $(VENV)/.msgs-stamp $(VENV)/.project-stamp
+
+$(BIN)/python:
+	$(PYTHON) -m venv $(VENV)
+
+$(VENV)/.deps-stamp: requirements.lock | $(BIN)/python
+	$(BIN)/pip install --disable-pip-version-check --no-deps -r requirements.lock
+	touch $@
+
+$(VENV)/.msgs-stamp: $(VENV)/.deps-stamp $(MSG_SOURCES)
+	rm -rf build/msgs
+	cmake -S msgs -B build/msgs -G Ninja -DCMAKE_PREFIX_PATH=$(abspath $(VENV)) \
+	  -DCMAKE_INSTALL_PREFIX=$(abspath $(VENV)) -DPython3_EXECUTABLE=$(abspath $(BIN)/python) \
+	  -DBUILD_TESTING=OFF > build-msgs.log 2>&1 || (cat build-msgs.log; exit 1)
+	cmake --build build/msgs -j2 >> build-msgs.log 2>&1 || (cat build-msgs.log; exit 1)
+	cmake --install build/msgs >> build-msgs.log 2>&1 || (cat build-msgs.log; exit 1)
+	rm -f build-msgs.log
+	touch $@
+
+$(VENV)/.project-stamp: $(VENV)/.deps-stamp pyproject.toml
+	$(BIN)/pip install --disable-pip-version-check --no-deps --no-build-isolation -q -e .
+	touch $@
+
+demo: setup
+	$(BIN)/phyre-ros baselines --setups ball_within_template --folds 0
+
+test: setup
+	$(BIN)/python -m pytest -q
+
+bench: setup
+	$(BIN)/python bench/sim_speed.py
+
+clean-build:
+	rm -rf build $(VENV)/.msgs-stamp

@@ -1,0 +1,239 @@
+"""The ``phyre-ros`` command line. Every sub-command prints a one-line reason and exits 2 on bad input."""
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+
+class UsageError(Exception):
+    """Bad input from the user: printed as one line, exit code 2."""
+
+
+def _tasks():
+    from phyre_sim_node.taskset import load_tasks
+    return load_tasks()
+
+
+def _task(task_id: str):
+    tasks = _tasks()
+    if task_id not in tasks:
+        raise UsageError(f"unknown task {task_id!r} (ids look like 00003:012; "
+                         f"`phyre-ros tasks` lists them)")
+    return tasks[task_id]
+
+
+def parse_task_spec(spec: str | None, all_ids: list[str]) -> list[str]:
+    """'00003:012,00007' → those task ids and every task of template 00007, in id order."""
+    if not spec:
+        return list(all_ids)
+    chosen = set()
+    for item in (s.strip() for s in spec.split(",")):
+        if not item:
+            continue
+        matches = [t for t in all_ids if t == item or t.split(":")[0] == item]
+        if not matches:
+            raise UsageError(f"{item!r} matches no task or template")
+        chosen.update(matches)
+    return sorted(chosen)
+
+
+def _action(values):
+    import numpy as np
+    a = np.array(values, dtype=np.float64)
+    if a.shape != (3,) or not np.isfinite(a).all():
+        raise UsageError("an action is three finite numbers X Y R")
+    return a
+
+
+def cmd_tasks(args):
+    tasks = _tasks()
+    if args.describe:
+        task = _task(args.describe)
+        from phyre_sim_node.constants import COLOR_NAMES
+        info = {"id": task.task_id, "goal": task.description,
+                "objects": [{"index": i, "shape": o.shape, "dynamic": o.dynamic,
+                             "color": COLOR_NAMES[o.color], "x": round(o.x, 2), "y": round(o.y, 2),
+                             "angle_deg": round(__import__("math").degrees(o.angle), 2),
+                             "scale": o.scale} for i, o in enumerate(task.objects)]}
+        if args.json:
+            print(json.dumps(info, indent=1))
+        else:
+            print(f"{info['id']}: {info['goal']}")
+            for o in info["objects"]:
+                kind = "dynamic" if o["dynamic"] else "static"
+                print(f"  [{o['index']}] {o['color']} {kind} {o['shape']} scale={o['scale']:.3f} "
+                      f"at ({o['x']}, {o['y']}) angle {o['angle_deg']}°")
+        return
+    if args.json:
+        print(json.dumps(list(tasks)))
+    else:
+        print("\n".join(tasks))
+
+
+def cmd_simulate(args):
+    from phyre_sim_node.constants import STATUS_NAMES
+    from phyre_sim_node.render import save_gif
+    from phyre_sim_node.world import simulate
+    task = _task(args.task)
+    result = simulate(task, _action(args.action), frames=bool(args.gif), features=args.json)
+    status = STATUS_NAMES[result.status]
+    if args.gif and result.frames is not None:
+        save_gif(result.frames, args.gif)
+    if args.json:
+        out = {"task": task.task_id, "status": status,
+               "features": [] if result.features is None else result.features.tolist()}
+        if result.reason:
+            out["reason"] = result.reason
+        print(json.dumps(out))
+    else:
+        print(status + (f" ({result.reason})" if result.reason else ""))
+
+
+def cmd_render(args):
+    from phyre_sim_node.render import save_png
+    from phyre_sim_node.world import check_action, initial_frame
+    task = _task(args.task)
+    action = None
+    if args.action:
+        action = _action(args.action)
+        ball, reason = check_action(task, action)
+        if ball is None:
+            raise UsageError(f"invalid action: {reason}")
+    save_png(initial_frame(task, action), args.png)
+    print(f"wrote {args.png}")
+
+
+def cmd_cache_build(args):
+    from phyre_sim_node.cache import SHIPPED_CACHE, build_cache
+    if args.n_actions < 1:
+        raise UsageError("--n-actions must be positive")
+    ids = parse_task_spec(args.tasks, list(_tasks()))
+    cache = build_cache(ids, args.n_actions, workers=args.workers)
+    out = Path(args.out) if args.out else SHIPPED_CACHE
+    cache.save(out)
+    print(f"wrote {out}: {len(ids)} tasks × {args.n_actions} actions")
+
+
+def _load_cache(path):
+    from phyre_sim_node.cache import SHIPPED_CACHE, ActionCache
+    return ActionCache.load(path or SHIPPED_CACHE)
+
+
+def cmd_eval(args):
+    from search_node.evaluate import EvalConfig, evaluate, write_report
+    from search_node.folds import parse_folds
+    cache = _load_cache(args.cache)
+    config = EvalConfig(args.agent, args.setup, parse_folds(args.folds), optimal_n=args.optimal_n,
+                        cache=str(args.cache or "data/action_cache_1000.npz"))
+    report = evaluate(config, cache)
+    path = write_report(report, args.out)
+    print(f"{args.agent} {args.setup} folds {args.folds}: AUCCESS "
+          f"{100 * report['auccess_mean']:.2f} ± {100 * report['auccess_std']:.2f}, success@10 "
+          f"{100 * report['success_at_10_mean']:.2f} → {path}")
+
+
+def cmd_baselines(args):
+    """RAND / MEM / OPTIMAL(N) table (×100, mean ± std over folds) for the given setups."""
+    from search_node.evaluate import EvalConfig, evaluate, write_report
+    from search_node.folds import parse_folds
+    cache = _load_cache(args.cache)
+    seeds = parse_folds(args.folds)
+    rows = []
+    for setup in args.setups.split(","):
+        for agent in ("rand", "mem", "optimal"):
+            config = EvalConfig(agent, setup, seeds, optimal_n=args.optimal_n)
+            report = evaluate(config, cache)
+            if args.out:
+                write_report(report, Path(args.out) / f"{setup}_{agent}")
+            name = f"OPTIMAL({args.optimal_n})" if agent == "optimal" else agent.upper()
+            rows.append((setup, name, report))
+    print(f"| setup | agent | AUCCESS | success@10 | folds | test tasks/fold |")
+    print("|---|---|---|---|---|---|")
+    for setup, name, r in rows:
+        print(f"| {setup} | {name} | {100 * r['auccess_mean']:.1f} ± {100 * r['auccess_std']:.1f} "
+              f"| {100 * r['success_at_10_mean']:.1f} ± {100 * r['success_at_10_std']:.1f} "
+              f"| {len(r['folds'])} | {r['folds'][0]['num_tasks']} |")
+
+
+def cmd_select(args):
+    from phyre_sim_node.selection import assemble_taskset, select_template
+    from phyre_sim_node.templates import TEMPLATES
+    ids = sorted(TEMPLATES) if not args.templates else args.templates.split(",")
+    for template_id in ids:
+        if template_id not in TEMPLATES:
+            raise UsageError(f"unknown template {template_id!r}")
+        print(f"{template_id}: {select_template(template_id, workers=args.workers)}")
+    data = assemble_taskset()
+    print(f"task set: {len(data['tasks'])} tasks")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog="phyre-ros", description=__doc__)
+    sub = p.add_subparsers(dest="command", required=True)
+
+    s = sub.add_parser("tasks", help="list task ids, or describe one")
+    s.add_argument("--json", action="store_true")
+    s.add_argument("--describe", metavar="ID")
+    s.set_defaults(func=cmd_tasks)
+
+    s = sub.add_parser("simulate", help="simulate one action on one task")
+    s.add_argument("--task", required=True)
+    s.add_argument("--action", nargs=3, type=float, required=True, metavar=("X", "Y", "R"))
+    s.add_argument("--json", action="store_true", help="print status and T×N×14 features")
+    s.add_argument("--gif", metavar="FILE", help="write an animated GIF of the rollout (1 fps)")
+    s.set_defaults(func=cmd_simulate)
+
+    s = sub.add_parser("render", help="draw a task's initial scene to a PNG")
+    s.add_argument("--task", required=True)
+    s.add_argument("--action", nargs=3, type=float, metavar=("X", "Y", "R"))
+    s.add_argument("--png", required=True)
+    s.set_defaults(func=cmd_render)
+
+    s = sub.add_parser("cache", help="the action cache")
+    cache_sub = s.add_subparsers(dest="cache_command", required=True)
+    b = cache_sub.add_parser("build", help="compute (or extend, or resume) an action cache")
+    b.add_argument("--tasks", metavar="SPEC", help="e.g. 00003:012,00007 (default: all tasks)")
+    b.add_argument("--n-actions", type=int, default=1000)
+    b.add_argument("--out", metavar="FILE", help="default: data/action_cache_1000.npz")
+    b.add_argument("--workers", type=int, default=None)
+    b.set_defaults(func=cmd_cache_build)
+
+    s = sub.add_parser("eval", help="evaluate one baseline agent over folds")
+    s.add_argument("--agent", required=True, choices=("rand", "mem", "optimal"))
+    s.add_argument("--setup", required=True, choices=("ball_within_template", "ball_cross_template"))
+    s.add_argument("--folds", default="0-9")
+    s.add_argument("--out", required=True, metavar="DIR")
+    s.add_argument("--optimal-n", type=int, default=1000)
+    s.add_argument("--cache", metavar="FILE")
+    s.set_defaults(func=cmd_eval)
+
+    s = sub.add_parser("baselines", help="print the RAND / MEM / OPTIMAL table")
+    s.add_argument("--setups", default="ball_within_template,ball_cross_template")
+    s.add_argument("--folds", default="0-9")
+    s.add_argument("--optimal-n", type=int, default=1000)
+    s.add_argument("--cache", metavar="FILE")
+    s.add_argument("--out", metavar="DIR", help="also write one report.json per row")
+    s.set_defaults(func=cmd_baselines)
+
+    s = sub.add_parser("select", help="(re)run task selection and rebuild data/tasks.json.gz")
+    s.add_argument("--templates", help="comma-separated template ids (default: all)")
+    s.add_argument("--workers", type=int, default=None)
+    s.set_defaults(func=cmd_select)
+    return p
+
+
+def main(argv=None) -> int:
+    args = build_parser().parse_args(argv)
+    try:
+        args.func(args)
+    except (UsageError, ValueError, KeyError, FileNotFoundError) as err:
+        message = err.args[0] if isinstance(err, KeyError) and err.args else err
+        print(f"phyre-ros {args.command}: error: {message}", file=sys.stderr)
+        return 2
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
