@@ -124,8 +124,9 @@ def _load_cache(path):
 def cmd_eval(args):
     from search_node.evaluate import EvalConfig, evaluate, write_report
     from search_node.folds import parse_folds
+    seeds = parse_folds(args.folds)
     cache = _load_cache(args.cache)
-    config = EvalConfig(args.agent, args.setup, parse_folds(args.folds), optimal_n=args.optimal_n,
+    config = EvalConfig(args.agent, args.setup, seeds, optimal_n=args.optimal_n,
                         cache=str(args.cache or "data/action_cache_1000.npz"))
     report = evaluate(config, cache)
     path = write_report(report, args.out)
@@ -138,8 +139,8 @@ def cmd_baselines(args):
     """RAND / MEM / OPTIMAL(N) table (×100, mean ± std over folds) for the given setups."""
     from search_node.evaluate import EvalConfig, evaluate, write_report
     from search_node.folds import parse_folds
-    cache = _load_cache(args.cache)
     seeds = parse_folds(args.folds)
+    cache = _load_cache(args.cache)
     rows = []
     for setup in args.setups.split(","):
         for agent in ("rand", "mem", "optimal"):

@@ -2,14 +2,14 @@
 height carries a static ball fulcrum (scale .1) with a blue beam (length .3-.45) balanced on top; the green
 ball (scale .1) drops from 90 % height onto the beam, and two short vertical static guard bars stand on the
 shelf just outside the beam ends. The ball has to stay on the beam instead of tipping it and rolling off.
-The spec gives no guard size: here they are 8 px tall, 3 px beyond the beam ends, so they stop a sliding
-beam but a ball rolling off the tipped beam hops over them.
+The spec gives no guard size: here they are 4 px tall, 3 px beyond the beam ends (taller guards trap the
+ball against the tipped beam, which makes most tasks trivial).
 """
 import numpy as np
 
 from ..creator import Skip, SearchParams, template
 
-GUARD_LENGTH = 8.0  # px
+GUARD_LENGTH = 4.0  # px
 GUARD_GAP = 3.0  # px between a beam end and its guard
 
 

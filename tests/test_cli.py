@@ -1,0 +1,61 @@
+"""The phyre-ros command line, run as a real process."""
+import json
+import subprocess
+import sys
+
+import pytest
+
+from phyre_sim_node.taskset import load_tasks
+
+TASK = sorted(load_tasks())[0]
+
+
+def run(*args, check=True):
+    proc = subprocess.run([sys.executable, "-m", "phyre_ros.cli", *args], capture_output=True,
+                          text=True)
+    if check:
+        assert proc.returncode == 0, proc.stderr
+    return proc
+
+
+def test_tasks_json_lists_ids_and_describe():
+    ids = json.loads(run("tasks", "--json").stdout)
+    assert ids == sorted(load_tasks())
+    out = run("tasks", "--describe", TASK).stdout
+    assert "green" in out and "make the green" in out
+
+
+def test_simulate_json_status_and_features(tmp_path):
+    gif = tmp_path / "roll.gif"
+    out = json.loads(run("simulate", "--task", TASK, "--action", "0.5", "0.9", "0.3", "--json",
+                         "--gif", str(gif)).stdout)
+    assert out["status"] in ("SOLVED", "NOT_SOLVED")
+    n = len(load_tasks()[TASK].objects) + 1
+    assert len(out["features"]) >= 1 and all(len(f) == n and len(f[0]) == 14
+                                             for f in out["features"])
+    assert gif.read_bytes()[:3] == b"GIF"
+
+
+def test_render_png(tmp_path):
+    png = tmp_path / "scene.png"
+    run("render", "--task", TASK, "--action", "0.5", "0.9", "0.3", "--png", str(png))
+    assert png.read_bytes()[:4] == b"\x89PNG"
+
+
+@pytest.mark.parametrize("args,fragment", [
+    (["simulate", "--task", "99999:000", "--action", "0.5", "0.5", "0.5"], "unknown task"),
+    (["render", "--task", TASK, "--action", "0.5", "0.5", "2", "--png", "/tmp/x.png"], "invalid"),
+    (["eval", "--agent", "rand", "--setup", "ball_within_template", "--folds", "12", "--out",
+      "/tmp/x"], "fold"),
+    (["cache", "build", "--tasks", "nonsense", "--n-actions", "5"], "matches no task"),
+])
+def test_bad_input_gives_one_line_and_nonzero_exit(args, fragment):
+    proc = run(*args, check=False)
+    assert proc.returncode == 2
+    lines = proc.stderr.strip().splitlines()
+    assert len(lines) == 1 and fragment in lines[0]
+
+
+def test_simulate_invalid_action_reports_invalid():
+    out = json.loads(run("simulate", "--task", TASK, "--action", "0", "0", "1", "--json").stdout)
+    assert out["status"] == "INVALID" and out["features"] == [] and "scene" in out["reason"]

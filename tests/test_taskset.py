@@ -1,0 +1,64 @@
+"""The shipped task set: 25 templates × 100 tasks that load, render and start without overlaps, and
+that the selection reproduces."""
+import numpy as np
+import pytest
+
+from phyre_sim_node.constants import BLUE, GREEN, PURPLE
+from phyre_sim_node.selection import (SELECTION_DIR, action_pool, evaluate_candidate,
+                                      read_selection)
+from phyre_sim_node.taskset import build_candidate, load_tasks
+from phyre_sim_node.templates import TEMPLATES
+from phyre_sim_node.world import World, initial_frame, initial_overlaps
+
+TEMPLATE_IDS = [f"{i:05d}" for i in range(25)]
+
+
+def _template_tasks(template_id):
+    tasks = [t for t in load_tasks().values() if t.template_id == template_id]
+    if not tasks:
+        pytest.skip(f"template {template_id} is not generated yet")
+    return tasks
+
+
+def test_all_25_templates_are_registered():
+    assert sorted(TEMPLATES) == TEMPLATE_IDS
+
+
+@pytest.mark.parametrize("template_id", TEMPLATE_IDS)
+def test_template_has_100_valid_tasks(template_id):
+    tasks = _template_tasks(template_id)
+    assert len(tasks) == 100
+    for task in tasks:
+        a, b = (task.objects[i] for i in task.goal)
+        assert a.color == GREEN and a.dynamic
+        assert b.color == (BLUE if b.dynamic else PURPLE)
+        assert initial_overlaps(task) == []
+        frame = initial_frame(task)
+        assert (frame == GREEN).any()
+        World(task).step()
+
+
+@pytest.mark.parametrize("template_id", TEMPLATE_IDS)
+def test_shipped_tasks_rebuild_from_their_parameters(template_id):
+    for task in _template_tasks(template_id):
+        rebuilt = build_candidate(TEMPLATES[template_id], task.params, task.task_id)
+        assert rebuilt.to_dict() == task.to_dict()
+
+
+def test_regenerating_a_sample_reproduces_the_selection():
+    # Re-evaluate a few logged candidates of every finished template (cheapest first) and compare
+    # every logged number, accepted and rejected ones alike.
+    checked = 0
+    for template_id in TEMPLATE_IDS:
+        if not (SELECTION_DIR / f"{template_id}.jsonl.gz").exists():
+            continue
+        records = sorted(read_selection(template_id), key=lambda r: r["attempts"])
+        sample = records[:1] + [r for r in records if r["verdict"] != "GOOD_STABLE"][:1]
+        pool = action_pool(template_id)
+        for rec in sample:
+            stats = evaluate_candidate(TEMPLATES[template_id], rec["number"], rec["params"], pool)
+            fresh = {k: v for k, v in stats.__dict__.items()}
+            expected = {k: rec[k] for k in fresh}
+            assert fresh == expected, template_id
+            checked += 1
+    assert checked > 0
