@@ -5,6 +5,8 @@ against the same scene.
 """
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from .constants import MAX_RADIUS, MIN_RADIUS, SCENE_SIZE
@@ -67,3 +69,27 @@ def neighbourhood(pixels: np.ndarray) -> np.ndarray:
     """The 8 neighbours of one continuous ball (3,), moved by ±0.5 px (PHYRE's stability test)."""
     offsets = [(dx, dy) for dx in (-0.5, 0.0, 0.5) for dy in (-0.5, 0.0, 0.5) if dx or dy]
     return np.array([[pixels[0] + dx, pixels[1] + dy, pixels[2]] for dx, dy in offsets])
+
+
+def occludes_one(x: float, y: float, r: float, parts) -> bool:
+    """Scalar twin of ``occludes`` for one quantised ball; numpy's per-call cost dominates there."""
+    for kind, pts, radius in parts:
+        if kind == "circle":
+            if math.hypot(x - pts[0], y - pts[1]) < r + radius:
+                return True
+            continue
+        inside, nearest = True, math.inf
+        n = len(pts)
+        for k in range(n):
+            ax, ay = pts[k]
+            bx, by = pts[(k + 1) % n]
+            ex, ey = bx - ax, by - ay
+            rx, ry = x - ax, y - ay
+            if ex * ry - ey * rx < 0:
+                inside = False
+            length2 = ex * ex + ey * ey
+            t = min(max((rx * ex + ry * ey) / length2, 0.0), 1.0) if length2 > 1e-12 else 0.0
+            nearest = min(nearest, math.hypot(rx - t * ex, ry - t * ey))
+        if inside or nearest < r - OCCLUSION_TOLERANCE:
+            return True
+    return False

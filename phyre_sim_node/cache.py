@@ -9,6 +9,8 @@ they finish, and a rebuild only simulates what is missing.
 """
 from __future__ import annotations
 
+import hashlib
+import json
 import multiprocessing as mp
 from dataclasses import dataclass
 from pathlib import Path
@@ -82,16 +84,18 @@ def task_statuses(task, actions: np.ndarray) -> np.ndarray:
     return out
 
 
-def _work_file(work_dir: Path, task_id: str) -> Path:
-    return work_dir / f"{task_id.replace(':', '_')}.npy"
+def _work_file(work_dir: Path, task) -> Path:
+    # Keyed by the task's content too, so a re-generated task never reuses stale statuses.
+    digest = hashlib.sha1(json.dumps(task.to_dict(), sort_keys=True).encode()).hexdigest()[:12]
+    return work_dir / f"{task.task_id.replace(':', '_')}_{digest}.npy"
 
 
 def _build_one(job) -> tuple[str, np.ndarray]:
     task_id, n, work_dir = job
-    path = _work_file(work_dir, task_id)
+    task = load_tasks()[task_id]
+    path = _work_file(work_dir, task)
     have = np.load(path) if path.exists() else np.zeros(0, np.int8)
     if len(have) < n:
-        task = load_tasks()[task_id]
         actions = cache_actions(n)
         extra = task_statuses(task, actions[len(have):])
         have = np.concatenate([have, extra])
@@ -101,6 +105,20 @@ def _build_one(job) -> tuple[str, np.ndarray]:
     return task_id, have[:n]
 
 
+class _InProcess:
+    """A one-worker stand-in for multiprocessing.Pool (no fork; easy to debug and profile)."""
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        return False
+
+    @staticmethod
+    def imap_unordered(func, jobs):
+        return map(func, jobs)
+
+
 def build_cache(task_ids: list[str], n_actions: int = DEFAULT_ACTIONS, workers: int | None = None,
                 work_dir: Path = WORK_DIR, progress: bool = True) -> ActionCache:
     from tqdm import tqdm
@@ -108,7 +126,8 @@ def build_cache(task_ids: list[str], n_actions: int = DEFAULT_ACTIONS, workers: 
     work_dir.mkdir(parents=True, exist_ok=True)
     jobs = [(t, n_actions, work_dir) for t in task_ids]
     rows: dict[str, np.ndarray] = {}
-    with mp.get_context("fork").Pool(workers or mp.cpu_count()) as pool:
+    workers = workers or mp.cpu_count()
+    with mp.get_context("fork").Pool(workers) if workers > 1 else _InProcess() as pool:
         for task_id, statuses in tqdm(pool.imap_unordered(_build_one, jobs), total=len(jobs),
                                       desc=f"cache {n_actions} actions", unit="task",
                                       disable=not progress):

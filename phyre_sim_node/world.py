@@ -63,6 +63,7 @@ class CompiledScene:
     task: Task
     geometries: list[shapes.ShapeGeometry]
     occluders: list = field(default_factory=list)
+    occluder_lists: list = field(default_factory=list)  # the same as plain Python lists
     features: np.ndarray | None = None  # N×14 initial features of the scene objects
 
     @property
@@ -99,7 +100,8 @@ def _compile(task: Task) -> CompiledScene:
         occluders += shapes.world_parts(geom, (obj.x, obj.y), obj.angle)
         com = shapes.rotate(shapes.centre_of_mass(geom)[None], obj.angle)[0] + (obj.x, obj.y)
         rows.append(feature_row(obj.shape, obj.color, com, obj.angle, geom.diameter))
-    return CompiledScene(task, geoms, occluders, np.stack(rows))
+    as_lists = [(kind, pts.tolist(), radius) for kind, pts, radius in occluders]
+    return CompiledScene(task, geoms, occluders, as_lists, np.stack(rows))
 
 
 def check_action(task: Task, action) -> tuple[np.ndarray | None, str]:
@@ -107,10 +109,10 @@ def check_action(task: Task, action) -> tuple[np.ndarray | None, str]:
     reason = act.mapping_reasons(action)[0]
     if reason:
         return None, reason
-    ball = act.quantise(act.to_pixels(action))
-    if act.occludes(ball, compile_scene(task).occluders)[0]:
+    ball = act.quantise(act.to_pixels(action))[0]
+    if act.occludes_one(ball[0], ball[1], ball[2], compile_scene(task).occluder_lists):
         return None, "ball overlaps a scene object"
-    return ball[0], ""
+    return ball, ""
 
 
 def valid_mask(task: Task, actions) -> np.ndarray:
@@ -121,6 +123,16 @@ def valid_mask(task: Task, actions) -> np.ndarray:
         balls = act.quantise(act.to_pixels(actions[ok]))
         ok[np.flatnonzero(ok)] = ~act.occludes(balls, compile_scene(task).occluders)
     return ok
+
+
+def _set_material(shape: pymunk.Shape, collision_type: int, density: float | None) -> None:
+    # The same as pymunk's property setters, without their per-attribute Python checks.
+    ptr = shape._shape
+    chipmunk.cpShapeSetFriction(ptr, SHAPE_FRICTION)
+    chipmunk.cpShapeSetElasticity(ptr, SHAPE_ELASTICITY)
+    chipmunk.cpShapeSetCollisionType(ptr, collision_type)
+    if density is not None:
+        chipmunk.cpShapeSetDensity(ptr, density)
 
 
 class World:
@@ -173,7 +185,7 @@ class World:
 
     def _add_static_poly(self, pts):
         shape = pymunk.Poly(self.space.static_body, [tuple(p) for p in pts])
-        shape.friction, shape.elasticity = SHAPE_FRICTION, SHAPE_ELASTICITY
+        _set_material(shape, 0, None)
         self.space.add(shape)
 
     def _add_body(self, obj: ObjectSpec, geom: shapes.ShapeGeometry, ctype: int):
@@ -185,10 +197,7 @@ class World:
                 shape = pymunk.Circle(body, part.radius, part.centre)
             else:
                 shape = pymunk.Poly(body, part.vertices)
-            shape.friction, shape.elasticity = SHAPE_FRICTION, SHAPE_ELASTICITY
-            shape.collision_type = ctype
-            if obj.dynamic:
-                shape.density = DENSITY
+            _set_material(shape, ctype, DENSITY if obj.dynamic else None)
             parts.append(shape)
         self.space.add(body, *parts)
         self.bodies.append(body)
@@ -209,9 +218,11 @@ class World:
         """Box2D's angular damping, compounded over ``steps`` steps. Idle bodies are skipped: setting
         a velocity wakes a body, and a body below the idle speed is about to sleep."""
         factor = (1.0 + DT * ANGULAR_DAMPING) ** -steps
-        for body in self.dynamic:
-            if not body.is_sleeping and body.kinetic_energy > body.mass * IDLE_SPEED ** 2:
-                body.angular_velocity *= factor
+        for ptr in self._dynamic_ptrs:
+            if (not chipmunk.cpBodyIsSleeping(ptr) and chipmunk.cpBodyKineticEnergy(ptr)
+                    > chipmunk.cpBodyGetMass(ptr) * IDLE_SPEED ** 2):
+                chipmunk.cpBodySetAngularVelocity(ptr,
+                                                  chipmunk.cpBodyGetAngularVelocity(ptr) * factor)
 
     def features(self) -> np.ndarray:
         rows = self.scene.features.copy()

@@ -13,6 +13,7 @@ import math
 import numpy as np
 
 from ..creator import Skip, SearchParams, template
+from ..shapes import jar_dimensions
 
 BALL = 0.05
 PEG = 0.04
@@ -37,12 +38,15 @@ def build(C, h0, w1, w2, angle):
     ramp2 = C.add("static bar", w1, angle=-angle, left=plank.right + 0.5, top=plank.top - 1)
     radius = int(BALL * C.width / 2) + 0.5
     jar = C.add("static jar", w2, left=ramp2.right + 4 * radius, top=end_surface(ramp2))
-    if jar.bottom < 15:
-        raise Skip("no room under the jar")
-    ramp3 = C.add("static bar", w1, angle=-angle, left=jar.right + 0.5, top=jar.top)
-    if ramp3.right > C.width - 10:
+    if jar.bottom < 0:
+        raise Skip("no room for the jar")
+    if jar.right > C.width - 10:
         raise Skip("the chain does not fit in the scene")
-    C.add("static bar", (C.width - ramp3.right) / C.width, right=C.width, top=ramp3.bottom)
+    C.add("static bar", w1, angle=-angle, left=jar.right + 0.5, top=jar.top)
+    # The landing bar slopes down to the left from the jar's foot, under the gap, so a ball that
+    # falls short of the jar rolls away instead of resting against it.
+    base_left = jar.center_x - jar_dimensions(w2)[2] / 2
+    C.add("static bar", 0.3, angle=15, right=base_left, top=jar.bottom + 6)
     # The green ball rests on ramp1's top surface, touching the left wall.
     cx = radius + 0.5
     surface = ramp1.top + thick * math.sin(a) * math.tan(a) - (cx - ramp1.left) * math.tan(a)
