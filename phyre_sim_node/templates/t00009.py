@@ -1,8 +1,8 @@
 """00009: the green bar touches the purple bar (the floor). A static horizontal platform floats at
-20–50 % height; a green bar stands upright on the platform end that faces the wider free side of the
-scene, and a full-width static ceiling sits 20 % of the height above the bar's top. Topple the bar off
-the platform onto the purple floor. The platform x is its left edge (combinations with the platform
-sticking out on the right are skipped).
+20–50 % height; a green bar stands upright on the platform end that faces the wider free side of
+the scene, and a full-width static ceiling sits 20 % of the height above the bar's top. Topple the
+bar off the platform onto the purple floor. The platform x is its left edge (combinations with the
+platform sticking out on the right are skipped).
 """
 import numpy as np
 

@@ -1,8 +1,8 @@
 """00011: the green ball touches the purple bar. Two static inclined bars at different heights: the
-purple one (length 1 - L) is flush with the right wall, bottom at 10–50 % height, rising to the right,
-so its lower end is a cliff in mid-scene; the black one (length L) is flush with the left wall, 20 %
-higher, falling to the right. The green ball (scale .1) drops from 90 % height (its centre) and has
-to stay on the purple bar for 3 s instead of rolling off the cliff.
+purple one (length 1 - L) is flush with the right wall, bottom at 10–50 % height, rising to the
+right, so its lower end is a cliff in mid-scene; the black one (length L) is flush with the left
+wall, 20 % higher, falling to the right. The green ball (scale .1) drops from 90 % height (its
+centre) and has to stay on the purple bar for 3 s instead of rolling off the cliff.
 """
 import numpy as np
 
