@@ -1,10 +1,9 @@
 """00018: the green ball touches the blue ball. A gray dynamic jar stands on the floor with the blue
 ball inside; above it a long static shelf starts 10–20 % of the width right of the jar's left edge and
 runs to the right wall. On the shelf's left end an upside-down gray jar covers the small green ball, and
-a long static bar tilted 30–70° leans from the right wall down onto the shelf. The spec leaves some
-choices open: jar x is the bottom jar's centre, the blue ball has scale .05, the tilted bar (length .5)
-touches the shelf top with its lower end, and combinations where the shelf end lies more than a jar
-width right of the bottom jar, or the tilted bar's top leaves the scene, are skipped ("hard" ones).
+a long static bar tilted 30–70° leans from the right wall onto the shelf. Choices where the spec is
+vague: jar x is the bottom jar's centre, blue ball .05, tilted bar length .5; "hard" combinations
+skipped are a shelf end more than a jar width right of the jar, or a tilted bar leaving the scene.
 """
 import numpy as np
 
