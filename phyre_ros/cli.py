@@ -165,7 +165,7 @@ def cmd_select(args):
     for template_id in ids:
         if template_id not in TEMPLATES:
             raise UsageError(f"unknown template {template_id!r}")
-        print(f"{template_id}: {select_template(template_id, workers=args.workers)}")
+        print(f"{template_id}: {select_template(template_id, workers=args.workers, fresh=args.fresh)}")
     data = assemble_taskset()
     print(f"task set: {len(data['tasks'])} tasks")
 
@@ -221,6 +221,8 @@ def build_parser() -> argparse.ArgumentParser:
     s = sub.add_parser("select", help="(re)run task selection and rebuild data/tasks.json.gz")
     s.add_argument("--templates", help="comma-separated template ids (default: all)")
     s.add_argument("--workers", type=int, default=None)
+    s.add_argument("--fresh", action="store_true",
+                   help="ignore logged candidates and evaluate everything again")
     s.set_defaults(func=cmd_select)
     return p
 

@@ -48,7 +48,7 @@ DIVERSITY_POOL = 150
 PROBLEM_SHARE = 0.30
 CHECK_EVERY = 25
 SELECTION_DIR = DATA_DIR / "selection"
-WORK_DIR = Path(".cache") / "selection"
+WORK_DIR = SELECTION_DIR / "in_progress"  # tracked, so a selection resumes in a later session
 
 
 @dataclass
@@ -167,18 +167,28 @@ def _worker(job):
 
 
 def select_template(template_id: str, workers: int | None = None, progress: bool = True,
-                    work_dir: Path = WORK_DIR, out_dir: Path = SELECTION_DIR) -> Path:
-    """Run (or resume) selection for one template; writes out_dir/TTTTT.jsonl.gz when done."""
+                    work_dir: Path = WORK_DIR, out_dir: Path = SELECTION_DIR,
+                    fresh: bool = False) -> Path:
+    """Run or resume selection for one template; writes out_dir/TTTTT.jsonl.gz when done.
+
+    Candidates already logged (in the in-progress log, or in a finished selection file) are not
+    evaluated again unless ``fresh``.
+    """
     from tqdm import tqdm
 
     template = TEMPLATES[template_id]
     work_dir.mkdir(parents=True, exist_ok=True)
     log_path = work_dir / f"{template_id}.jsonl"
+    out = out_dir / f"{template_id}.jsonl.gz"
+    if fresh:
+        log_path.unlink(missing_ok=True)
     done = {}
+    records = [] if fresh or not out.exists() else read_selection(template_id, out_dir)
     if log_path.exists():
-        for line in log_path.read_text().splitlines():
-            rec = json.loads(line)
-            done[rec["number"]] = CandidateStats(**rec)
+        records += [json.loads(line) for line in log_path.read_text().splitlines()]
+    for rec in records:
+        rec.pop("selected", None)
+        done[rec["number"]] = CandidateStats(**rec)
     target = DIVERSITY_POOL if template.search.diversify else TASKS_PER_TEMPLATE
     max_candidates = max(template.search.max_search, 3 * target) * 3
 
@@ -211,13 +221,13 @@ def select_template(template_id: str, workers: int | None = None, progress: bool
     else:
         chosen = accepted[:TASKS_PER_TEMPLATE]
     out_dir.mkdir(parents=True, exist_ok=True)
-    out = out_dir / f"{template_id}.jsonl.gz"
     chosen_numbers = {s.number for s in chosen}
     with open_gz_write(out) as f:
         for s in ordered:
             rec = asdict(s)
             rec["selected"] = s.number in chosen_numbers
             f.write(json.dumps(rec) + "\n")
+    log_path.unlink(missing_ok=True)
     return out
 
 
