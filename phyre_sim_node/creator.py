@@ -167,6 +167,7 @@ class SearchParams:
     exclude_trivial: bool = False
     diversify: bool = False
     max_search: int = 200  # PHYRE's max_search_tasks
+    budget: int = 2000  # valid random actions at most per candidate (PHYRE: >= 10,000)
 
 
 @dataclass(frozen=True)

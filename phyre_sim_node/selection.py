@@ -8,8 +8,9 @@ order and stop as soon as the verdict is clear:
 * GOOD_STABLE once 3 stable solves are found (PHYRE also needs ≥ 3 solutions for a final GOOD flag);
 * TRIVIAL when the 95 % Wilson interval of the stable-solve rate lies above 10 %; NOT TRIVIAL when it
   lies below (only decided for templates that exclude trivial tasks);
-* REJECTED when no solve at all turned up in the first 1,000 valid actions, or fewer than 3 stable
-  solves in 2,000 (solve rates below about 0.0015 are out of reach of this budget, PHYRE's were not);
+* REJECTED when no solve at all turned up in the first half of the budget, or fewer than 3 stable
+  solves in the whole budget: 2,000 valid actions (solve rates below about 0.0015 are out of reach,
+  PHYRE's 10,000 were not), 10,000 for templates whose grid is too small to find 100 such tasks;
 * for templates with the diversity filter, every candidate also sees at least the first 500 pool
   entries, so the diversity filter compares all candidates on the same actions.
 
@@ -41,8 +42,6 @@ TASKS_PER_TEMPLATE = 100
 POOL_SIZE = 6000  # pool entries per template (after the in-scene check)
 STABLE_NEEDED = 3
 TRIVIAL_SHARE = 0.10
-NO_SOLVE_BUDGET = 1000
-BUDGET = 2000
 DIVERSITY_PREFIX = 500
 DIVERSITY_POOL = 150
 PROBLEM_SHARE = 0.30
@@ -112,25 +111,26 @@ def evaluate_candidate(template: Template, number: int, params: dict, pool: np.n
             if is_stable(task, pool[index]):
                 stats.stable_solves += 1
                 stats.solved_pool_indices.append(index)
-        if stats.attempts % CHECK_EVERY == 0 or stats.attempts >= BUDGET:
-            verdict = _verdict(stats, search.exclude_trivial)
+        if stats.attempts % CHECK_EVERY == 0 or stats.attempts >= search.budget:
+            verdict = _verdict(stats, search)
             if verdict and (verdict != "GOOD_STABLE" or stats.pool_seen >= min_seen):
                 stats.verdict = verdict
                 return stats
-    stats.verdict = _verdict(stats, search.exclude_trivial) or "REJECTED"
+    stats.verdict = _verdict(stats, search) or "REJECTED"
     return stats
 
 
-def _verdict(stats: CandidateStats, exclude_trivial: bool) -> str:
+def _verdict(stats: CandidateStats, search) -> str:
     low, high = wilson_interval(stats.stable_solves, stats.attempts)
-    if exclude_trivial and low > TRIVIAL_SHARE:
+    if search.exclude_trivial and low > TRIVIAL_SHARE:
         return "TRIVIAL"
-    trivial_settled = not exclude_trivial or high < TRIVIAL_SHARE
+    trivial_settled = not search.exclude_trivial or high < TRIVIAL_SHARE
     if stats.stable_solves >= STABLE_NEEDED and trivial_settled:
         return "GOOD_STABLE"
-    if stats.attempts >= NO_SOLVE_BUDGET and stats.solves == 0:
+    # Half the budget without a single solve: the rate is too low to reach 3 stable solves.
+    if stats.attempts >= search.budget // 2 and stats.solves == 0:
         return "REJECTED"
-    if stats.attempts >= BUDGET:
+    if stats.attempts >= search.budget:
         return "TRIVIAL" if stats.stable_solves >= STABLE_NEEDED else "REJECTED"
     return ""
 
