@@ -9,8 +9,8 @@ such a freeze are copies of the frozen state, so early stopping never changes an
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
 import weakref
+from dataclasses import dataclass, field
 
 import numpy as np
 import pymunk
@@ -33,6 +33,7 @@ COLLISION_SLOP = 0.05  # px allowed overlap; Box2D's linear slop is 0.03 px
 FREEZE_CHECK_EVERY = 10  # steps between "is everything asleep?" checks
 DAMPING_EVERY = 10  # steps between angular-damping updates (compounded factor)
 GOAL_A, GOAL_B = 1, 2  # pymunk collision types of the two goal bodies
+
 
 def _wall_parts():
     s, t = SCENE_SIZE, WALL_THICKNESS
@@ -58,7 +59,7 @@ class Simulation:
 
 @dataclass
 class CompiledScene:
-    """Per-task data computed once: occlusion geometry, static raster and features."""
+    """Per-task data computed once: geometry, occluders for the validity check, initial features."""
 
     task: Task
     geometries: list[shapes.ShapeGeometry]
