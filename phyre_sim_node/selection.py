@@ -39,7 +39,7 @@ from .templates import TEMPLATES
 from .world import World, compile_scene, run_world, simulate, valid_mask
 
 TASKS_PER_TEMPLATE = 100
-POOL_SIZE = 6000  # pool entries per template (after the in-scene check)
+POOL_PER_BUDGET = 3  # pool entries per budgeted action: room for up to 2/3 occluded actions
 STABLE_NEEDED = 3
 TRIVIAL_SHARE = 0.10
 DIVERSITY_PREFIX = 500
@@ -63,10 +63,13 @@ class CandidateStats:
 
 
 def action_pool(template_id: str) -> np.ndarray:
-    """The template's fixed random action pool (float32, in-scene), seed 1000 + template number."""
+    """The template's fixed random action pool (float32, in-scene), seed 1000 + template number.
+
+    Its length is 3 × the template's budget; a longer pool starts with the same actions."""
+    size = POOL_PER_BUDGET * TEMPLATES[template_id].search.budget
     rng = np.random.RandomState(1000 + int(template_id))
-    raw = rng.random_sample((POOL_SIZE * 2, 3)).astype(np.float32)
-    return raw[act.mapping_reasons(raw) == ""][:POOL_SIZE]
+    raw = rng.random_sample((size * 2, 3)).astype(np.float32)
+    return raw[act.mapping_reasons(raw) == ""][:size]
 
 
 def wilson_interval(successes: int, n: int, z: float = 1.96) -> tuple[float, float]:
