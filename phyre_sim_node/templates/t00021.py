@@ -21,11 +21,12 @@ HUMP = 0.55
 MAX_TILT = 25.0  # degrees; steeper and the plank slides off its supports
 
 
-# Its instances are rarely solvable (PHYRE's median rate 0.0011) and its grid gives only ~200
-# candidates, so it gets PHYRE's 10,000-action budget instead of our usual 2,000.
+# Its instances are rarely solvable (PHYRE's median rate 0.0011), so it gets PHYRE's 10,000-action
+# budget instead of our usual 2,000, and grids for h0 and angle twice / 5/3 as fine as PHYRE's (15 and
+# 3 values): PHYRE's grid leaves only ~200 buildable candidates here, too few to select 100 from.
 @template("00021", SearchParams(exclude_trivial=True, diversify=True, max_search=300, budget=10000),
-          h0=np.linspace(0.2, 0.5, 15), w1=np.linspace(0.1, 0.2, 3), w2=np.linspace(0.15, 0.3, 3),
-          angle=np.linspace(10, 20, 3))
+          h0=np.linspace(0.2, 0.5, 30), w1=np.linspace(0.1, 0.2, 3), w2=np.linspace(0.15, 0.3, 3),
+          angle=np.linspace(10, 20, 5))
 def build(C, h0, w1, w2, angle):
     thick = C.width / 50
     a = math.radians(angle)
