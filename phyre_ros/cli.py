@@ -106,12 +106,14 @@ def cmd_render(args):
 
 
 def cmd_cache_build(args):
-    from phyre_sim_node.cache import SHIPPED_CACHE, build_cache
+    from phyre_sim_node.cache import SHIPPED_CACHE, ActionCache, build_cache
     if args.n_actions < 1:
         raise UsageError("--n-actions must be positive")
     ids = parse_task_spec(args.tasks, list(_tasks()))
-    cache = build_cache(ids, args.n_actions, workers=args.workers)
     out = Path(args.out) if args.out else SHIPPED_CACHE
+    # Extending: what the output file or the shipped cache already knows is not simulated again.
+    known = next((ActionCache.load(p) for p in (out, SHIPPED_CACHE) if p.exists()), None)
+    cache = build_cache(ids, args.n_actions, workers=args.workers, start_from=known)
     cache.save(out)
     print(f"wrote {out}: {len(ids)} tasks × {args.n_actions} actions")
 

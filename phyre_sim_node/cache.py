@@ -40,11 +40,17 @@ def cache_actions(n: int) -> np.ndarray:
     return np.concatenate(kept)[:n]
 
 
+def task_digest(task) -> str:
+    """A short hash of a task's content: cached statuses belong to exactly this scene."""
+    return hashlib.sha1(json.dumps(task.to_dict(), sort_keys=True).encode()).hexdigest()[:12]
+
+
 @dataclass
 class ActionCache:
     actions: np.ndarray  # N×3 float32
     task_ids: list[str]
     statuses: np.ndarray  # T×N int8: 1 SOLVED, -1 NOT_SOLVED, 0 INVALID
+    digests: list[str]  # task_digest of each task when its statuses were computed
 
     def __post_init__(self):
         self._row = {t: i for i, t in enumerate(self.task_ids)}
@@ -62,7 +68,7 @@ class ActionCache:
     def save(self, path: Path | str) -> None:
         Path(path).parent.mkdir(parents=True, exist_ok=True)
         np.savez_compressed(path, actions=self.actions, task_ids=np.array(self.task_ids),
-                            statuses=self.statuses)
+                            statuses=self.statuses, digests=np.array(self.digests))
 
     @classmethod
     def load(cls, path: Path | str = SHIPPED_CACHE) -> "ActionCache":
@@ -72,7 +78,7 @@ class ActionCache:
                                     f"`phyre-ros cache build --out {path}`")
         with np.load(path) as data:
             return cls(data["actions"], [str(t) for t in data["task_ids"]],
-                       data["statuses"].astype(np.int8))
+                       data["statuses"].astype(np.int8), [str(d) for d in data["digests"]])
 
 
 def task_statuses(task, actions: np.ndarray) -> np.ndarray:
@@ -86,8 +92,21 @@ def task_statuses(task, actions: np.ndarray) -> np.ndarray:
 
 def _work_file(work_dir: Path, task) -> Path:
     # Keyed by the task's content too, so a re-generated task never reuses stale statuses.
-    digest = hashlib.sha1(json.dumps(task.to_dict(), sort_keys=True).encode()).hexdigest()[:12]
-    return work_dir / f"{task.task_id.replace(':', '_')}_{digest}.npy"
+    return work_dir / f"{task.task_id.replace(':', '_')}_{task_digest(task)}.npy"
+
+
+def _seed_work_files(cache: ActionCache, task_ids, work_dir: Path) -> None:
+    """Start from an existing cache's statuses where its tasks are unchanged (extending 1k → 10k)."""
+    tasks = load_tasks()
+    for task_id in task_ids:
+        if task_id not in cache.task_ids:
+            continue
+        task = tasks[task_id]
+        row = cache.task_ids.index(task_id)
+        path = _work_file(work_dir, task)
+        have = len(np.load(path)) if path.exists() else 0
+        if cache.digests[row] == task_digest(task) and cache.num_actions > have:
+            np.save(path, cache.statuses[row])
 
 
 def _build_one(job) -> tuple[str, np.ndarray]:
@@ -120,10 +139,15 @@ class _InProcess:
 
 
 def build_cache(task_ids: list[str], n_actions: int = DEFAULT_ACTIONS, workers: int | None = None,
-                work_dir: Path = WORK_DIR, progress: bool = True) -> ActionCache:
+                work_dir: Path = WORK_DIR, progress: bool = True,
+                start_from: ActionCache | None = None) -> ActionCache:
+    """Statuses of the first ``n_actions`` cached actions for every task, reusing work files and
+    (``start_from``) the statuses of an existing cache."""
     from tqdm import tqdm
 
     work_dir.mkdir(parents=True, exist_ok=True)
+    if start_from is not None:
+        _seed_work_files(start_from, task_ids, work_dir)
     jobs = [(t, n_actions, work_dir) for t in task_ids]
     rows: dict[str, np.ndarray] = {}
     workers = workers or mp.cpu_count()
@@ -132,5 +156,7 @@ def build_cache(task_ids: list[str], n_actions: int = DEFAULT_ACTIONS, workers: 
                                       desc=f"cache {n_actions} actions", unit="task",
                                       disable=not progress):
             rows[task_id] = statuses
+    tasks = load_tasks()
     return ActionCache(cache_actions(n_actions), list(task_ids),
-                       np.stack([rows[t] for t in task_ids]))
+                       np.stack([rows[t] for t in task_ids]),
+                       [task_digest(tasks[t]) for t in task_ids])

@@ -50,3 +50,21 @@ def test_shipped_cache_matches_the_simulator_on_a_sample():
         cols = rng.choice(1000, 20, replace=False)
         got = task_statuses(tasks[task_id], cache.actions[cols])
         np.testing.assert_array_equal(got, cache.statuses_for(task_id)[cols])
+
+
+def test_extending_starts_from_an_existing_cache(tmp_path, monkeypatch):
+    ids = sorted(load_tasks())[:1]
+    small = build_cache(ids, 30, workers=1, work_dir=tmp_path / "a", progress=False)
+    calls = []
+    real = cache_mod.task_statuses
+    monkeypatch.setattr(cache_mod, "task_statuses",
+                        lambda task, actions: calls.append(len(actions)) or real(task, actions))
+    # A new work directory: only the cache file tells what is known.
+    bigger = build_cache(ids, 50, workers=1, work_dir=tmp_path / "b", progress=False,
+                         start_from=small)
+    assert calls == [20]
+    np.testing.assert_array_equal(bigger.statuses[:, :30], small.statuses)
+    # A changed task (different digest) is simulated from scratch.
+    small.digests[0] = "something-else"
+    build_cache(ids, 50, workers=1, work_dir=tmp_path / "c", progress=False, start_from=small)
+    assert calls == [20, 50]
