@@ -1,2 +1,7 @@
-"""Classifiers behind one interface (score(batch) -> probabilities). A plain library; the ROS adapter
-is node.py. Filled in by the node-graph and learned-model work."""
+"""Classifiers behind one interface (``score(frames) -> probabilities``): the hand-written pixel
+``touch`` classifier now, the paper's learned classifiers next. A plain library; ``node.py`` adapts it
+to ROS."""
+from . import touch  # noqa: F401  (register the backend)
+from .base import CLASSIFIERS, Classifier, make_classifier
+
+__all__ = ["CLASSIFIERS", "Classifier", "make_classifier"]

@@ -1,3 +1,7 @@
-"""Forward models behind one interface (rollout(batch) -> predictions): the simulator oracle and the
-paper's learned models. A plain library; the ROS adapter is node.py. Filled in by the node-graph and
-learned-model work."""
+"""Forward models behind one interface (``rollout(batch) -> predictions``): the simulator oracle, the
+no-motion baseline, and (next) the paper's learned models. A plain library; ``node.py`` adapts it to ROS.
+"""
+from . import oracle, static  # noqa: F401  (register the backends)
+from .base import MODELS, ForwardModel, RolloutBatch, RolloutResult, make_model
+
+__all__ = ["MODELS", "ForwardModel", "RolloutBatch", "RolloutResult", "make_model"]

@@ -1,0 +1,145 @@
+"""Rank-by-forward-prediction evaluation (the seed paper's agent, §3): for every test task, take the
+cache's first K actions, simulate the τ context frames, roll the forward model out for τ′ seconds, score
+each rollout with the classifier, and attempt the actions in score order.
+
+The loop is written against a ``Pipeline`` (simulate → rollout → score, each on a batch), so the same
+code runs in-process and through the ROS graph; only the pipeline differs. Statuses of the attempts come
+from the action cache. The report extends ``phyre-ros eval``'s with OPTIMAL(K) and RAND on the same
+tasks.
+"""
+from __future__ import annotations
+
+import time
+from dataclasses import asdict, dataclass
+from typing import Callable, Protocol
+
+import numpy as np
+
+from phyre_sim_node.constants import INVALID
+
+from . import agents
+from .evaluate import git_revision, per_template
+from .folds import get_fold
+from .metrics import auccess, success_at
+
+
+@dataclass
+class SearchConfig:
+    setup: str = "ball_within_template"
+    fold: int = 0
+    tasks_per_template: int = 2  # 0: every test task
+    k: int = 100  # actions ranked per task (the cache's first K)
+    tau: int = 3  # context frames (seconds)
+    tau_prime: int = 10  # predicted seconds
+    batch: int = 50  # actions per service call
+    fwd: str = "oracle"
+    classifier: str = "touch"
+    gt_samples: int = 4  # rollouts per task whose ground-truth frames are recorded (for FPA)
+
+
+@dataclass
+class Rollout:
+    """One scored rollout, as the recorder stores it."""
+
+    task_id: str
+    action: np.ndarray  # 3
+    model: str
+    model_version: str
+    context: np.ndarray  # τ×H×W
+    predicted: np.ndarray  # τ′×H×W
+    score: float
+    gt_status: int  # from the cache
+    gt_frames: np.ndarray | None  # τ′×H×W when sampled
+    timings_ms: dict
+
+
+class Pipeline(Protocol):
+    def simulate(self, task_id: str, actions: np.ndarray, frames: int) -> tuple[np.ndarray, np.ndarray]:
+        """→ (statuses K, K×frames×H×W colour-code frames at 1 fps, padded with the last frame)."""
+
+    def rollout(self, task_id: str, actions: np.ndarray, context: np.ndarray, tau_prime: int
+                ) -> tuple[np.ndarray, np.ndarray | None, str, str]:
+        """→ (K×τ′×H×W predicted frames, latents or None, model name, model version)."""
+
+    def score(self, frames: np.ndarray, latents: np.ndarray | None) -> np.ndarray:
+        """K×T×H×W frames → K scores."""
+
+
+def select_tasks(config: SearchConfig, task_ids) -> list[str]:
+    test = get_fold(config.setup, config.fold, task_ids).test
+    if config.tasks_per_template <= 0:
+        return list(test)
+    chosen, count = [], {}
+    for task_id in test:
+        template = task_id.split(":")[0]
+        if count.get(template, 0) < config.tasks_per_template:
+            chosen.append(task_id)
+            count[template] = count.get(template, 0) + 1
+    return chosen
+
+
+def rank_task(config: SearchConfig, pipeline: Pipeline, task_id: str, actions: np.ndarray,
+              statuses: np.ndarray, record: Callable[[Rollout], None] | None = None) -> np.ndarray:
+    """Scores of the K actions (invalid ones get -inf and are never rolled out)."""
+    scores = np.full(len(actions), -np.inf)
+    valid = np.flatnonzero(statuses != INVALID)
+    for start in range(0, len(valid), config.batch):
+        idx = valid[start:start + config.batch]
+        t0 = time.perf_counter()
+        horizon = config.tau + config.tau_prime
+        sampled = start < config.gt_samples
+        # Ground truth for the first few rollouts of a task comes with the same simulate call.
+        _, frames = pipeline.simulate(task_id, actions[idx], horizon if sampled else config.tau)
+        context = frames[:, :config.tau]
+        t1 = time.perf_counter()
+        predicted, latents, model, version = pipeline.rollout(task_id, actions[idx], context,
+                                                              config.tau_prime)
+        t2 = time.perf_counter()
+        batch_scores = pipeline.score(np.concatenate([context, predicted], axis=1), latents)
+        t3 = time.perf_counter()
+        scores[idx] = batch_scores
+        if record is None:
+            continue
+        per_item = {"simulate": 1e3 * (t1 - t0) / len(idx), "rollout": 1e3 * (t2 - t1) / len(idx),
+                    "score": 1e3 * (t3 - t2) / len(idx)}
+        for j, i in enumerate(idx):
+            gt = frames[j, config.tau:] if sampled and start + j < config.gt_samples else None
+            record(Rollout(task_id, actions[i], model, version, context[j], predicted[j],
+                           float(batch_scores[j]), int(statuses[i]), gt, per_item))
+    return scores
+
+
+def run_search(config: SearchConfig, cache, pipeline: Pipeline,
+               record: Callable[[Rollout], None] | None = None,
+               progress: Callable[[int, int, str], None] | None = None,
+               task_ids: list[str] | None = None) -> dict:
+    """Evaluate ``config`` on its fold's test tasks; returns the report dictionary."""
+    if not 1 <= config.k <= cache.num_actions:
+        raise ValueError(f"k must be in 1..{cache.num_actions} (the cache's actions)")
+    if config.tau < 1 or config.tau_prime < 0:
+        raise ValueError("tau must be >= 1 and tau_prime >= 0")
+    tasks = task_ids if task_ids is not None else select_tasks(config, cache.task_ids)
+    actions = cache.actions[:config.k]
+    ranked, optimal, rand = {}, {}, {}
+    start = time.perf_counter()
+    for n, task_id in enumerate(tasks):
+        statuses = cache.statuses_for(task_id)
+        scores = rank_task(config, pipeline, task_id, actions, statuses[:config.k], record)
+        order = agents.ranked(scores)
+        ranked[task_id] = agents.attempts_in_order(statuses[:config.k], order)
+        optimal[task_id] = agents.optimal_attempts(statuses, config.k)
+        rand[task_id] = agents.rand_attempts(statuses)
+        if progress:
+            progress(n + 1, len(tasks), task_id)
+    elapsed = time.perf_counter() - start
+    lists = list(ranked.values())
+    valid_actions = sum(int((cache.statuses_for(t)[:config.k] != INVALID).sum()) for t in tasks)
+    return {
+        "config": asdict(config), "git_revision": git_revision(), "num_tasks": len(tasks),
+        "auccess": auccess(lists), "success_at_10": success_at(lists, 10),
+        "optimal_auccess": auccess(list(optimal.values())),
+        "rand_auccess": auccess(list(rand.values())),
+        "per_template_auccess": per_template(ranked),
+        "seconds": elapsed, "actions_scored_per_s": valid_actions / elapsed if elapsed else None,
+        "attempts": ranked,
+    }

@@ -1,0 +1,62 @@
+"""The forward-model / classifier / search cores, without ROS."""
+import numpy as np
+import pytest
+
+from classifier_node import make_classifier
+from classifier_node.touch import longest_run, touching
+from fwd_model_node import RolloutBatch, make_model
+from phyre_sim_node.cache import ActionCache, build_cache
+from phyre_sim_node.constants import BLUE, GREEN, PURPLE
+from phyre_sim_node.taskset import load_tasks
+from search_node.fpa import fpa
+from search_node.pipeline import InProcessPipeline, simulate_batch
+from search_node.search import SearchConfig, run_search, select_tasks
+
+
+def test_touch_detects_adjacent_pixels_and_runs():
+    frames = np.zeros((1, 5, 10, 10), np.uint8)
+    frames[0, :, 5, 2:5] = PURPLE
+    frames[0, 1:4, 6, 3] = GREEN  # right above the purple bar in frames 1..3
+    frames[0, 4, 9, 9] = GREEN  # far away in frame 4
+    flags = touching(frames)
+    assert flags.tolist() == [[False, True, True, True, False]]
+    assert longest_run(flags).tolist() == [3]
+    assert make_classifier("touch").score(frames)[0] == pytest.approx(0.9 + 0.1 * 3 / 5)
+
+
+def test_unknown_backends_are_errors():
+    with pytest.raises(ValueError):
+        make_model("nonsense")
+    with pytest.raises(ValueError):
+        make_classifier("touch:some.ckpt")
+
+
+def test_oracle_predicts_the_true_future_and_static_repeats():
+    tasks = load_tasks()
+    task = tasks[sorted(tasks)[0]]
+    actions = np.array([[0.5, 0.9, 0.3], [0.2, 0.8, 0.6]], np.float32)
+    _, frames = simulate_batch(task, actions, 8)
+    batch = RolloutBatch(task, actions, frames[:, :3], tau_prime=5)
+    oracle = make_model("oracle").rollout(batch).frames
+    assert oracle.shape == (2, 5, 256, 256)
+    np.testing.assert_allclose(fpa(oracle, frames[:, 3:8]), 1.0)
+    static = make_model("static").rollout(batch).frames
+    assert (static == frames[:, 2:3]).all()
+    with pytest.raises(ValueError):
+        RolloutBatch(task, actions, frames[:1, :3], tau_prime=5)
+
+
+def test_oracle_touch_search_beats_random_on_a_small_fold(tmp_path):
+    cfg = SearchConfig(tasks_per_template=1, k=40, tau=1, tau_prime=14, batch=20, gt_samples=2)
+    tasks = load_tasks()
+    fold_ids = select_tasks(cfg, list(tasks))[:4]
+    cache = build_cache(fold_ids, 100, workers=1, work_dir=tmp_path, progress=False)
+    recorded = []
+    report = run_search(cfg, cache, InProcessPipeline("oracle", "touch"), record=recorded.append,
+                        task_ids=fold_ids)
+    assert report["num_tasks"] == 4
+    assert report["auccess"] >= report["rand_auccess"] - 1e-9
+    assert report["auccess"] <= report["optimal_auccess"] + 1e-9
+    valid = sum(int((cache.statuses_for(t)[:40] != 0).sum()) for t in fold_ids)
+    assert len(recorded) == valid  # every rolled-out action is recorded once
+    assert sum(r.gt_frames is not None for r in recorded) == 2 * 4
