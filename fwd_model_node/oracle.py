@@ -5,17 +5,10 @@ from __future__ import annotations
 
 import numpy as np
 
+from phyre_sim_node.batch import padded
 from phyre_sim_node.world import simulate
 
 from .base import RolloutBatch, RolloutResult, register
-
-
-def future_frames(frames: np.ndarray, start: int, count: int) -> np.ndarray:
-    """frames[start:start+count], padded with the last frame."""
-    if count == 0:
-        return np.zeros((0,) + frames.shape[1:], np.uint8)
-    index = np.minimum(np.arange(start, start + count), len(frames) - 1)
-    return frames[index]
 
 
 class OracleModel:
@@ -28,7 +21,7 @@ class OracleModel:
             result = simulate(batch.task, action, frames=True)
             if result.frames is None:
                 raise ValueError(f"action {action.tolist()} is invalid: {result.reason}")
-            out.append(future_frames(result.frames, tau, batch.tau_prime))
+            out.append(padded(result.frames, tau + batch.tau_prime)[tau:])
         return RolloutResult(np.stack(out))
 
 

@@ -5,12 +5,18 @@ find_package(ament_cmake REQUIRED)
 find_package(rosidl_default_generators REQUIRED)
 find_package(std_msgs REQUIRED)
 find_package(sensor_msgs REQUIRED)
+find_package(action_msgs REQUIRED)
 
 rosidl_generate_interfaces(${PROJECT_NAME}
   "msg/Frames.msg"
   "msg/ObjectStates.msg"
+  "msg/RolloutRecord.msg"
   "srv/Simulate.srv"
-  DEPENDENCIES std_msgs sensor_msgs)
+  "srv/Rollout.srv"
+  "srv/Score.srv"
+  "srv/Load.srv"
+  "action/Evaluate.action"
+  DEPENDENCIES std_msgs sensor_msgs action_msgs)
 
 ament_export_dependencies(rosidl_default_runtime)
 

@@ -3,7 +3,7 @@
 <package format="3">
   <name>phyre_msgs</name>
   <version>0.1.0</version>
-  <description>Interfaces of the phyre-ros node graph: frame batches, object states, simulate.</description>
+  <description>Interfaces of the phyre-ros node graph: frames, object states, rollout records, the simulate / rollout / score / load services and the evaluate action.</description>
   <maintainer email="phyre-ros@example.org">phyre-ros developers</maintainer>
   <license>Apache-2.0</license>
 
@@ -11,6 +11,7 @@
   <buildtool_depend>rosidl_default_generators</buildtool_depend>
   <depend>std_msgs</depend>
   <depend>sensor_msgs</depend>
+  <depend>action_msgs</depend>
   <exec_depend>rosidl_default_runtime</exec_depend>
   <member_of_group>rosidl_interface_packages</member_of_group>
 

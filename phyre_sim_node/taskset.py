@@ -48,8 +48,9 @@ def _load(path: str) -> dict:
         return json.load(f)
 
 
+@lru_cache(maxsize=2)
 def load_tasks(path: Path | str = TASKS_FILE) -> dict[str, Task]:
-    """All shipped tasks by id, in id order."""
+    """All shipped tasks by id, in id order. Cached: the same Task objects every call (read-only)."""
     data = _load(str(path))
     if data.get("version") != TASKSET_VERSION:
         raise ValueError(f"{path}: task-set version {data.get('version')} != {TASKSET_VERSION}")

@@ -1,18 +1,40 @@
-"""The phyre_msgs interface package is built and installed into the venv by `make setup`."""
+"""The phyre_msgs interfaces (built by `make setup`) and the one numpy ↔ message conversion."""
 import numpy as np
+import pytest
 from rclpy.serialization import deserialize_message, serialize_message
 
+from phyre_ros import convert
 
-def test_simulate_service_types_round_trip():
-    from phyre_msgs.msg import Frames
+
+def test_simulate_service_round_trip_with_frames():
     from phyre_msgs.srv import Simulate
-    req = Simulate.Request(task_id="00003:012", actions=[0.1, 0.2, 0.3, 0.4, 0.5, 0.6], stride=60,
-                           need_frames=True)
+    req = Simulate.Request(task_id="00003:012", actions=[0.1, 0.2, 0.3, 0.4, 0.5, 0.6], frames=3)
     back = deserialize_message(serialize_message(req), Simulate.Request)
     assert back.task_id == "00003:012" and np.allclose(back.actions, req.actions)
-    frames = np.random.RandomState(0).randint(0, 7, (2, 256, 256)).astype(np.uint8)
-    msg = Frames(count=2, height=256, width=256, data=frames.tobytes())
-    res = Simulate.Response(success=True, statuses=[1, -1], frames=[msg])
+    frames = np.random.RandomState(0).randint(0, 7, (2, 3, 256, 256)).astype(np.uint8)
+    res = Simulate.Response(success=True, statuses=[1, -1], frames=convert.frames_to_msg(frames))
     back = deserialize_message(serialize_message(res), Simulate.Response)
-    decoded = np.frombuffer(bytes(back.frames[0].data), np.uint8).reshape(2, 256, 256)
-    assert np.array_equal(decoded, frames) and list(back.statuses) == [1, -1]
+    assert np.array_equal(convert.frames_from_msg(back.frames, (2, 3)), frames)
+    assert list(back.statuses) == [1, -1]
+
+
+def test_states_and_latents_round_trip():
+    states = np.random.RandomState(1).rand(4, 3, 14).astype(np.float32)
+    assert np.array_equal(convert.states_from_msg(convert.states_to_msg(states)), states)
+    lat = np.arange(24, dtype=np.float32).reshape(2, 3, 4)
+    assert np.array_equal(convert.latents_from_msg(*convert.latents_to_msg(lat)), lat)
+    assert convert.latents_from_msg(*convert.latents_to_msg(None)) is None
+
+
+@pytest.mark.parametrize("values,fragment", [
+    ([], "empty"), ([0.1, 0.2], "K×3"), ([0.1, float("nan"), 0.2], "NaN"), ([0.1, 1.5, 0.2], "[0, 1]"),
+])
+def test_bad_actions_are_refused(values, fragment):
+    with pytest.raises(ValueError, match=fragment.replace("[", r"\[").replace("]", r"\]")):
+        convert.actions_from_msg(values)
+
+
+def test_malformed_frames_are_refused():
+    from phyre_msgs.msg import Frames
+    with pytest.raises(ValueError):
+        convert.frames_from_msg(Frames(count=2, height=4, width=4, data=bytes(20)))

@@ -9,7 +9,8 @@ from phyre_sim_node.cache import ActionCache, build_cache
 from phyre_sim_node.constants import BLUE, GREEN, PURPLE
 from phyre_sim_node.taskset import load_tasks
 from search_node.fpa import fpa
-from search_node.pipeline import InProcessPipeline, simulate_batch
+from phyre_sim_node.batch import simulate_many
+from search_node.pipeline import InProcessPipeline
 from search_node.search import SearchConfig, run_search, select_tasks
 
 
@@ -35,7 +36,7 @@ def test_oracle_predicts_the_true_future_and_static_repeats():
     tasks = load_tasks()
     task = tasks[sorted(tasks)[0]]
     actions = np.array([[0.5, 0.9, 0.3], [0.2, 0.8, 0.6]], np.float32)
-    _, frames = simulate_batch(task, actions, 8)
+    _, frames, _ = simulate_many(task.task_id, actions, 8)
     batch = RolloutBatch(task, actions, frames[:, :3], tau_prime=5)
     oracle = make_model("oracle").rollout(batch).frames
     assert oracle.shape == (2, 5, 256, 256)

@@ -1,0 +1,73 @@
+"""numpy ↔ phyre_msgs, in one place. Frames are uint8 colour codes; object states float32 T×N×14."""
+from __future__ import annotations
+
+import numpy as np
+
+from phyre_msgs.msg import Frames, ObjectStates
+
+
+
+def frames_to_msg(frames: np.ndarray) -> Frames:
+    """(…, H, W) uint8 → Frames with count = product of the leading dimensions."""
+    frames = np.ascontiguousarray(frames, dtype=np.uint8)
+    if frames.ndim < 2:
+        raise ValueError("frames need at least 2 dimensions (H, W)")
+    h, w = frames.shape[-2:]
+    return Frames(count=int(frames.size // max(h * w, 1)), height=h, width=w, data=frames.tobytes())
+
+
+def frames_from_msg(msg: Frames, leading: tuple[int, ...] | None = None) -> np.ndarray:
+    """Frames → count×H×W (or leading×H×W when ``leading`` multiplies to count)."""
+    expected = msg.count * msg.height * msg.width
+    data = np.frombuffer(bytes(msg.data), dtype=np.uint8)
+    if data.size != expected:
+        raise ValueError(f"frames carry {data.size} bytes, expected {msg.count}×{msg.height}×"
+                         f"{msg.width} = {expected}")
+    frames = data.reshape(msg.count, msg.height, msg.width)
+    if leading is not None:
+        if int(np.prod(leading)) != msg.count:
+            raise ValueError(f"{msg.count} frames do not split into {leading}")
+        frames = frames.reshape(*leading, msg.height, msg.width)
+    return frames
+
+
+def states_to_msg(states: np.ndarray) -> ObjectStates:
+    states = np.ascontiguousarray(states, dtype=np.float32)
+    if states.ndim != 3 or states.shape[2] != 14:
+        raise ValueError(f"object states must be T×N×14, got {states.shape}")
+    return ObjectStates(count=states.shape[0], objects=states.shape[1], data=states.ravel().tolist())
+
+
+def states_from_msg(msg: ObjectStates) -> np.ndarray:
+    data = np.asarray(msg.data, dtype=np.float32)
+    if data.size != msg.count * msg.objects * 14:
+        raise ValueError("object states do not match their shape")
+    return data.reshape(msg.count, msg.objects, 14)
+
+
+def actions_from_msg(values) -> np.ndarray:
+    """A flat float array → K×3 actions; rejects empty, ragged, non-finite or out-of-range input."""
+    a = np.asarray(values, dtype=np.float32)
+    if a.size == 0:
+        raise ValueError("the batch is empty")
+    if a.size % 3:
+        raise ValueError(f"actions must be K×3, got {a.size} numbers")
+    a = a.reshape(-1, 3)
+    if not np.isfinite(a).all():
+        raise ValueError("actions contain NaN or infinity")
+    if (a < 0).any() or (a > 1).any():
+        raise ValueError("action components must be in [0, 1]")
+    return a
+
+
+def latents_to_msg(latents: np.ndarray | None) -> tuple[list, list]:
+    if latents is None:
+        return [], []
+    latents = np.asarray(latents, dtype=np.float32)
+    return latents.ravel().tolist(), list(latents.shape)
+
+
+def latents_from_msg(values, shape) -> np.ndarray | None:
+    if not len(shape):
+        return None
+    return np.asarray(values, dtype=np.float32).reshape(tuple(shape))

@@ -1,0 +1,44 @@
+"""Simulating a batch of actions on one task, optionally on a process pool (all cores)."""
+from __future__ import annotations
+
+import multiprocessing as mp
+
+import numpy as np
+
+from .constants import INVALID, SCENE_SIZE
+from .taskset import load_tasks
+from .world import simulate
+
+
+def padded(frames: np.ndarray, count: int) -> np.ndarray:
+    """The first ``count`` frames, padded with the last one (a solved run stops early)."""
+    if count == 0:
+        return np.zeros((0,) + frames.shape[1:], np.uint8)
+    return frames[np.minimum(np.arange(count), len(frames) - 1)]
+
+
+def _one(job):
+    task_id, action, n_frames, need_features = job
+    result = simulate(load_tasks()[task_id], action, frames=n_frames > 0, features=need_features)
+    if result.status == INVALID:
+        return INVALID, np.zeros((n_frames, SCENE_SIZE, SCENE_SIZE), np.uint8), None
+    frames = padded(result.frames, n_frames) if n_frames else \
+        np.zeros((0, SCENE_SIZE, SCENE_SIZE), np.uint8)
+    return result.status, frames, result.features
+
+
+def simulate_many(task_id: str, actions: np.ndarray, n_frames: int = 0,
+                  need_features: bool = False, pool=None):
+    """→ statuses (K int8), frames (K×n_frames×H×W, zeros for invalid), features (list or None)."""
+    if task_id not in load_tasks():
+        raise KeyError(f"unknown task {task_id!r}")
+    jobs = [(task_id, np.asarray(a, np.float64), n_frames, need_features) for a in actions]
+    results = pool.map(_one, jobs) if pool is not None and len(jobs) > 1 else map(_one, jobs)
+    statuses, frames, features = zip(*results)
+    return (np.array(statuses, np.int8), np.stack(frames),
+            list(features) if need_features else None)
+
+
+def make_pool(workers: int | None = None):
+    """A process pool safe to create in a threaded (ROS) process: spawned, not forked."""
+    return mp.get_context("spawn").Pool(workers or mp.cpu_count())

@@ -1,0 +1,119 @@
+"""MCAP logs of rollouts (ROS 2 profile): ``ros2msg`` schemas with full definitions, ``cdr`` messages,
+zstd chunks, plus a minimal rosbag2 ``metadata.yaml`` beside the file.
+
+The recorder takes messages already serialised to CDR (the ROS adapter does that with rclpy), so this
+module needs no rclpy; readers get the raw bytes back with their type name.
+"""
+from __future__ import annotations
+
+import os
+import re
+import sys
+import time
+from pathlib import Path
+
+from mcap.reader import make_reader
+from mcap.writer import CompressionType, Writer
+
+PRIMITIVES = {"bool", "byte", "char", "float32", "float64", "int8", "uint8", "int16", "uint16",
+              "int32", "uint32", "int64", "uint64", "string", "wstring"}
+RULE = "=" * 80
+
+
+def _share_dirs() -> list[Path]:
+    prefixes = os.environ.get("AMENT_PREFIX_PATH", "").split(os.pathsep) + [sys.prefix]
+    return [Path(p) / "share" for p in prefixes if p]
+
+
+def msg_text(type_name: str) -> str:
+    """The .msg source of 'pkg/msg/Type' (or 'pkg/Type') from the installed share directories."""
+    pkg, _, name = type_name.replace("/msg/", "/").partition("/")
+    for share in _share_dirs():
+        path = share / pkg / "msg" / f"{name}.msg"
+        if path.exists():
+            return path.read_text()
+    raise FileNotFoundError(f"no message definition for {type_name} under AMENT_PREFIX_PATH")
+
+
+def full_definition(type_name: str) -> str:
+    """The root definition, then every dependency once, separated as rosbag2 does."""
+    pkg = type_name.split("/")[0]
+    root = msg_text(type_name)
+    parts, seen, queue = [root], set(), [(pkg, root)]
+    while queue:
+        current_pkg, text = queue.pop(0)
+        for line in text.splitlines():
+            line = line.split("#")[0].strip()
+            if not line:
+                continue
+            field_type = re.sub(r"\[.*\]$", "", line.split()[0])
+            if field_type in PRIMITIVES or field_type.startswith(("string<", "wstring<")):
+                continue
+            dep = field_type if "/" in field_type else f"{current_pkg}/{field_type}"
+            if dep in seen:
+                continue
+            seen.add(dep)
+            dep_text = msg_text(dep)
+            parts.append(f"{RULE}\nMSG: {dep}\n{dep_text}")
+            queue.append((dep.split("/")[0], dep_text))
+    return "\n".join(parts)
+
+
+class McapRecorder:
+    """Write CDR messages to an MCAP file; ``close()`` adds metadata.yaml beside it."""
+
+    def __init__(self, path: Path | str):
+        self.path = Path(path)
+        self.path.parent.mkdir(parents=True, exist_ok=True)
+        self._file = self.path.open("wb")
+        self._writer = Writer(self._file, compression=CompressionType.ZSTD)
+        self._writer.start(profile="ros2", library="phyre-ros")
+        self._channels: dict[str, tuple[int, str]] = {}
+        self._counts: dict[str, int] = {}
+        self._first = self._last = None
+
+    def write(self, topic: str, type_name: str, cdr: bytes, log_time_ns: int | None = None) -> None:
+        if topic not in self._channels:
+            schema = self._writer.register_schema(type_name, "ros2msg",
+                                                  full_definition(type_name).encode())
+            channel = self._writer.register_channel(topic, "cdr", schema)
+            self._channels[topic] = (channel, type_name)
+            self._counts[topic] = 0
+        stamp = log_time_ns if log_time_ns is not None else time.time_ns()
+        self._first = stamp if self._first is None else min(self._first, stamp)
+        self._last = stamp if self._last is None else max(self._last, stamp)
+        self._writer.add_message(self._channels[topic][0], log_time=stamp, data=cdr,
+                                 publish_time=stamp, sequence=self._counts[topic])
+        self._counts[topic] += 1
+
+    def close(self) -> None:
+        self._writer.finish()
+        self._file.close()
+        self._write_metadata()
+
+    def _write_metadata(self) -> None:
+        # rosbag2's bagfile information, version 5 layout, for tools that want it.
+        start = self._first or 0
+        duration = (self._last or 0) - start
+        topics = "".join(
+            f"    - topic_metadata:\n        name: {topic}\n        type: {type_name}\n"
+            f"        serialization_format: cdr\n        offered_qos_profiles: ''\n"
+            f"      message_count: {self._counts[topic]}\n"
+            for topic, (_, type_name) in self._channels.items())
+        (self.path.parent / "metadata.yaml").write_text(
+            "rosbag2_bagfile_information:\n  version: 5\n  storage_identifier: mcap\n"
+            f"  relative_file_paths:\n    - {self.path.name}\n"
+            f"  duration:\n    nanoseconds: {duration}\n"
+            f"  starting_time:\n    nanoseconds_since_epoch: {start}\n"
+            f"  message_count: {sum(self._counts.values())}\n"
+            f"  topics_with_message_count:\n{topics}"
+            "  compression_format: ''\n  compression_mode: ''\n")
+
+
+def read_messages(path: Path | str, topic: str | None = None):
+    """Yield (topic, type name, CDR bytes, log time ns) in log-time order."""
+    with open(path, "rb") as f:
+        reader = make_reader(f)
+        for schema, channel, message in reader.iter_messages(
+                topics=[topic] if topic else None, log_time_order=True):
+            yield channel.topic, schema.name, message.data, message.log_time
