@@ -172,6 +172,13 @@ def cmd_select(args):
     print(f"task set: {len(data['tasks'])} tasks")
 
 
+def cmd_launch(args):
+    from .graph import run_launch
+    if args.k < 1 or args.tau < 1 or args.tau_prime < 0:
+        raise UsageError("--k and --tau must be positive and --tau-prime >= 0")
+    run_launch(args)
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="phyre-ros", description=__doc__)
     sub = p.add_subparsers(dest="command", required=True)
@@ -219,6 +226,21 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--cache", metavar="FILE")
     s.add_argument("--out", metavar="DIR", help="also write one report.json per row")
     s.set_defaults(func=cmd_baselines)
+
+    s = sub.add_parser("launch", help="run the node graph on one evaluation")
+    s.add_argument("--setup", default="ball_within_template",
+                   choices=("ball_within_template", "ball_cross_template"))
+    s.add_argument("--fold", type=int, default=0)
+    s.add_argument("--tasks-per-template", type=int, default=2, help="0: all test tasks")
+    s.add_argument("--k", type=int, default=100, help="actions ranked per task")
+    s.add_argument("--fwd", metavar="NAME[:CHECKPOINT]", help="forward model (default: oracle)")
+    s.add_argument("--classifier", metavar="NAME[:CHECKPOINT]", help="default: touch")
+    s.add_argument("--tau", type=int, default=3, help="context frames (s)")
+    s.add_argument("--tau-prime", type=int, default=10, help="predicted seconds")
+    s.add_argument("--config", metavar="YAML", help="graph config (default: configs/graph.yaml)")
+    s.add_argument("--cache", metavar="FILE", help="action cache for the search node")
+    s.add_argument("--out", required=True, metavar="DIR")
+    s.set_defaults(func=cmd_launch)
 
     s = sub.add_parser("select", help="(re)run task selection and rebuild data/tasks.json.gz")
     s.add_argument("--templates", help="comma-separated template ids (default: all)")

@@ -16,6 +16,7 @@ from typing import Callable, Protocol
 import numpy as np
 
 from phyre_sim_node.constants import INVALID
+from phyre_sim_node.taskset import load_tasks
 
 from . import agents
 from .evaluate import git_revision, per_template
@@ -118,7 +119,7 @@ def run_search(config: SearchConfig, cache, pipeline: Pipeline,
         raise ValueError(f"k must be in 1..{cache.num_actions} (the cache's actions)")
     if config.tau < 1 or config.tau_prime < 0:
         raise ValueError("tau must be >= 1 and tau_prime >= 0")
-    tasks = task_ids if task_ids is not None else select_tasks(config, cache.task_ids)
+    tasks = task_ids if task_ids is not None else select_tasks(config, list(load_tasks()))
     actions = cache.actions[:config.k]
     ranked, optimal, rand = {}, {}, {}
     start = time.perf_counter()

@@ -1,0 +1,26 @@
+# The default node graph for `phyre-ros launch`: node name -> kind and ROS parameters.
+# Command-line options override: --fwd sets fwd.model/checkpoint, --classifier classifier.*.
+sim:
+  kind: sim
+  params:
+    workers: 0          # 0: all cores
+fwd:
+  kind: fwd
+  params:
+    model: oracle
+    checkpoint: ""
+    tau: 0              # context frames the model needs (0: any)
+    tau_prime: 20       # longest horizon served
+classifier:
+  kind: classifier
+  params:
+    classifier: touch
+    checkpoint: ""
+search:
+  kind: search
+  params:
+    simulator: sim
+    forward_model: fwd
+    classifier: classifier
+    batch: 50
+    gt_samples: 4

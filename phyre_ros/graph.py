@@ -1,0 +1,119 @@
+"""``phyre-ros launch``: start the node graph, run one evaluation through it, shut it down."""
+from __future__ import annotations
+
+import os
+import time
+from pathlib import Path
+
+from .launch import Launcher, load_graph_config, wait_until_ready
+
+DEFAULT_CONFIG = Path(__file__).resolve().parent.parent / "configs" / "graph.yaml"
+
+
+def split_spec(spec: str | None) -> dict:
+    if not spec:
+        return {}
+    name, _, checkpoint = spec.partition(":")
+    return {"name": name, "checkpoint": checkpoint}
+
+
+def graph_overrides(fwd: str | None, classifier: str | None) -> dict[str, dict]:
+    out: dict[str, dict] = {}
+    if fwd:
+        f = split_spec(fwd)
+        out["fwd"] = {"model": f["name"], "checkpoint": f["checkpoint"]}
+    if classifier:
+        c = split_spec(classifier)
+        out["classifier"] = {"classifier": c["name"], "checkpoint": c["checkpoint"]}
+    return out
+
+
+class Graph:
+    """A launched graph plus a client node in the same (private) domain; a context manager."""
+
+    def __init__(self, out_dir: Path, specs, domain_id: int):
+        self.out_dir, self.specs, self.domain_id = Path(out_dir), specs, domain_id
+
+    def __enter__(self):
+        import rclpy
+        from rclpy.executors import MultiThreadedExecutor
+        os.environ["ROS_DOMAIN_ID"] = str(self.domain_id)
+        os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+        self.launcher = Launcher(self.out_dir / "logs", self.domain_id)
+        for spec in self.specs:
+            self.launcher.start(spec)
+        self.context = rclpy.Context()
+        rclpy.init(context=self.context)
+        self.node = rclpy.create_node("phyre_ros_cli", context=self.context)
+        self.executor = MultiThreadedExecutor(context=self.context)
+        self.executor.add_node(self.node)
+        self._spin = __import__("threading").Thread(target=self.executor.spin, daemon=True)
+        self._spin.start()
+        wait_until_ready(self.node, self.launcher, self.specs)
+        return self
+
+    def __exit__(self, *exc):
+        import rclpy
+        self.executor.shutdown()
+        self.node.destroy_node()
+        rclpy.try_shutdown(context=self.context)
+        self.launcher.shutdown()
+        return False
+
+    def evaluate(self, goal, on_feedback=None, timeout: float = 3600.0):
+        from rclpy.action import ActionClient
+
+        from phyre_msgs.action import Evaluate
+        from phyre_ros.ros import wait_for
+        client = ActionClient(self.node, Evaluate, "/search/evaluate")
+        if not client.wait_for_server(timeout_sec=60):
+            raise RuntimeError("the search node's evaluate action is not available")
+        handle = wait_for(client.send_goal_async(
+            goal, feedback_callback=(lambda fb: on_feedback(fb.feedback)) if on_feedback else None),
+            60)
+        if not handle.accepted:
+            raise RuntimeError("the search node rejected the evaluation (one runs already?)")
+        self.goal_handle = handle
+        result = wait_for(handle.get_result_async(), timeout).result
+        if not result.success:
+            raise RuntimeError(f"evaluation failed: {result.message}")
+        return result
+
+
+def run_launch(args) -> dict:
+    import json
+
+    from domain_coordinator import domain_id
+    from tqdm import tqdm
+
+    from phyre_msgs.action import Evaluate
+    overrides = graph_overrides(args.fwd, args.classifier)
+    if args.cache:
+        overrides.setdefault("search", {})["cache"] = str(Path(args.cache).resolve())
+    specs = load_graph_config(args.config or DEFAULT_CONFIG, overrides)
+    out = Path(args.out).resolve()
+    goal = Evaluate.Goal(setup=args.setup, fold=args.fold, tasks_per_template=args.tasks_per_template,
+                         k=args.k, tau=args.tau, tau_prime=args.tau_prime, out_dir=str(out))
+    with domain_id() as domain:
+        start = time.perf_counter()
+        with Graph(out, specs, domain) as graph:
+            bar = tqdm(desc="evaluate", unit="task")
+
+            def feedback(fb):
+                bar.total = fb.tasks_total
+                bar.n = fb.tasks_done
+                bar.set_postfix(task=fb.last_task, fwd=fb.forward_model)
+                bar.refresh()
+            result = graph.evaluate(goal, feedback)
+            bar.close()
+        seconds = time.perf_counter() - start
+    report = json.loads(Path(result.report_path).read_text())
+    print(f"{report['num_tasks']} tasks of {args.setup} fold {args.fold}, K={args.k}, "
+          f"tau={args.tau}, tau'={args.tau_prime} ({seconds:.0f} s)")
+    print(f"| agent | AUCCESS |\n|---|---|\n"
+          f"| {args.fwd or 'oracle'} + {args.classifier or 'touch'} | "
+          f"{100 * result.auccess:.1f} |\n| OPTIMAL({args.k}) | {100 * result.optimal_auccess:.1f} |\n"
+          f"| RAND | {100 * result.rand_auccess:.1f} |")
+    print(f"report: {result.report_path}\nrollouts: {result.mcap_path} "
+          f"(look at it with `phyre-ros fpa {result.mcap_path}`, the `mcap` CLI, or Foxglove)")
+    return report

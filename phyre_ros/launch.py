@@ -1,0 +1,155 @@
+"""A Python launcher for the node graph (launch/launch_ros are not on PyPI).
+
+Each node is its own process (``python -m <module> --ros-args -r __node:=<name> -p k:=v``) with a log
+file; the graph gets its own ROS_DOMAIN_ID and localhost-only discovery; the launcher waits until
+every node's services are up, restarts a node that crashes, and shuts everything down (SIGINT, then
+SIGTERM, then SIGKILL) when the run ends or on Ctrl-C.
+"""
+from __future__ import annotations
+
+import contextlib
+import os
+import signal
+import subprocess
+import sys
+import threading
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import yaml
+
+MODULES = {"sim": "phyre_sim_node.node", "fwd": "fwd_model_node.node",
+           "classifier": "classifier_node.node", "search": "search_node.node"}
+READY_SERVICES = {"sim": ["simulate"], "fwd": ["rollout", "load"], "classifier": ["score"],
+                  "search": []}
+MAX_RESTARTS = 3
+
+
+@dataclass
+class NodeSpec:
+    name: str  # the ROS node name, e.g. "fwd_b"
+    kind: str  # sim | fwd | classifier | search
+    params: dict = field(default_factory=dict)
+
+    def command(self) -> list[str]:
+        cmd = [sys.executable, "-m", MODULES[self.kind], "--ros-args", "-r", f"__node:={self.name}"]
+        for key, value in self.params.items():
+            cmd += ["-p", f"{key}:={_param_text(value)}"]
+        return cmd
+
+
+def _param_text(value) -> str:
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, str):
+        # Quote strings that YAML would read as another type ("1", "true", "").
+        return value if value and yaml.safe_load(value) == value else f"'{value}'"
+    return str(value)
+
+
+def load_graph_config(path: Path | str, overrides: dict[str, dict] | None = None) -> list[NodeSpec]:
+    """YAML ``{node_name: {kind: ..., params: {...}}}`` plus per-node parameter overrides."""
+    data = yaml.safe_load(Path(path).read_text()) or {}
+    specs = []
+    for name, entry in data.items():
+        params = dict(entry.get("params") or {})
+        params.update((overrides or {}).get(name, {}))
+        if entry.get("kind") not in MODULES:
+            raise ValueError(f"node {name!r}: kind must be one of {', '.join(MODULES)}")
+        specs.append(NodeSpec(name, entry["kind"], params))
+    return specs
+
+
+class Launcher:
+    def __init__(self, log_dir: Path | str, domain_id: int):
+        self.log_dir = Path(log_dir)
+        self.log_dir.mkdir(parents=True, exist_ok=True)
+        self.env = dict(os.environ, ROS_DOMAIN_ID=str(domain_id),
+                        ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST", PYTHONUNBUFFERED="1")
+        self.env.pop("ROS_LOCALHOST_ONLY", None)
+        self.procs: dict[str, subprocess.Popen] = {}
+        self.specs: dict[str, NodeSpec] = {}
+        self.restarts: dict[str, int] = {}
+        self._stopping = threading.Event()
+        self._lock = threading.Lock()
+        self._monitor = threading.Thread(target=self._watch, daemon=True)
+        self._monitor.start()
+
+    def start(self, spec: NodeSpec) -> None:
+        with self._lock:
+            self.specs[spec.name] = spec
+            log = (self.log_dir / f"{spec.name}.log").open("a")
+            self.procs[spec.name] = subprocess.Popen(spec.command(), env=self.env, stdout=log,
+                                                     stderr=subprocess.STDOUT,
+                                                     start_new_session=True)
+
+    def _watch(self) -> None:
+        while not self._stopping.wait(0.5):
+            with self._lock:
+                crashed = [n for n, p in self.procs.items() if p.poll() is not None]
+            for name in crashed:
+                if self._stopping.is_set():
+                    return
+                count = self.restarts.get(name, 0)
+                code = self.procs[name].returncode
+                with (self.log_dir / f"{name}.log").open("a") as log:
+                    log.write(f"\n[launcher] {name} exited with {code}; "
+                              f"{'restarting' if count < MAX_RESTARTS else 'giving up'}\n")
+                if count < MAX_RESTARTS:
+                    self.restarts[name] = count + 1
+                    self.start(self.specs[name])
+                else:
+                    with self._lock:
+                        self.procs.pop(name)
+
+    def stop(self, name: str, timeout: float = 10.0) -> None:
+        with self._lock:
+            proc = self.procs.pop(name, None)
+        if proc is not None:
+            _terminate(proc, timeout)
+
+    def shutdown(self, timeout: float = 10.0) -> None:
+        self._stopping.set()
+        with self._lock:
+            procs, self.procs = list(self.procs.values()), {}
+        for proc in procs:
+            with contextlib.suppress(ProcessLookupError):
+                os.killpg(proc.pid, signal.SIGINT)
+        for proc in procs:
+            _terminate(proc, timeout)
+
+
+def _terminate(proc: subprocess.Popen, timeout: float) -> None:
+    for sig in (signal.SIGINT, signal.SIGTERM, signal.SIGKILL):
+        if proc.poll() is not None:
+            return
+        with contextlib.suppress(ProcessLookupError):
+            os.killpg(proc.pid, sig)
+        try:
+            proc.wait(timeout)
+            return
+        except subprocess.TimeoutExpired:
+            continue
+
+
+def ready_services(spec: NodeSpec) -> list[str]:
+    return [f"/{spec.name}/{s}" for s in READY_SERVICES[spec.kind]]
+
+
+def wait_until_ready(node, launcher: Launcher, specs, timeout: float = 120.0) -> None:
+    """Block until every node's services (and the search action) are discoverable."""
+    deadline = time.monotonic() + timeout
+    wanted = {s for spec in specs for s in ready_services(spec)}
+    while True:
+        have = {name for name, _ in node.get_service_names_and_types()}
+        missing = wanted - have
+        searches = [s for s in specs if s.kind == "search"]
+        if not missing and all(f"/{s.name}/evaluate/_action/send_goal" in have for s in searches):
+            return
+        dead = [n for n, p in launcher.procs.items() if p.poll() is not None]
+        if time.monotonic() > deadline:
+            raise TimeoutError(f"nodes not ready after {timeout:.0f} s: missing {sorted(missing)}; "
+                               f"see the logs in {launcher.log_dir}" +
+                               (f" (exited: {dead})" if dead else ""))
+        time.sleep(0.2)

@@ -1,0 +1,185 @@
+"""ROS 2 adapter of the search: the ``~/evaluate`` action runs ``search.run_search`` with a pipeline of
+service calls (sim → forward model → classifier) and records every rollout to MCAP.
+
+Action
+  ~/evaluate (phyre_msgs/action/Evaluate)  feedback per task, cancel between tasks
+Parameters
+  simulator, forward_model, classifier (str): the nodes to call. ``forward_model`` may change while an
+    evaluation runs: every batch goes, whole, to the node named at its start.
+  cache (str), batch (int), gt_samples (int), service_timeout (float, s)
+"""
+from __future__ import annotations
+
+import json
+import threading
+import time
+from pathlib import Path
+
+import numpy as np
+from rclpy.action import ActionServer, CancelResponse, GoalResponse
+from rclpy.callback_groups import ReentrantCallbackGroup
+from rclpy.node import Node
+from rclpy.serialization import serialize_message
+
+from phyre_msgs.action import Evaluate
+from phyre_msgs.msg import RolloutRecord
+from phyre_msgs.srv import Rollout, Score, Simulate
+from phyre_ros import convert
+from phyre_ros.ros import run_node
+from phyre_sim_node.cache import SHIPPED_CACHE, ActionCache
+
+from .recording import McapRecorder
+from .search import SearchConfig, run_search
+
+ROLLOUT_TOPIC = "/search/rollouts"
+RECORD_TYPE = "phyre_msgs/msg/RolloutRecord"
+
+
+class Cancelled(Exception):
+    pass
+
+
+class GraphPipeline:
+    """The search pipeline over ROS services; one client per (service, node name)."""
+
+    def __init__(self, node: "SearchNode"):
+        self.node = node
+        self._clients: dict[str, object] = {}
+
+    def _call(self, srv_type, name: str, request):
+        client = self._clients.get(name)
+        if client is None:
+            client = self._clients[name] = self.node.create_client(
+                srv_type, name, callback_group=self.node.group)
+        timeout = self.node.get_parameter("service_timeout").value
+        if not client.wait_for_service(timeout_sec=timeout):
+            raise RuntimeError(f"service {name} is not available")
+        from phyre_ros.ros import wait_for
+        response = wait_for(client.call_async(request), timeout)
+        if not response.success:
+            raise RuntimeError(f"{name}: {response.message}")
+        return response
+
+    def simulate(self, task_id, actions, frames):
+        name = f"/{self.node.get_parameter('simulator').value}/simulate"
+        req = Simulate.Request(task_id=task_id, actions=np.asarray(actions, np.float32).ravel().tolist(),
+                               frames=frames)
+        res = self._call(Simulate, name, req)
+        return np.array(res.statuses, np.int8), convert.frames_from_msg(res.frames, (len(actions), frames))
+
+    def rollout(self, task_id, actions, context, tau_prime):
+        name = f"/{self.node.get_parameter('forward_model').value}/rollout"
+        req = Rollout.Request(task_id=task_id, actions=np.asarray(actions, np.float32).ravel().tolist(),
+                              context=convert.frames_to_msg(context), tau_prime=tau_prime)
+        res = self._call(Rollout, name, req)
+        predicted = convert.frames_from_msg(res.predicted, (len(actions), tau_prime))
+        return predicted, convert.latents_from_msg(res.latents, res.latent_shape), res.model, \
+            res.model_version
+
+    def score(self, frames, latents):
+        name = f"/{self.node.get_parameter('classifier').value}/score"
+        lat, shape = convert.latents_to_msg(latents)
+        req = Score.Request(rollouts=len(frames), frames=convert.frames_to_msg(frames), latents=lat,
+                            latent_shape=shape)
+        res = self._call(Score, name, req)
+        self.classifier_name = res.classifier
+        return np.array(res.scores, np.float32)
+
+
+def record_message(rollout, config: SearchConfig, classifier: str) -> RolloutRecord:
+    msg = RolloutRecord(task_id=rollout.task_id, action=rollout.action.astype(np.float32).tolist(),
+                        model=rollout.model, model_version=rollout.model_version,
+                        classifier=classifier, tau=config.tau, tau_prime=config.tau_prime,
+                        context=convert.frames_to_msg(rollout.context),
+                        predicted=convert.frames_to_msg(rollout.predicted),
+                        score=rollout.score, gt_status=rollout.gt_status,
+                        simulate_ms=rollout.timings_ms["simulate"],
+                        rollout_ms=rollout.timings_ms["rollout"], score_ms=rollout.timings_ms["score"])
+    if rollout.gt_frames is not None:
+        msg.gt_frames = convert.frames_to_msg(rollout.gt_frames)
+    return msg
+
+
+class SearchNode(Node):
+    def __init__(self):
+        super().__init__("search")
+        self.declare_parameter("simulator", "sim")
+        self.declare_parameter("forward_model", "fwd")
+        self.declare_parameter("classifier", "classifier")
+        self.declare_parameter("cache", str(SHIPPED_CACHE))
+        self.declare_parameter("batch", 50)
+        self.declare_parameter("gt_samples", 4)
+        self.declare_parameter("service_timeout", 60.0)
+        self.group = ReentrantCallbackGroup()
+        self.cache = ActionCache.load(self.get_parameter("cache").value)
+        self._busy = threading.Lock()
+        self.server = ActionServer(self, Evaluate, "~/evaluate", self.execute,
+                                   goal_callback=self.on_goal, cancel_callback=lambda _: CancelResponse.ACCEPT,
+                                   callback_group=self.group)
+        self.get_logger().info("search ready")
+
+    def on_goal(self, goal):
+        if self._busy.locked():
+            return GoalResponse.REJECT  # one evaluation at a time
+        return GoalResponse.ACCEPT
+
+    def execute(self, goal_handle):
+        goal = goal_handle.request
+        result = Evaluate.Result()
+        with self._busy:
+            try:
+                result = self._evaluate(goal_handle, goal, result)
+            except Cancelled:
+                goal_handle.canceled()
+                result.success, result.message = False, "cancelled"
+                return result
+            except (RuntimeError, ValueError, KeyError, TimeoutError, OSError) as err:
+                self.get_logger().error(f"evaluation failed: {err}")
+                goal_handle.abort()
+                result.success, result.message = False, str(err)
+                return result
+        goal_handle.succeed()
+        return result
+
+    def _evaluate(self, goal_handle, goal, result):
+        config = SearchConfig(setup=goal.setup, fold=goal.fold,
+                              tasks_per_template=goal.tasks_per_template, k=goal.k, tau=goal.tau,
+                              tau_prime=goal.tau_prime, batch=self.get_parameter("batch").value,
+                              fwd=self.get_parameter("forward_model").value,
+                              classifier=self.get_parameter("classifier").value,
+                              gt_samples=self.get_parameter("gt_samples").value)
+        out = Path(goal.out_dir)
+        out.mkdir(parents=True, exist_ok=True)
+        pipeline = GraphPipeline(self)
+        recorder = McapRecorder(out / "rollouts.mcap")
+
+        def record(rollout):
+            msg = record_message(rollout, config, getattr(pipeline, "classifier_name", ""))
+            recorder.write(ROLLOUT_TOPIC, RECORD_TYPE, serialize_message(msg), time.time_ns())
+
+        def progress(done, total, task_id):
+            if goal_handle.is_cancel_requested:
+                raise Cancelled()
+            fb = Evaluate.Feedback(tasks_done=done, tasks_total=total, last_task=task_id,
+                                   forward_model=self.get_parameter("forward_model").value)
+            goal_handle.publish_feedback(fb)
+
+        try:
+            report = run_search(config, self.cache, pipeline, record=record, progress=progress)
+        finally:
+            recorder.close()
+        report["mcap"] = str(out / "rollouts.mcap")
+        (out / "report.json").write_text(json.dumps(report, indent=1))
+        result.success, result.message = True, f"{report['num_tasks']} tasks"
+        result.report_path, result.mcap_path = str(out / "report.json"), report["mcap"]
+        result.auccess, result.optimal_auccess = report["auccess"], report["optimal_auccess"]
+        result.rand_auccess = report["rand_auccess"]
+        return result
+
+
+def main(args=None):
+    run_node(SearchNode, args)
+
+
+if __name__ == "__main__":
+    main()
