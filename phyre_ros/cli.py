@@ -179,6 +179,32 @@ def cmd_launch(args):
     run_launch(args)
 
 
+def cmd_fpa(args):
+    from .offline import fpa_table, plot_fpa
+    table = fpa_table(args.log)
+    png = Path(args.png) if args.png else Path(args.log).with_name("fpa.png")
+    plot_fpa(table, png)
+    if args.json:
+        print(json.dumps(table))
+        return
+    print(f"FPA over {table['rollouts']} rollouts with ground truth (mean {table['mean']:.2f} %)")
+    print("| second | " + " | ".join(str(i + 1) for i in range(len(table["per_second"]))) + " |")
+    print("|---" * (len(table["per_second"]) + 1) + "|")
+    print("| FPA % | " + " | ".join(f"{v:.2f}" for v in table["per_second"]) + " |")
+    print("\n| template | FPA % |\n|---|---|")
+    for t, v in table["per_template"].items():
+        print(f"| {t} | {v:.2f} |")
+    print(f"plot: {png}")
+
+
+def cmd_replay(args):
+    from .graph import replay
+    report = replay(args)
+    print(f"replayed {report['num_tasks']} tasks through {report['config']['classifier']}: "
+          f"AUCCESS {100 * report['auccess']:.2f} (OPTIMAL {100 * report['optimal_auccess']:.2f}, "
+          f"RAND {100 * report['rand_auccess']:.2f}) → {Path(args.out) / 'report.json'}")
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="phyre-ros", description=__doc__)
     sub = p.add_subparsers(dest="command", required=True)
@@ -241,6 +267,19 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--cache", metavar="FILE", help="action cache for the search node")
     s.add_argument("--out", required=True, metavar="DIR")
     s.set_defaults(func=cmd_launch)
+
+    s = sub.add_parser("fpa", help="forward-prediction accuracy of a run's recorded rollouts")
+    s.add_argument("log", metavar="LOG.mcap")
+    s.add_argument("--json", action="store_true", help="print per-second FPA (percent) as JSON")
+    s.add_argument("--png", metavar="FILE", help="plot (default: fpa.png beside the log)")
+    s.set_defaults(func=cmd_fpa)
+
+    s = sub.add_parser("replay", help="re-score a run's recorded rollouts through a classifier node")
+    s.add_argument("log", metavar="LOG.mcap")
+    s.add_argument("--classifier", metavar="NAME[:CHECKPOINT]", default="touch")
+    s.add_argument("--cache", metavar="FILE")
+    s.add_argument("--out", required=True, metavar="DIR")
+    s.set_defaults(func=cmd_replay)
 
     s = sub.add_parser("select", help="(re)run task selection and rebuild data/tasks.json.gz")
     s.add_argument("--templates", help="comma-separated template ids (default: all)")

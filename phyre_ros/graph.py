@@ -117,3 +117,49 @@ def run_launch(args) -> dict:
     print(f"report: {result.report_path}\nrollouts: {result.mcap_path} "
           f"(look at it with `phyre-ros fpa {result.mcap_path}`, the `mcap` CLI, or Foxglove)")
     return report
+
+
+def replay(args) -> dict:
+    """Score every recorded rollout with a classifier node (nothing else runs) → report.json."""
+    import json
+
+    import numpy as np
+    from domain_coordinator import domain_id
+
+    from phyre_msgs.srv import Score
+    from phyre_sim_node.cache import SHIPPED_CACHE, ActionCache
+    from search_node.recording import read_metadata
+
+    from . import convert
+    from .launch import NodeSpec
+    from .offline import read_records, replay_report, write_json
+    from .ros import wait_for
+    records = list(read_records(args.log))
+    if not records:
+        raise ValueError(f"{args.log} holds no rollouts")
+    search_config = json.loads(read_metadata(args.log, "search_config")["json"])
+    cache = ActionCache.load(args.cache or SHIPPED_CACHE)
+    c = split_spec(args.classifier)
+    spec = NodeSpec("classifier", "classifier", {"classifier": c["name"],
+                                                 "checkpoint": c["checkpoint"]})
+    out = Path(args.out).resolve()
+    scores = np.zeros(len(records), np.float32)
+    with domain_id() as domain, Graph(out, [spec], domain) as graph:
+        client = graph.node.create_client(Score, "/classifier/score")
+        client.wait_for_service(timeout_sec=60)
+        batch = search_config.get("batch", 50)
+        for start in range(0, len(records), batch):
+            chunk = records[start:start + batch]
+            frames = np.stack([np.concatenate([convert.frames_from_msg(r.context),
+                                               convert.frames_from_msg(r.predicted)]) for r in chunk])
+            latents = [convert.latents_from_msg(r.latents, r.latent_shape) for r in chunk]
+            lat, shape = convert.latents_to_msg(None if latents[0] is None else np.stack(latents))
+            res = wait_for(client.call_async(Score.Request(
+                rollouts=len(chunk), frames=convert.frames_to_msg(frames), latents=lat,
+                latent_shape=shape)), 120)
+            if not res.success:
+                raise RuntimeError(f"classifier: {res.message}")
+            scores[start:start + len(chunk)] = res.scores
+    report = replay_report(records, scores, cache, search_config, args.log, args.classifier)
+    write_json(report, out / "report.json")
+    return report

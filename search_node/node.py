@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import json
 import threading
+from dataclasses import asdict
 import time
 from pathlib import Path
 
@@ -25,7 +26,7 @@ from phyre_msgs.action import Evaluate
 from phyre_msgs.msg import RolloutRecord
 from phyre_msgs.srv import Rollout, Score, Simulate
 from phyre_ros import convert
-from phyre_ros.ros import run_node
+from phyre_ros.ros import run_node, wait_for
 from phyre_sim_node.cache import SHIPPED_CACHE, ActionCache
 
 from .recording import McapRecorder
@@ -54,7 +55,6 @@ class GraphPipeline:
         timeout = self.node.get_parameter("service_timeout").value
         if not client.wait_for_service(timeout_sec=timeout):
             raise RuntimeError(f"service {name} is not available")
-        from phyre_ros.ros import wait_for
         response = wait_for(client.call_async(request), timeout)
         if not response.success:
             raise RuntimeError(f"{name}: {response.message}")
@@ -152,6 +152,7 @@ class SearchNode(Node):
         out.mkdir(parents=True, exist_ok=True)
         pipeline = GraphPipeline(self)
         recorder = McapRecorder(out / "rollouts.mcap")
+        recorder.add_metadata("search_config", {"json": json.dumps(asdict(config))})
 
         def record(rollout):
             msg = record_message(rollout, config, getattr(pipeline, "classifier_name", ""))

@@ -86,6 +86,10 @@ class McapRecorder:
                                  publish_time=stamp, sequence=self._counts[topic])
         self._counts[topic] += 1
 
+    def add_metadata(self, name: str, values: dict) -> None:
+        """A named string map in the MCAP file (e.g. the run's config), read by ``read_metadata``."""
+        self._writer.add_metadata(name, {k: str(v) for k, v in values.items()})
+
     def close(self) -> None:
         self._writer.finish()
         self._file.close()
@@ -117,3 +121,11 @@ def read_messages(path: Path | str, topic: str | None = None):
         for schema, channel, message in reader.iter_messages(
                 topics=[topic] if topic else None, log_time_order=True):
             yield channel.topic, schema.name, message.data, message.log_time
+
+
+def read_metadata(path: Path | str, name: str) -> dict:
+    with open(path, "rb") as f:
+        for record in make_reader(f).iter_metadata():
+            if record.name == name:
+                return dict(record.metadata)
+    raise KeyError(f"{path} has no metadata record {name!r}")

@@ -1,0 +1,106 @@
+"""Offline tools on a run's rollouts.mcap: FPA per rollout second and per template, and replay of the
+recorded rollouts through a classifier node (no forward model runs)."""
+from __future__ import annotations
+
+import json
+from collections import defaultdict
+from pathlib import Path
+
+import numpy as np
+from rclpy.serialization import deserialize_message
+
+from phyre_msgs.msg import RolloutRecord
+from search_node.fpa import fpa
+from search_node.node import ROLLOUT_TOPIC
+from search_node.recording import read_messages
+
+from . import convert
+
+
+def read_records(path: Path | str):
+    path = Path(path)
+    if not path.exists():
+        raise FileNotFoundError(f"no MCAP log at {path}")
+    for _, _, data, _ in read_messages(path, ROLLOUT_TOPIC):
+        yield deserialize_message(data, RolloutRecord)
+
+
+def fpa_table(path: Path | str) -> dict:
+    """Mean FPA (percent) per rollout second, per template and per model over sampled rollouts."""
+    per_second: list[list[float]] = []
+    per_template: dict[str, list[float]] = defaultdict(list)
+    per_model: dict[str, list[float]] = defaultdict(list)
+    count = 0
+    for rec in read_records(path):
+        if rec.gt_frames.count == 0:
+            continue
+        pred = convert.frames_from_msg(rec.predicted)
+        gt = convert.frames_from_msg(rec.gt_frames)
+        scores = 100 * fpa(pred, gt)
+        for t, value in enumerate(scores):
+            while len(per_second) <= t:
+                per_second.append([])
+            per_second[t].append(float(value))
+        per_template[rec.task_id.split(":")[0]].append(float(scores.mean()) if len(scores) else 100.0)
+        per_model[rec.model].append(float(scores.mean()) if len(scores) else 100.0)
+        count += 1
+    if count == 0:
+        raise ValueError(f"{path} holds no rollouts with ground-truth frames")
+    return {"rollouts": count,
+            "per_second": [float(np.mean(v)) for v in per_second],
+            "mean": float(np.mean([x for v in per_second for x in v])) if per_second else 100.0,
+            "per_template": {t: float(np.mean(v)) for t, v in sorted(per_template.items())},
+            "per_model": {m: float(np.mean(v)) for m, v in sorted(per_model.items())}}
+
+
+def plot_fpa(table: dict, png: Path) -> None:
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    fig, ax = plt.subplots(figsize=(5, 3.2))
+    seconds = np.arange(1, len(table["per_second"]) + 1)
+    ax.plot(seconds, table["per_second"], marker="o")
+    ax.set_xlabel("rollout second τ′")
+    ax.set_ylabel("FPA (%)")
+    ax.set_title(f"FPA over {table['rollouts']} rollouts")
+    ax.grid(alpha=0.3)
+    fig.tight_layout()
+    fig.savefig(png, dpi=120)
+    plt.close(fig)
+
+
+def replay_attempts(records, scores: np.ndarray) -> dict[str, list[int]]:
+    """Rank each task's recorded rollouts by the new scores (ties: recorded order) → attempts."""
+    from search_node import agents
+    by_task: dict[str, list[int]] = defaultdict(list)
+    for i, rec in enumerate(records):
+        by_task[rec.task_id].append(i)
+    out = {}
+    for task_id, idx in by_task.items():
+        statuses = np.array([records[i].gt_status for i in idx])
+        order = agents.ranked(scores[idx])
+        out[task_id] = agents.attempts_in_order(statuses, order)
+    return out
+
+
+def replay_report(records, scores, cache, search_config: dict, source: str, classifier: str) -> dict:
+    """The run's report again, from recorded rollouts and new scores; OPTIMAL/RAND from the cache."""
+    from search_node import agents
+    from search_node.evaluate import git_revision, per_template
+    from search_node.metrics import auccess, success_at
+    attempts = replay_attempts(records, scores)
+    k = search_config["k"]
+    optimal = [agents.optimal_attempts(cache.statuses_for(t), k) for t in attempts]
+    rand = [agents.rand_attempts(cache.statuses_for(t)) for t in attempts]
+    lists = list(attempts.values())
+    config = dict(search_config, classifier=classifier, replayed_from=str(source))
+    return {"config": config, "git_revision": git_revision(), "num_tasks": len(lists),
+            "auccess": auccess(lists), "success_at_10": success_at(lists, 10),
+            "optimal_auccess": auccess(optimal), "rand_auccess": auccess(rand),
+            "per_template_auccess": per_template(attempts), "attempts": attempts}
+
+
+def write_json(obj: dict, path: Path) -> Path:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(json.dumps(obj, indent=1))
+    return path
