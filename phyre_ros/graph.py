@@ -60,7 +60,29 @@ class Graph:
         self.launcher.shutdown()
         return False
 
-    def evaluate(self, goal, on_feedback=None, timeout: float = 3600.0):
+    def add_node(self, spec) -> None:
+        """Start one more node while the graph runs (e.g. a second forward model) and wait for it."""
+        self.launcher.start(spec)
+        self.specs = list(self.specs) + [spec]
+        wait_until_ready(self.node, self.launcher, [spec])
+
+    def set_parameter(self, node_name: str, name: str, value: str) -> None:
+        """Set a string parameter of a running node through its set_parameters service."""
+        from rcl_interfaces.msg import Parameter, ParameterType, ParameterValue
+        from rcl_interfaces.srv import SetParameters
+
+        from phyre_ros.ros import wait_for
+        client = self.node.create_client(SetParameters, f"/{node_name}/set_parameters")
+        if not client.wait_for_service(timeout_sec=30):
+            raise RuntimeError(f"{node_name} has no parameter service")
+        value_msg = ParameterValue(type=ParameterType.PARAMETER_STRING, string_value=value)
+        res = wait_for(client.call_async(SetParameters.Request(
+            parameters=[Parameter(name=name, value=value_msg)])), 30)
+        if not res.results[0].successful:
+            raise RuntimeError(f"{node_name} refused {name}={value}: {res.results[0].reason}")
+
+    def send_goal(self, goal, on_feedback=None):
+        """Start an evaluation; returns the goal handle (``result()`` waits for it)."""
         from rclpy.action import ActionClient
 
         from phyre_msgs.action import Evaluate
@@ -73,7 +95,11 @@ class Graph:
             60)
         if not handle.accepted:
             raise RuntimeError("the search node rejected the evaluation (one runs already?)")
-        self.goal_handle = handle
+        return handle
+
+    def evaluate(self, goal, on_feedback=None, timeout: float = 3600.0):
+        from phyre_ros.ros import wait_for
+        handle = self.send_goal(goal, on_feedback)
         result = wait_for(handle.get_result_async(), timeout).result
         if not result.success:
             raise RuntimeError(f"evaluation failed: {result.message}")

@@ -143,7 +143,8 @@ class SearchNode(Node):
 
     def _evaluate(self, goal_handle, goal, result):
         config = SearchConfig(setup=goal.setup, fold=goal.fold,
-                              tasks_per_template=goal.tasks_per_template, k=goal.k, tau=goal.tau,
+                              tasks_per_template=goal.tasks_per_template, tasks=tuple(goal.tasks),
+                              k=goal.k, tau=goal.tau,
                               tau_prime=goal.tau_prime, batch=self.get_parameter("batch").value,
                               fwd=self.get_parameter("forward_model").value,
                               classifier=self.get_parameter("classifier").value,

@@ -29,6 +29,7 @@ class SearchConfig:
     setup: str = "ball_within_template"
     fold: int = 0
     tasks_per_template: int = 2  # 0: every test task
+    tasks: tuple = ()  # an explicit subset of task ids instead of the fold's test tasks
     k: int = 100  # actions ranked per task (the cache's first K)
     tau: int = 3  # context frames (seconds)
     tau_prime: int = 10  # predicted seconds
@@ -67,6 +68,11 @@ class Pipeline(Protocol):
 
 
 def select_tasks(config: SearchConfig, task_ids) -> list[str]:
+    if config.tasks:
+        unknown = sorted(set(config.tasks) - set(task_ids))
+        if unknown:
+            raise ValueError(f"unknown tasks {unknown[:5]}")
+        return list(config.tasks)
     test = get_fold(config.setup, config.fold, task_ids).test
     if config.tasks_per_template <= 0:
         return list(test)
