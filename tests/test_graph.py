@@ -174,3 +174,48 @@ def test_launcher_restarts_a_crashed_node(graph):
     assert not res.success and "empty" in res.message
     assert graph.launcher.restarts["classifier"] == 1
     assert graph.launcher.procs["classifier"].pid != old.pid
+
+
+def test_load_swaps_the_model_in_place(graph):
+    from phyre_msgs.srv import Load, Rollout
+    from phyre_ros import convert
+    from phyre_sim_node.batch import simulate_many
+    task = graph.task_ids[0]
+    actions = np.array([[0.5, 0.9, 0.3]], np.float32)
+    _, frames, _ = simulate_many(task, actions, 2)
+    request = Rollout.Request(task_id=task, actions=actions.ravel().tolist(),
+                              context=convert.frames_to_msg(frames[:, :1]), tau_prime=1)
+    try:
+        assert not _call(graph, Load, "/fwd/load", Load.Request(spec="nonsense")).success
+        assert _call(graph, Load, "/fwd/load", Load.Request(spec="static")).success
+        res = _call(graph, Rollout, "/fwd/rollout", request)
+        assert res.success and res.model == "static"
+        np.testing.assert_array_equal(convert.frames_from_msg(res.predicted)[0], frames[0, 0])
+    finally:
+        assert _call(graph, Load, "/fwd/load", Load.Request(spec="oracle")).success
+    res = _call(graph, Rollout, "/fwd/rollout", request)
+    assert res.model == "oracle"
+    np.testing.assert_array_equal(convert.frames_from_msg(res.predicted)[0], frames[0, 1])
+
+
+def test_play_publishes_viewer_images(graph):
+    from phyre_msgs.srv import Simulate
+    from sensor_msgs.msg import Image
+    got = []
+    done = threading.Event()
+
+    def on_image(msg):
+        got.append(msg)
+        done.set()
+
+    sub = graph.node.create_subscription(Image, "/sim/image", on_image, 20)
+    try:
+        res = _call(graph, Simulate, "/sim/play",
+                    Simulate.Request(task_id=graph.task_ids[0], actions=[0.5, 0.9, 0.3]))
+        assert res.success
+        assert done.wait(30)
+    finally:
+        graph.node.destroy_subscription(sub)
+    image = got[0]
+    assert (image.encoding, image.height, image.width, image.step) == ("rgb8", 256, 256, 768)
+    assert len(image.data) == 256 * 256 * 3
