@@ -8,6 +8,7 @@ such a freeze are copies of the frozen state, so early stopping never changes an
 """
 from __future__ import annotations
 
+import functools
 import math
 import weakref
 from dataclasses import dataclass, field
@@ -30,8 +31,8 @@ from .render import Canvas
 SLEEP_TIME = 0.5  # s, Box2D's time to sleep
 IDLE_SPEED = abs(GRAVITY) * DT  # px/s, Chipmunk's default idle speed for this gravity
 COLLISION_SLOP = 0.05  # px allowed overlap; Box2D's linear slop is 0.03 px
-FREEZE_CHECK_EVERY = 10  # steps between "is everything asleep?" checks
-DAMPING_EVERY = 10  # steps between angular-damping updates (compounded factor)
+DAMPING_EVERY = 10  # steps between angular-damping updates (compounded factor); on the steps
+# in between at phase 0 the loop checks whether everything is asleep
 GOAL_A, GOAL_B = 1, 2  # pymunk collision types of the two goal bodies
 
 
@@ -169,14 +170,12 @@ class World:
                                     + BALL_TOUCH_THRESHOLD)
         else:
             space.on_collision(GOAL_A, GOAL_B, begin=self._begin, separate=self._separate)
-        self._space_ptr = None
 
     def step(self) -> None:
-        if self._space_ptr is None:  # the first step goes through pymunk, which validates bodies
-            self.space.step(DT)
-            self._space_ptr = self.space._space
-        else:
-            chipmunk.cpSpaceStep(self._space_ptr, DT)
+        # The first step goes through pymunk, which validates the bodies; later steps call
+        # Chipmunk directly (this instance attribute shadows the method).
+        self.space.step(DT)
+        self.step = functools.partial(chipmunk.cpSpaceStep, self.space._space, DT)
 
     def _begin(self, arbiter, space, data):
         self.touching += 1
@@ -268,20 +267,23 @@ def run_world(world: World, *, stride: int = DEFAULT_STRIDE, frames: bool = Fals
     frame_list, feature_list = [], []
     streak = 0
     status, last_step = NOT_SOLVED, max_steps - 1
+    record = frames or features
+    holds = world.goal_holds
     for step in range(max_steps):
         world.step()
-        if step % stride == 0:
+        if record and step % stride == 0:
             if frames:
                 frame_list.append(world.render())
             if features:
                 feature_list.append(world.features())
-        streak = streak + 1 if world.goal_holds() else 0
+        streak = streak + 1 if holds() else 0
         if streak >= STEPS_FOR_SOLUTION:
             status, last_step = SOLVED, step
             break
-        if step % DAMPING_EVERY == DAMPING_EVERY - 1:
+        phase = step % DAMPING_EVERY
+        if phase == DAMPING_EVERY - 1:
             world.damp_rotation(DAMPING_EVERY)
-        if early_stop and step % FREEZE_CHECK_EVERY == 0 and world.frozen():
+        elif early_stop and phase == 0 and world.frozen():
             # Nothing moves any more: the goal keeps its current truth value to the end.
             remaining = max_steps - 1 - step
             if streak and streak + remaining >= STEPS_FOR_SOLUTION:
