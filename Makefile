@@ -34,7 +34,11 @@ $(VENV)/.project-stamp: $(VENV)/.deps-stamp pyproject.toml
 	$(BIN)/pip install --disable-pip-version-check --no-deps --no-build-isolation -q -e .
 	touch $@
 
+# The main job: the node graph (oracle forward model + touch classifier) on 2 test tasks per
+# template of ball_within_template fold 0, K = 100, next to RAND and OPTIMAL(K); then the baselines.
 demo: setup
+	$(BIN)/phyre-ros launch --setup ball_within_template --fold 0 --tasks-per-template 2 --k 100 \
+	  --out runs/demo
 	$(BIN)/phyre-ros baselines --setups ball_within_template --folds 0
 
 test: setup
