@@ -37,13 +37,13 @@ class Graph:
     def __enter__(self):
         import rclpy
         from rclpy.executors import MultiThreadedExecutor
-        os.environ["ROS_DOMAIN_ID"] = str(self.domain_id)
+        # The client joins the graph's private domain; discovery stays on this host.
         os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
         self.launcher = Launcher(self.out_dir / "logs", self.domain_id)
         for spec in self.specs:
             self.launcher.start(spec)
         self.context = rclpy.Context()
-        rclpy.init(context=self.context)
+        rclpy.init(context=self.context, domain_id=self.domain_id)
         self.node = rclpy.create_node("phyre_ros_cli", context=self.context)
         self.executor = MultiThreadedExecutor(context=self.context)
         self.executor.add_node(self.node)

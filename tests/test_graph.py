@@ -96,6 +96,12 @@ def test_evaluation_end_to_end_records_every_rollout(graph, tmp_path):
     # FPA of the oracle is exactly 100 %, and replay through a classifier node gives the same AUCCESS.
     from phyre_ros.offline import fpa_table
     assert fpa_table(tmp_path / "run" / "rollouts.mcap")["mean"] == 100.0
+    from phyre_ros.cli import main
+    assert main(["replay", str(tmp_path / "run" / "rollouts.mcap"), "--cache", str(graph.cache_path),
+                 "--out", str(tmp_path / "replay")]) == 0
+    replayed = json.loads((tmp_path / "replay" / "report.json").read_text())
+    assert replayed["auccess"] == report["auccess"]
+    assert replayed["attempts"] == report["attempts"]
 
 
 def test_services_refuse_malformed_requests_and_keep_serving(graph):
