@@ -225,3 +225,15 @@ def test_play_publishes_viewer_images(graph):
     image = got[0]
     assert (image.encoding, image.height, image.width, image.step) == ("rgb8", 256, 256, 768)
     assert len(image.data) == 256 * 256 * 3
+
+
+def test_an_evaluation_can_be_cancelled(graph, tmp_path):
+    from action_msgs.msg import GoalStatus
+    from phyre_ros.ros import wait_for
+    first = threading.Event()
+    handle = graph.send_goal(_goal(graph, tmp_path / "cancel"), lambda fb: first.set())
+    assert first.wait(120)
+    wait_for(handle.cancel_goal_async(), 30)
+    outcome = wait_for(handle.get_result_async(), 120)
+    assert outcome.status == GoalStatus.STATUS_CANCELED
+    assert outcome.result.message == "cancelled"
