@@ -92,6 +92,11 @@ def test_evaluation_end_to_end_records_every_rollout(graph, tmp_path):
         decoded = [m for _, _, _, m in make_reader(f, decoder_factories=[DecoderFactory()])
                    .iter_decoded_messages()]
     assert len(decoded) == len(records) and decoded[0].context.height == 256
+    # rosbags reads the directory as a rosbag2 bag (metadata.yaml + mcap), types from the file.
+    from rosbags.highlevel import AnyReader
+    with AnyReader([tmp_path / "run"]) as bag:
+        msgs = [bag.deserialize(raw, c.msgtype) for c, _, raw in bag.messages()]
+    assert len(msgs) == len(records) and msgs[0].task_id == records[0].task_id
     assert "message_count: %d" % len(records) in (tmp_path / "run" / "metadata.yaml").read_text()
     # FPA of the oracle is exactly 100 %, and replay through a classifier node gives the same AUCCESS.
     from phyre_ros.offline import fpa_table
