@@ -152,7 +152,7 @@ def cmd_baselines(args):
                 write_report(report, Path(args.out) / f"{setup}_{agent}")
             name = f"OPTIMAL({args.optimal_n})" if agent == "optimal" else agent.upper()
             rows.append((setup, name, report))
-    print(f"| setup | agent | AUCCESS | success@10 | folds | test tasks/fold |")
+    print("| setup | agent | AUCCESS | success@10 | folds | test tasks/fold |")
     print("|---|---|---|---|---|---|")
     for setup, name, r in rows:
         print(f"| {setup} | {name} | {100 * r['auccess_mean']:.1f} ± {100 * r['auccess_std']:.1f} "

@@ -7,7 +7,6 @@ from functools import lru_cache
 from pathlib import Path
 
 from .creator import Skip, Task, Template
-from .templates import TEMPLATES
 from .world import initial_overlaps
 
 DATA_DIR = Path(__file__).resolve().parent.parent / "data"

@@ -5,8 +5,8 @@ import pytest
 from classifier_node import make_classifier
 from classifier_node.touch import longest_run, touching
 from fwd_model_node import RolloutBatch, make_model
-from phyre_sim_node.cache import ActionCache, build_cache
-from phyre_sim_node.constants import BLUE, GREEN, PURPLE
+from phyre_sim_node.cache import build_cache
+from phyre_sim_node.constants import GREEN, PURPLE
 from phyre_sim_node.taskset import load_tasks
 from search_node.fpa import fpa
 from phyre_sim_node.batch import simulate_many

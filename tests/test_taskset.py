@@ -1,6 +1,6 @@
 """The shipped task set: 25 templates × 100 tasks that load, render and start without overlaps, and
 that the selection reproduces."""
-import numpy as np
+
 import pytest
 
 from phyre_sim_node.constants import BLUE, GREEN, PURPLE

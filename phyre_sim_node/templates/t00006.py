@@ -22,7 +22,7 @@ def build(C, ball_left, hole_left, shelf_y):
     if not (hole_l < jar.left and jar.right < hole_r):
         raise Skip("the jar does not fit over the hole")
     left = C.add("static bar", hole_left, left=0, top=shelf_y * C.height)
-    right = C.add("static bar", 1 - hole_left - HOLE_WIDTH, right=C.width, top=shelf_y * C.height)
+    C.add("static bar", 1 - hole_left - HOLE_WIDTH, right=C.width, top=shelf_y * C.height)
     ball = C.add("dynamic ball", 0.1, left=ball_left * C.width, bottom=left.top)
     if not (ball.right <= hole_l or ball.left >= hole_r):
         raise Skip("the ball is over the hole")
