@@ -90,14 +90,16 @@ def rank_task(config: SearchConfig, pipeline: Pipeline, task_id: str, actions: n
     """Scores of the K actions (invalid ones get -inf and are never rolled out)."""
     scores = np.full(len(actions), -np.inf)
     valid = np.flatnonzero(statuses != INVALID)
+    # Ground truth of the first few rollouts, for FPA: one extra small simulate call per task.
+    sampled = valid[:config.gt_samples] if record is not None else valid[:0]
+    truth = {}
+    if len(sampled):
+        _, gt = pipeline.simulate(task_id, actions[sampled], config.tau + config.tau_prime)
+        truth = {int(i): gt[j, config.tau:] for j, i in enumerate(sampled)}
     for start in range(0, len(valid), config.batch):
         idx = valid[start:start + config.batch]
         t0 = time.perf_counter()
-        horizon = config.tau + config.tau_prime
-        sampled = start < config.gt_samples
-        # Ground truth for the first few rollouts of a task comes with the same simulate call.
-        _, frames = pipeline.simulate(task_id, actions[idx], horizon if sampled else config.tau)
-        context = frames[:, :config.tau]
+        _, context = pipeline.simulate(task_id, actions[idx], config.tau)
         t1 = time.perf_counter()
         predicted, latents, model, version = pipeline.rollout(task_id, actions[idx], context,
                                                               config.tau_prime)
@@ -110,9 +112,8 @@ def rank_task(config: SearchConfig, pipeline: Pipeline, task_id: str, actions: n
         per_item = {"simulate": 1e3 * (t1 - t0) / len(idx), "rollout": 1e3 * (t2 - t1) / len(idx),
                     "score": 1e3 * (t3 - t2) / len(idx)}
         for j, i in enumerate(idx):
-            gt = frames[j, config.tau:] if sampled and start + j < config.gt_samples else None
             record(Rollout(task_id, actions[i], model, version, context[j], predicted[j],
-                           float(batch_scores[j]), int(statuses[i]), gt, per_item))
+                           float(batch_scores[j]), int(statuses[i]), truth.get(int(i)), per_item))
     return scores
 
 
