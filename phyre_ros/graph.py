@@ -71,13 +71,12 @@ class Graph:
         from rcl_interfaces.msg import Parameter, ParameterType, ParameterValue
         from rcl_interfaces.srv import SetParameters
 
-        from phyre_ros.ros import wait_for
+        from phyre_ros.ros import call
         client = self.node.create_client(SetParameters, f"/{node_name}/set_parameters")
-        if not client.wait_for_service(timeout_sec=30):
-            raise RuntimeError(f"{node_name} has no parameter service")
         value_msg = ParameterValue(type=ParameterType.PARAMETER_STRING, string_value=value)
-        res = wait_for(client.call_async(SetParameters.Request(
-            parameters=[Parameter(name=name, value=value_msg)])), 30)
+        res = call(client, SetParameters.Request(parameters=[Parameter(name=name, value=value_msg)]),
+                   30)
+        self.node.destroy_client(client)
         if not res.results[0].successful:
             raise RuntimeError(f"{node_name} refused {name}={value}: {res.results[0].reason}")
 
@@ -159,7 +158,7 @@ def replay(args) -> dict:
     from . import convert
     from .launch import NodeSpec
     from .offline import read_records, replay_report, write_json
-    from .ros import wait_for
+    from .ros import call
     records = list(read_records(args.log))
     if not records:
         raise ValueError(f"{args.log} holds no rollouts")
@@ -172,7 +171,6 @@ def replay(args) -> dict:
     scores = np.zeros(len(records), np.float32)
     with domain_id() as domain, Graph(out, [spec], domain) as graph:
         client = graph.node.create_client(Score, "/classifier/score")
-        client.wait_for_service(timeout_sec=60)
         batch = search_config.get("batch", 50)
         for start in range(0, len(records), batch):
             chunk = records[start:start + batch]
@@ -180,9 +178,8 @@ def replay(args) -> dict:
                                                convert.frames_from_msg(r.predicted)]) for r in chunk])
             latents = [convert.latents_from_msg(r.latents, r.latent_shape) for r in chunk]
             lat, shape = convert.latents_to_msg(None if latents[0] is None else np.stack(latents))
-            res = wait_for(client.call_async(Score.Request(
-                rollouts=len(chunk), frames=convert.frames_to_msg(frames), latents=lat,
-                latent_shape=shape)), 120)
+            res = call(client, Score.Request(rollouts=len(chunk), frames=convert.frames_to_msg(frames),
+                                             latents=lat, latent_shape=shape), 120)
             if not res.success:
                 raise RuntimeError(f"classifier: {res.message}")
             scores[start:start + len(chunk)] = res.scores

@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import threading
+import time
 
 import rclpy
 from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
@@ -30,3 +31,22 @@ def wait_for(future, timeout: float | None = None):
     if not done.wait(timeout):
         raise TimeoutError("no response in time")
     return future.result()
+
+
+def call(client, request, timeout: float = 60.0, patience: float = 10.0):
+    """Call an idempotent service and wait for its response.
+
+    A request sent right after discovery can be lost while the service's reply path is still being
+    matched (a known DDS race), so a call that stays unanswered for ``patience`` seconds is sent
+    again, until ``timeout`` seconds have passed. Only use it for services whose repeated call
+    gives the same answer (all phyre services do).
+    """
+    deadline = time.monotonic() + timeout
+    while True:
+        remaining = deadline - time.monotonic()
+        if remaining <= 0 or not client.wait_for_service(timeout_sec=remaining):
+            raise TimeoutError(f"service {client.srv_name} did not answer in {timeout:.0f} s")
+        try:
+            return wait_for(client.call_async(request), min(patience, remaining))
+        except TimeoutError:
+            patience *= 2  # a slow batch, perhaps: give the next try longer

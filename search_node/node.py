@@ -26,7 +26,7 @@ from phyre_msgs.action import Evaluate
 from phyre_msgs.msg import RolloutRecord
 from phyre_msgs.srv import Rollout, Score, Simulate
 from phyre_ros import convert
-from phyre_ros.ros import run_node, wait_for
+from phyre_ros.ros import call, run_node
 from phyre_sim_node.cache import SHIPPED_CACHE, ActionCache
 
 from .recording import McapRecorder
@@ -40,36 +40,38 @@ class Cancelled(Exception):
     pass
 
 
+def _flat(actions) -> list[float]:
+    return np.asarray(actions, np.float32).ravel().tolist()
+
+
 class GraphPipeline:
     """The search pipeline over ROS services; one client per (service, node name)."""
 
     def __init__(self, node: "SearchNode"):
         self.node = node
         self._clients: dict[str, object] = {}
+        self.classifier_name = ""  # as the classifier node reports it
 
     def _call(self, srv_type, name: str, request):
         client = self._clients.get(name)
         if client is None:
             client = self._clients[name] = self.node.create_client(
                 srv_type, name, callback_group=self.node.group)
-        timeout = self.node.get_parameter("service_timeout").value
-        if not client.wait_for_service(timeout_sec=timeout):
-            raise RuntimeError(f"service {name} is not available")
-        response = wait_for(client.call_async(request), timeout)
+        response = call(client, request, self.node.get_parameter("service_timeout").value)
         if not response.success:
             raise RuntimeError(f"{name}: {response.message}")
         return response
 
     def simulate(self, task_id, actions, frames):
         name = f"/{self.node.get_parameter('simulator').value}/simulate"
-        req = Simulate.Request(task_id=task_id, actions=np.asarray(actions, np.float32).ravel().tolist(),
-                               frames=frames)
+        req = Simulate.Request(task_id=task_id, actions=_flat(actions), frames=frames)
         res = self._call(Simulate, name, req)
-        return np.array(res.statuses, np.int8), convert.frames_from_msg(res.frames, (len(actions), frames))
+        return (np.array(res.statuses, np.int8),
+                convert.frames_from_msg(res.frames, (len(actions), frames)))
 
     def rollout(self, task_id, actions, context, tau_prime):
         name = f"/{self.node.get_parameter('forward_model').value}/rollout"
-        req = Rollout.Request(task_id=task_id, actions=np.asarray(actions, np.float32).ravel().tolist(),
+        req = Rollout.Request(task_id=task_id, actions=_flat(actions),
                               context=convert.frames_to_msg(context), tau_prime=tau_prime)
         res = self._call(Rollout, name, req)
         predicted = convert.frames_from_msg(res.predicted, (len(actions), tau_prime))
@@ -114,7 +116,8 @@ class SearchNode(Node):
         self.cache = ActionCache.load(self.get_parameter("cache").value)
         self._busy = threading.Lock()
         self.server = ActionServer(self, Evaluate, "~/evaluate", self.execute,
-                                   goal_callback=self.on_goal, cancel_callback=lambda _: CancelResponse.ACCEPT,
+                                   goal_callback=self.on_goal,
+                                   cancel_callback=lambda _: CancelResponse.ACCEPT,
                                    callback_group=self.group)
         self.get_logger().info("search ready")
 
@@ -156,7 +159,7 @@ class SearchNode(Node):
         recorder.add_metadata("search_config", {"json": json.dumps(asdict(config))})
 
         def record(rollout):
-            msg = record_message(rollout, config, getattr(pipeline, "classifier_name", ""))
+            msg = record_message(rollout, config, pipeline.classifier_name)
             recorder.write(ROLLOUT_TOPIC, RECORD_TYPE, serialize_message(msg), time.time_ns())
 
         def progress(done, total, task_id):

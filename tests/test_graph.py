@@ -38,29 +38,11 @@ def _goal(graph, out_dir):
                          k=K, tau=1, tau_prime=6, out_dir=str(out_dir))
 
 
-def _call(graph, srv_type, name, request):
-    from phyre_ros.ros import wait_for
-    client = graph.node.create_client(srv_type, name)
-    assert client.wait_for_service(timeout_sec=30)
-    try:
-        return wait_for(client.call_async(request), 60)
-    finally:
-        graph.node.destroy_client(client)
-
-
-def _call_until_answered(graph, srv_type, name, request, tries=20):
-    """Call until a server answers: a restarted node's old endpoint may linger in discovery."""
-    from phyre_ros.ros import wait_for
+def _call(graph, srv_type, name, request, timeout=60):
+    from phyre_ros.ros import call
     client = graph.node.create_client(srv_type, name)
     try:
-        for _ in range(tries):
-            if not client.wait_for_service(timeout_sec=5):
-                continue
-            try:
-                return wait_for(client.call_async(request), 5)
-            except TimeoutError:
-                continue
-        raise AssertionError(f"{name} never answered")
+        return call(client, request, timeout)
     finally:
         graph.node.destroy_client(client)
 
@@ -181,7 +163,8 @@ def test_launcher_restarts_a_crashed_node(graph):
             break
         restarted.wait(0.1)
     assert restarted.is_set()
-    res = _call_until_answered(graph, Score, "/classifier/score", Score.Request(rollouts=0))
+    # The old endpoint may linger in discovery: the call retries until the new node answers.
+    res = _call(graph, Score, "/classifier/score", Score.Request(rollouts=0))
     assert not res.success and "empty" in res.message
     assert graph.launcher.restarts["classifier"] == 1
     assert graph.launcher.procs["classifier"].pid != old.pid
