@@ -107,30 +107,33 @@ class Launcher:
         with self._lock:
             proc = self.procs.pop(name, None)
         if proc is not None:
-            _terminate(proc, timeout)
+            _signal(proc, signal.SIGINT)
+            _escalate(proc, timeout)
 
     def shutdown(self, timeout: float = 10.0) -> None:
         self._stopping.set()
         with self._lock:
             procs, self.procs = list(self.procs.values()), {}
+        for proc in procs:  # all at once, then wait for each
+            _signal(proc, signal.SIGINT)
         for proc in procs:
-            with contextlib.suppress(ProcessLookupError):
-                os.killpg(proc.pid, signal.SIGINT)
-        for proc in procs:
-            _terminate(proc, timeout)
+            _escalate(proc, timeout)
 
 
-def _terminate(proc: subprocess.Popen, timeout: float) -> None:
-    for sig in (signal.SIGINT, signal.SIGTERM, signal.SIGKILL):
-        if proc.poll() is not None:
-            return
-        with contextlib.suppress(ProcessLookupError):
-            os.killpg(proc.pid, sig)
+def _signal(proc: subprocess.Popen, sig) -> None:
+    with contextlib.suppress(ProcessLookupError):
+        os.killpg(proc.pid, sig)  # the node and any worker processes it started
+
+
+def _escalate(proc: subprocess.Popen, timeout: float) -> None:
+    """After SIGINT: SIGTERM, then SIGKILL, each after ``timeout`` s without exit."""
+    for sig in (signal.SIGTERM, signal.SIGKILL):
         try:
             proc.wait(timeout)
             return
         except subprocess.TimeoutExpired:
-            continue
+            _signal(proc, sig)
+    proc.wait(timeout)
 
 
 def ready_services(spec: NodeSpec) -> list[str]:

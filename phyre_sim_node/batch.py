@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import multiprocessing as mp
+import signal
 
 import numpy as np
 
@@ -39,6 +40,11 @@ def simulate_many(task_id: str, actions: np.ndarray, n_frames: int = 0,
             list(features) if need_features else None)
 
 
+def _ignore_interrupts() -> None:
+    # Ctrl-C reaches the whole process group; the parent decides when its workers stop.
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+
 def make_pool(workers: int | None = None):
     """A process pool safe to create in a threaded (ROS) process: spawned, not forked."""
-    return mp.get_context("spawn").Pool(workers or mp.cpu_count())
+    return mp.get_context("spawn").Pool(workers or mp.cpu_count(), initializer=_ignore_interrupts)
