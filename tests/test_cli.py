@@ -48,6 +48,9 @@ def test_render_png(tmp_path):
     (["eval", "--agent", "rand", "--setup", "ball_within_template", "--folds", "12", "--out",
       "/tmp/x"], "fold"),
     (["cache", "build", "--tasks", "nonsense", "--n-actions", "5"], "matches no task"),
+    (["launch", "--k", "0", "--out", "/tmp/x"], "--k"),
+    (["fpa", "/nonexistent/rollouts.mcap"], "no MCAP log"),
+    (["replay", "/nonexistent/rollouts.mcap", "--out", "/tmp/x"], "no MCAP log"),
 ])
 def test_bad_input_gives_one_line_and_nonzero_exit(args, fragment):
     proc = run(*args, check=False)
