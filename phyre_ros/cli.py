@@ -176,6 +176,7 @@ def cmd_launch(args):
     from .graph import run_launch
     if args.k < 1 or args.tau < 1 or args.tau_prime < 0:
         raise UsageError("--k and --tau must be positive and --tau-prime >= 0")
+    args.task_ids = parse_task_spec(args.tasks, list(_tasks())) if args.tasks else []
     run_launch(args)
 
 
@@ -258,6 +259,7 @@ def build_parser() -> argparse.ArgumentParser:
                    choices=("ball_within_template", "ball_cross_template"))
     s.add_argument("--fold", type=int, default=0)
     s.add_argument("--tasks-per-template", type=int, default=2, help="0: all test tasks")
+    s.add_argument("--tasks", metavar="SPEC", help="an explicit task subset instead, e.g. 00003,00007:012")
     s.add_argument("--k", type=int, default=100, help="actions ranked per task")
     s.add_argument("--fwd", metavar="NAME[:CHECKPOINT]", help="forward model (default: oracle)")
     s.add_argument("--classifier", metavar="NAME[:CHECKPOINT]", help="default: touch")
@@ -294,7 +296,7 @@ def main(argv=None) -> int:
     args = build_parser().parse_args(argv)
     try:
         args.func(args)
-    except (UsageError, ValueError, KeyError, FileNotFoundError) as err:
+    except (UsageError, ValueError, KeyError, FileNotFoundError, RuntimeError, TimeoutError) as err:
         message = err.args[0] if isinstance(err, KeyError) and err.args else err
         print(f"phyre-ros {args.command}: error: {message}", file=sys.stderr)
         return 2

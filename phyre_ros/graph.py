@@ -118,7 +118,8 @@ def run_launch(args) -> dict:
     specs = load_graph_config(args.config or DEFAULT_CONFIG, overrides)
     out = Path(args.out).resolve()
     goal = Evaluate.Goal(setup=args.setup, fold=args.fold, tasks_per_template=args.tasks_per_template,
-                         k=args.k, tau=args.tau, tau_prime=args.tau_prime, out_dir=str(out))
+                         tasks=list(args.task_ids), k=args.k, tau=args.tau,
+                         tau_prime=args.tau_prime, out_dir=str(out))
     with domain_id() as domain:
         start = time.perf_counter()
         with Graph(out, specs, domain) as graph:
@@ -133,7 +134,8 @@ def run_launch(args) -> dict:
             bar.close()
         seconds = time.perf_counter() - start
     report = json.loads(Path(result.report_path).read_text())
-    print(f"{report['num_tasks']} tasks of {args.setup} fold {args.fold}, K={args.k}, "
+    where = "the given tasks" if args.task_ids else f"{args.setup} fold {args.fold}"
+    print(f"{report['num_tasks']} tasks of {where}, K={args.k}, "
           f"tau={args.tau}, tau'={args.tau_prime} ({seconds:.0f} s)")
     print(f"| agent | AUCCESS |\n|---|---|\n"
           f"| {args.fwd or 'oracle'} + {args.classifier or 'touch'} | "

@@ -137,9 +137,10 @@ class SearchNode(Node):
                 result.success, result.message = False, "cancelled"
                 return result
             except (RuntimeError, ValueError, KeyError, TimeoutError, OSError) as err:
-                self.get_logger().error(f"evaluation failed: {err}")
+                message = err.args[0] if isinstance(err, KeyError) and err.args else str(err)
+                self.get_logger().error(f"evaluation failed: {message}")
                 goal_handle.abort()
-                result.success, result.message = False, str(err)
+                result.success, result.message = False, message
                 return result
         goal_handle.succeed()
         return result
