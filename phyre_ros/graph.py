@@ -2,8 +2,12 @@
 from __future__ import annotations
 
 import os
+import threading
 import time
 from pathlib import Path
+
+import rclpy
+from rclpy.executors import MultiThreadedExecutor
 
 from .launch import Launcher, load_graph_config, wait_until_ready
 
@@ -35,25 +39,25 @@ class Graph:
         self.out_dir, self.specs, self.domain_id = Path(out_dir), specs, domain_id
 
     def __enter__(self):
-        import rclpy
-        from rclpy.executors import MultiThreadedExecutor
         # The client joins the graph's private domain; discovery stays on this host.
         os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
         self.launcher = Launcher(self.out_dir / "logs", self.domain_id)
-        for spec in self.specs:
-            self.launcher.start(spec)
         self.context = rclpy.Context()
         rclpy.init(context=self.context, domain_id=self.domain_id)
         self.node = rclpy.create_node("phyre_ros_cli", context=self.context)
         self.executor = MultiThreadedExecutor(context=self.context)
         self.executor.add_node(self.node)
-        self._spin = __import__("threading").Thread(target=self.executor.spin, daemon=True)
-        self._spin.start()
-        wait_until_ready(self.node, self.launcher, self.specs)
+        threading.Thread(target=self.executor.spin, daemon=True).start()
+        try:
+            for spec in self.specs:
+                self.launcher.start(spec)
+            wait_until_ready(self.node, self.launcher, self.specs)
+        except BaseException:
+            self.__exit__()
+            raise
         return self
 
     def __exit__(self, *exc):
-        import rclpy
         self.executor.shutdown()
         self.node.destroy_node()
         rclpy.try_shutdown(context=self.context)
