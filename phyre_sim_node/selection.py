@@ -171,8 +171,9 @@ def _worker(job):
 
 def select_template(template_id: str, workers: int | None = None, progress: bool = True,
                     work_dir: Path = WORK_DIR, out_dir: Path = SELECTION_DIR,
-                    fresh: bool = False) -> Path:
-    """Run or resume selection for one template; writes out_dir/TTTTT.jsonl.gz when done.
+                    fresh: bool = False) -> Path | None:
+    """Run or resume selection for one template; writes out_dir/TTTTT.jsonl.gz when done (None
+    when its candidates ran out before 100 tasks passed).
 
     Candidates already logged (in the in-progress log, or in a finished selection file) are not
     evaluated again unless ``fresh``.
@@ -223,6 +224,11 @@ def select_template(template_id: str, workers: int | None = None, progress: bool
         chosen = diverse_subset(accepted[:DIVERSITY_POOL])
     else:
         chosen = accepted[:TASKS_PER_TEMPLATE]
+    if len(chosen) < TASKS_PER_TEMPLATE:
+        # Not enough candidates passed: keep the log; the template needs more or easier candidates.
+        print(f"{template_id}: only {len(chosen)} of {TASKS_PER_TEMPLATE} tasks passed selection "
+              f"after {len(ordered)} candidates; the log stays in {log_path}")
+        return None
     out_dir.mkdir(parents=True, exist_ok=True)
     chosen_numbers = {s.number for s in chosen}
     with open_gz_write(out) as f:
