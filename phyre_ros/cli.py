@@ -167,7 +167,8 @@ def cmd_select(args):
     for template_id in ids:
         if template_id not in TEMPLATES:
             raise UsageError(f"unknown template {template_id!r}")
-        print(f"{template_id}: {select_template(template_id, workers=args.workers, fresh=args.fresh)}")
+        done = select_template(template_id, workers=args.workers, fresh=args.fresh)
+        print(f"{template_id}: {done or 'incomplete, still in progress'}")
     data = assemble_taskset()
     print(f"task set: {len(data['tasks'])} tasks")
 
