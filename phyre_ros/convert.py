@@ -2,24 +2,43 @@
 from __future__ import annotations
 
 import numpy as np
+import zstandard
 
 from phyre_msgs.msg import Frames, ObjectStates
 
+# Level 1: frames are mostly white, so even the fastest level shrinks them about 400-fold; moving
+# the raw bytes through DDS and rclpy's conversions cost far more than compressing them.
+_COMPRESSOR = zstandard.ZstdCompressor(level=1)
+_DECOMPRESSOR = zstandard.ZstdDecompressor()
+FRAME_ENCODINGS = ("zstd", "raw", "")
 
 
-def frames_to_msg(frames: np.ndarray) -> Frames:
+def frames_to_msg(frames: np.ndarray, encoding: str = "zstd") -> Frames:
     """(…, H, W) uint8 → Frames with count = product of the leading dimensions."""
     frames = np.ascontiguousarray(frames, dtype=np.uint8)
     if frames.ndim < 2:
         raise ValueError("frames need at least 2 dimensions (H, W)")
+    if encoding not in FRAME_ENCODINGS:
+        raise ValueError(f"unknown frame encoding {encoding!r}")
     h, w = frames.shape[-2:]
-    return Frames(count=int(frames.size // max(h * w, 1)), height=h, width=w, data=frames.tobytes())
+    data = _COMPRESSOR.compress(frames.data) if encoding == "zstd" else frames.tobytes()
+    return Frames(count=int(frames.size // max(h * w, 1)), height=h, width=w, encoding=encoding,
+                  data=data)
 
 
 def frames_from_msg(msg: Frames, leading: tuple[int, ...] | None = None) -> np.ndarray:
     """Frames → count×H×W (or leading×H×W when ``leading`` multiplies to count)."""
     expected = msg.count * msg.height * msg.width
-    data = np.frombuffer(bytes(msg.data), dtype=np.uint8)
+    if msg.encoding not in FRAME_ENCODINGS:
+        raise ValueError(f"unknown frame encoding {msg.encoding!r}; expected one of "
+                         f"{', '.join(e for e in FRAME_ENCODINGS if e)}")
+    raw = bytes(msg.data)
+    if msg.encoding == "zstd":
+        try:
+            raw = _DECOMPRESSOR.decompress(raw, max_output_size=expected)
+        except zstandard.ZstdError as err:
+            raise ValueError(f"frames are not valid zstd data: {err}") from None
+    data = np.frombuffer(raw, dtype=np.uint8)
     if data.size != expected:
         raise ValueError(f"frames carry {data.size} bytes, expected {msg.count}×{msg.height}×"
                          f"{msg.width} = {expected}")

@@ -38,3 +38,33 @@ def test_malformed_frames_are_refused():
     from phyre_msgs.msg import Frames
     with pytest.raises(ValueError):
         convert.frames_from_msg(Frames(count=2, height=4, width=4, data=bytes(20)))
+
+
+@pytest.mark.parametrize("encoding", ["zstd", "raw"])
+def test_frames_round_trip_in_each_encoding(encoding):
+    frames = np.zeros((5, 2, 256, 256), np.uint8)
+    frames[:, :, 100:140, 30:90] = 2  # a green block on white, like a scene
+    frames[:, :, :5] = 6
+    msg = convert.frames_to_msg(frames, encoding)
+    back = deserialize_message(serialize_message(msg), type(msg))
+    assert np.array_equal(convert.frames_from_msg(back, (5, 2)), frames)
+    if encoding == "zstd":  # the point of the encoding: scenes travel in a tiny fraction
+        assert len(back.data) < frames.nbytes / 100
+
+
+@pytest.mark.parametrize("kwargs,fragment", [
+    (dict(encoding="png", data=bytes(32)), "unknown frame encoding"),
+    (dict(encoding="zstd", data=b"not zstd at all"), "not valid zstd"),
+    (dict(encoding="", data=bytes(31)), "expected"),
+])
+def test_frames_with_bad_encodings_are_refused(kwargs, fragment):
+    from phyre_msgs.msg import Frames
+    with pytest.raises(ValueError, match=fragment):
+        convert.frames_from_msg(Frames(count=2, height=4, width=4, **kwargs))
+
+
+def test_zstd_frames_that_decompress_to_the_wrong_size_are_refused():
+    from phyre_msgs.msg import Frames
+    wrong = convert.frames_to_msg(np.zeros((3, 4, 4), np.uint8))
+    with pytest.raises(ValueError):
+        convert.frames_from_msg(Frames(count=2, height=4, width=4, encoding="zstd", data=wrong.data))

@@ -1,6 +1,10 @@
 # A batch of frames as PHYRE colour codes (0 white .. 6 black), row 0 = the floor (y up).
-# data holds count x height x width uint8 values in C order.
+# The frames are count x height x width uint8 values in C order, stored in data as `encoding` says:
+#   "zstd": one Zstandard frame of those bytes (the default: frames are mostly white, and a batch
+#           of 650 frames shrinks from 43 MB to about 100 KB in a few milliseconds)
+#   "raw" or "": the bytes themselves
 uint32 count
 uint32 height
 uint32 width
+string encoding
 uint8[] data
