@@ -166,6 +166,8 @@ class SearchParams:
 
     exclude_trivial: bool = False
     diversify: bool = False
+    # PHYRE requires BALL:GOOD_STABLE almost everywhere; False keeps candidates with 3 plain solves.
+    require_stable: bool = True
     max_search: int = 200  # PHYRE's max_search_tasks
     budget: int = 2000  # valid random actions at most per candidate (PHYRE: >= 10,000)
 

@@ -6,10 +6,12 @@ order and stop as soon as the verdict is clear:
 * every solve is re-simulated with the ball moved by ±0.5 px (8 neighbours); it is *stable* when no
   valid neighbour fails (PHYRE's stable mode);
 * GOOD_STABLE once 3 stable solves are found (PHYRE also needs ≥ 3 solutions for a final GOOD flag);
+  templates that do not require stability (PHYRE's 00020 has no flags at all) skip the stability
+  check and accept as GOOD once 3 plain solves are found, so no task is unsolvable;
 * TRIVIAL when the 95 % Wilson interval of the stable-solve rate lies above 10 %; NOT TRIVIAL when it
   lies below (only decided for templates that exclude trivial tasks);
-* REJECTED when no solve at all turned up in the first half of the budget, or fewer than 3 stable
-  solves in the whole budget: 2,000 valid actions (solve rates below about 0.0015 are out of reach,
+* REJECTED when no solve at all turned up in the first half of the budget, or fewer than 3
+  (stable) solves in the whole budget: 2,000 valid actions (solve rates below about 0.0015 are out of reach,
   PHYRE's 10,000 were not), 10,000 for templates whose grid is too small to find 100 such tasks;
 * for templates with the diversity filter, every candidate also sees at least the first 500 pool
   entries, so the diversity filter compares all candidates on the same actions.
@@ -46,6 +48,7 @@ DIVERSITY_PREFIX = 500
 DIVERSITY_POOL = 150
 PROBLEM_SHARE = 0.30
 CHECK_EVERY = 25
+ACCEPTED = ("GOOD_STABLE", "GOOD")
 SELECTION_DIR = DATA_DIR / "selection"
 WORK_DIR = SELECTION_DIR / "in_progress"  # tracked, so a selection resumes in a later session
 
@@ -58,8 +61,9 @@ class CandidateStats:
     solves: int = 0
     stable_solves: int = 0
     pool_seen: int = 0  # pool entries looked at (valid or not)
-    solved_pool_indices: list = field(default_factory=list)  # stable solves only
-    verdict: str = ""  # GOOD_STABLE | TRIVIAL | REJECTED
+    # the solves that count: stable ones, or all when the template does not require stability
+    solved_pool_indices: list = field(default_factory=list)
+    verdict: str = ""  # GOOD_STABLE | GOOD | TRIVIAL | REJECTED
 
 
 def action_pool(template_id: str) -> np.ndarray:
@@ -111,12 +115,14 @@ def evaluate_candidate(template: Template, number: int, params: dict, pool: np.n
         stats.attempts += 1
         if simulate(task, pool[index]).status == SOLVED:
             stats.solves += 1
-            if is_stable(task, pool[index]):
+            if not search.require_stable:
+                stats.solved_pool_indices.append(index)
+            elif is_stable(task, pool[index]):
                 stats.stable_solves += 1
                 stats.solved_pool_indices.append(index)
         if stats.attempts % CHECK_EVERY == 0 or stats.attempts >= search.budget:
             verdict = _verdict(stats, search)
-            if verdict and (verdict != "GOOD_STABLE" or stats.pool_seen >= min_seen):
+            if verdict and (verdict not in ACCEPTED or stats.pool_seen >= min_seen):
                 stats.verdict = verdict
                 return stats
     stats.verdict = _verdict(stats, search) or "REJECTED"
@@ -128,13 +134,14 @@ def _verdict(stats: CandidateStats, search) -> str:
     if search.exclude_trivial and low > TRIVIAL_SHARE:
         return "TRIVIAL"
     trivial_settled = not search.exclude_trivial or high < TRIVIAL_SHARE
-    if stats.stable_solves >= STABLE_NEEDED and trivial_settled:
-        return "GOOD_STABLE"
+    counted = stats.stable_solves if search.require_stable else stats.solves
+    if counted >= STABLE_NEEDED and trivial_settled:
+        return "GOOD_STABLE" if search.require_stable else "GOOD"
     # Half the budget without a single solve: the rate is too low to reach 3 stable solves.
     if stats.attempts >= search.budget // 2 and stats.solves == 0:
         return "REJECTED"
     if stats.attempts >= search.budget:
-        return "TRIVIAL" if stats.stable_solves >= STABLE_NEEDED else "REJECTED"
+        return "TRIVIAL" if counted >= STABLE_NEEDED else "REJECTED"
     return ""
 
 
@@ -197,7 +204,7 @@ def select_template(template_id: str, workers: int | None = None, progress: bool
     max_candidates = max(template.search.max_search, 3 * target) * 3
 
     def accepted_count():
-        return sum(1 for s in done.values() if s.verdict == "GOOD_STABLE")
+        return sum(1 for s in done.values() if s.verdict in ACCEPTED)
 
     todo = ((template_id, n, p) for n, p, _ in buildable_candidates(template, max_candidates)
             if n not in done)
@@ -210,7 +217,7 @@ def select_template(template_id: str, workers: int | None = None, progress: bool
                 done[stats.number] = stats
                 log.write(json.dumps(asdict(stats)) + "\n")
                 log.flush()
-                if stats.verdict == "GOOD_STABLE":
+                if stats.verdict in ACCEPTED:
                     bar.update(1)
                 bar.set_postfix(evaluated=len(done))
                 if accepted_count() >= target:
@@ -218,7 +225,7 @@ def select_template(template_id: str, workers: int | None = None, progress: bool
                     break
     bar.close()
     ordered = [done[n] for n in sorted(done)]
-    accepted = [s for s in ordered if s.verdict == "GOOD_STABLE"]
+    accepted = [s for s in ordered if s.verdict in ACCEPTED]
     # Keep the accepted prefix in candidate order (imap finished candidates in order).
     if template.search.diversify:
         chosen = diverse_subset(accepted[:DIVERSITY_POOL])

@@ -4,7 +4,7 @@ that the selection reproduces."""
 import pytest
 
 from phyre_sim_node.constants import BLUE, GREEN, PURPLE
-from phyre_sim_node.selection import (SELECTION_DIR, action_pool, evaluate_candidate,
+from phyre_sim_node.selection import (ACCEPTED, SELECTION_DIR, action_pool, evaluate_candidate,
                                       read_selection)
 from phyre_sim_node.taskset import build_candidate, load_tasks
 from phyre_sim_node.templates import TEMPLATES
@@ -53,7 +53,7 @@ def test_regenerating_a_sample_reproduces_the_selection():
         if not (SELECTION_DIR / f"{template_id}.jsonl.gz").exists():
             continue
         records = sorted(read_selection(template_id), key=lambda r: r["attempts"])
-        sample = records[:1] + [r for r in records if r["verdict"] != "GOOD_STABLE"][:1]
+        sample = records[:1] + [r for r in records if r["verdict"] not in ACCEPTED][:1]
         pool = action_pool(template_id)
         for rec in sample:
             stats = evaluate_candidate(TEMPLATES[template_id], rec["number"], rec["params"], pool)

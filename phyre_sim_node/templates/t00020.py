@@ -5,7 +5,9 @@ level with the lower end of one of the sloping bars; a gray ball sits right of t
 floor covers only the right side. Deviations: 10 bars 15 % of the height apart do not fit in the scene,
 so their lower ends are spaced 8.5 % apart from 4 % of the height up; the "wall gap" is the channel's
 clearance beyond the ball's diameter; the gray ball (scale .08) is at 30 % height when the hole is in
-the upper half of the scene, else at 90 %.
+the upper half of the scene, else at 90 %. Selection: PHYRE keeps 00020's first 100 candidates with no
+flags at all; in our engine most of them are never solved by 10k random actions, so we keep the first 100
+with 3 solves (stable or not) within PHYRE's 10k-action budget.
 """
 import numpy as np
 
@@ -15,7 +17,7 @@ BALL = 0.08
 BAR_LENGTH = 0.3
 
 
-@template("00020", SearchParams(),
+@template("00020", SearchParams(require_stable=False, budget=10000),
           hole_index=list(range(10)), divider_x=np.linspace(0.5, 0.6, 4),
           angle=np.linspace(10, 45, 5), wall_gap=[0.01, 0.05])
 def build(C, hole_index, divider_x, angle, wall_gap):
