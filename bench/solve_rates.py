@@ -1,6 +1,8 @@
 """Per-template random-action solve rates on our tasks next to PHYRE's (spec §4.3).
 
-Solve rate of a task = SOLVED / valid among the action cache's actions; invalid share = INVALID / all.
+Solve rate of a task = SOLVED / valid among the action cache's actions; invalid share = INVALID / all;
+best-action share = the largest share of a template's tasks that one cached action solves (what the
+diversity filter bounds, and what MEM exploits).
 Prints a Markdown table and writes bench/results/solve_rates.json.
   python bench/solve_rates.py [--cache data/action_cache_1000.npz]
 """
@@ -40,16 +42,18 @@ def main():
         rows[template_id] = {"tasks": len(idx), "median_solve_rate": float(np.median(rate)),
                              "min": float(rate.min()), "max": float(rate.max()),
                              "median_invalid_share": float(np.median(1 - valid / s.shape[1])),
+                             "best_action_share": float((s == 1).mean(axis=0).max()),
                              "phyre_median_solve_rate": PHYRE_MEDIANS[template_id][0],
                              "phyre_median_invalid_share": PHYRE_MEDIANS[template_id][1]}
     print(f"Random-action solve rates over the first {cache.num_actions} cached actions "
           f"(`python bench/solve_rates.py`), {len(cache.task_ids)} tasks:\n")
-    print("| template | ours: median | min | max | PHYRE median | ours: invalid share | PHYRE |")
-    print("|---|---|---|---|---|---|---|")
+    print("| template | ours: median | min | max | PHYRE median | ours: invalid share | PHYRE "
+          "| best-action share |")
+    print("|---|---|---|---|---|---|---|---|")
     for t, r in rows.items():
         print(f"| {t} | {r['median_solve_rate']:.4f} | {r['min']:.4f} | {r['max']:.4f} "
               f"| {r['phyre_median_solve_rate']:.4f} | {r['median_invalid_share']:.2f} "
-              f"| {r['phyre_median_invalid_share']:.2f} |")
+              f"| {r['phyre_median_invalid_share']:.2f} | {r['best_action_share']:.2f} |")
     out = Path(args.out)
     out.parent.mkdir(parents=True, exist_ok=True)
     out.write_text(json.dumps({"cache": args.cache, "actions": cache.num_actions,
