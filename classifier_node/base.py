@@ -10,8 +10,10 @@ class Classifier(Protocol):
     name: str
     version: str
 
-    def score(self, frames: np.ndarray, latents: np.ndarray | None = None) -> np.ndarray:
-        """frames: K×T×H×W uint8 colour codes → K float scores (higher = more likely solved)."""
+    def score(self, frames: np.ndarray, latents: np.ndarray | None = None,
+              actions: np.ndarray | None = None) -> np.ndarray:
+        """frames: K×T×H×W uint8 colour codes (context + rollout), optional K×… latents and K×3
+        actions → K float scores (higher = more likely solved)."""
 
 
 CLASSIFIERS: dict[str, Callable[[str | None], Classifier]] = {}

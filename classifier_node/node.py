@@ -49,12 +49,15 @@ class ClassifierNode(Node):
                 raise ValueError(f"{request.frames.count} frames do not split into {k} rollouts")
             frames = convert.frames_from_msg(request.frames, (k, request.frames.count // k))
             latents = convert.latents_from_msg(request.latents, request.latent_shape)
-        except ValueError as err:
+            actions = convert.actions_from_msg(request.actions) if len(request.actions) else None
+            if actions is not None and len(actions) != k:
+                raise ValueError(f"{len(actions)} actions for {k} rollouts")
+            with self._lock:
+                classifier = self.classifier
+                scores = classifier.score(frames, latents, actions)
+        except (ValueError, RuntimeError) as err:  # RuntimeError: torch refused the input
             response.success, response.message = False, str(err)
             return response
-        with self._lock:
-            classifier = self.classifier
-            scores = classifier.score(frames, latents)
         response.success, response.classifier = True, classifier.name
         response.scores = np.asarray(scores, np.float32).tolist()
         return response

@@ -49,7 +49,7 @@ def longest_run(flags: np.ndarray) -> np.ndarray:
 class TouchClassifier:
     name, version = "touch", f"reach{REACH}-frames{FRAMES_NEEDED}"
 
-    def score(self, frames, latents=None) -> np.ndarray:
+    def score(self, frames, latents=None, actions=None) -> np.ndarray:
         flags = touching(np.asarray(frames))
         run = np.minimum(longest_run(flags), FRAMES_NEEDED) / FRAMES_NEEDED
         return (0.9 * run + 0.1 * flags.mean(axis=1)).astype(np.float32)

@@ -67,7 +67,7 @@ class ForwardModelNode(Node):
             with self._lock:
                 model = self.model
                 result = model.rollout(batch)
-        except (ValueError, KeyError) as err:
+        except (ValueError, KeyError, RuntimeError) as err:  # RuntimeError: torch refused the input
             response.success, response.message = False, str(err)
             return response
         response.success = True

@@ -207,6 +207,43 @@ def cmd_replay(args):
           f"RAND {100 * report['rand_auccess']:.2f}) → {Path(args.out) / 'report.json'}")
 
 
+def _settings(pairs: list[str]) -> dict:
+    """['lr=0.01', 'model_args.widths=[16,32,32]'] → {'lr': 0.01, 'model_args': {'widths': [...]}}."""
+    out: dict = {}
+    for pair in pairs or []:
+        key, sep, raw = pair.partition("=")
+        if not sep:
+            raise UsageError(f"--set wants KEY=VALUE, got {pair!r}")
+        try:
+            value = json.loads(raw)
+        except json.JSONDecodeError:
+            value = raw  # a plain string
+        head, _, rest = key.partition(".")
+        if rest:
+            out.setdefault(head, {})[rest] = value
+        else:
+            out[head] = value
+    return out
+
+
+def cmd_train(args):
+    from fwd_model_node.training import make_config, train
+    overrides = _settings(args.set)
+    if args.steps is not None:
+        overrides["steps"] = args.steps
+    config = make_config(args.model, args.setup, args.fold, args.config, **overrides)
+    path = train(config, args.out, workers=args.workers)
+    print(f"checkpoint: {path}")
+
+
+def cmd_data(args):
+    from fwd_model_node.dataset import DataConfig, build
+    config = DataConfig(setup=args.setup, fold=args.fold, resolution=args.resolution,
+                        train_tasks=args.train_tasks)
+    data = build(config, workers=args.workers)
+    print(f"{len(data.actions)} items ({len(data.items(0))} for training) in {data.root}")
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="phyre-ros", description=__doc__)
     sub = p.add_subparsers(dest="command", required=True)
@@ -283,6 +320,29 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--cache", metavar="FILE")
     s.add_argument("--out", required=True, metavar="DIR")
     s.set_defaults(func=cmd_replay)
+
+    s = sub.add_parser("train", help="train a learned model (checkpoints, resumable)")
+    s.add_argument("model", help="dec, dec_joint, conv3d_pixel, dqn")
+    s.add_argument("--setup", default="ball_within_template",
+                   choices=("ball_within_template", "ball_cross_template"))
+    s.add_argument("--fold", type=int, default=0)
+    s.add_argument("--config", default="cpu", help="preset: cpu (default) or paper")
+    s.add_argument("--steps", type=int, help="override the preset's step count")
+    s.add_argument("--set", action="append", metavar="KEY=VALUE",
+                   help="override a setting, e.g. lr=0.01, model_args.context=3f, "
+                        "data.resolution=32 (repeatable)")
+    s.add_argument("--workers", type=int, default=None, help="for building the training data")
+    s.add_argument("--out", required=True, metavar="DIR")
+    s.set_defaults(func=cmd_train)
+
+    s = sub.add_parser("data", help="build the shared training data of a setup and fold")
+    s.add_argument("--setup", default="ball_within_template",
+                   choices=("ball_within_template", "ball_cross_template"))
+    s.add_argument("--fold", type=int, default=0)
+    s.add_argument("--resolution", type=int, default=64)
+    s.add_argument("--train-tasks", type=int, default=0, help="0: every training task")
+    s.add_argument("--workers", type=int, default=None)
+    s.set_defaults(func=cmd_data)
 
     s = sub.add_parser("select", help="(re)run task selection and rebuild data/tasks.json.gz")
     s.add_argument("--templates", help="comma-separated template ids (default: all)")

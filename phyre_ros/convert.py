@@ -1,6 +1,8 @@
 """numpy ↔ phyre_msgs, in one place. Frames are uint8 colour codes; object states float32 T×N×14."""
 from __future__ import annotations
 
+from array import array
+
 import numpy as np
 import zstandard
 
@@ -79,14 +81,20 @@ def actions_from_msg(values) -> np.ndarray:
     return a
 
 
-def latents_to_msg(latents: np.ndarray | None) -> tuple[list, list]:
+def latents_to_msg(latents: np.ndarray | None) -> tuple[array, list]:
+    """→ (flat float32 values, shape). An ``array('f')`` passes rclpy's type check in one step,
+    where a list of floats is checked value by value."""
     if latents is None:
-        return [], []
-    latents = np.asarray(latents, dtype=np.float32)
-    return latents.ravel().tolist(), list(latents.shape)
+        return array("f"), []
+    latents = np.ascontiguousarray(latents, dtype=np.float32)
+    return array("f", latents.tobytes()), list(latents.shape)
 
 
 def latents_from_msg(values, shape) -> np.ndarray | None:
     if not len(shape):
         return None
-    return np.asarray(values, dtype=np.float32).reshape(tuple(shape))
+    flat = np.frombuffer(values, dtype=np.float32) if isinstance(values, array) else \
+        np.asarray(values, dtype=np.float32)
+    if flat.size != int(np.prod(shape)):
+        raise ValueError(f"{flat.size} latent values do not fill shape {tuple(shape)}")
+    return flat.reshape(tuple(shape))

@@ -184,8 +184,10 @@ def replay(args) -> dict:
                                                convert.frames_from_msg(r.predicted)]) for r in chunk])
             latents = [convert.latents_from_msg(r.latents, r.latent_shape) for r in chunk]
             lat, shape = convert.latents_to_msg(None if latents[0] is None else np.stack(latents))
+            actions = np.stack([np.asarray(r.action, np.float32) for r in chunk])
             res = call(client, Score.Request(rollouts=len(chunk), frames=convert.frames_to_msg(frames),
-                                             latents=lat, latent_shape=shape), 120)
+                                             latents=lat, latent_shape=shape,
+                                             actions=actions.ravel().tolist()), 120)
             if not res.success:
                 raise RuntimeError(f"classifier: {res.message}")
             scores[start:start + len(chunk)] = res.scores

@@ -57,7 +57,7 @@ class SimNode(Node):
         if request.frames > MAX_FRAMES:
             raise ValueError(f"at most {MAX_FRAMES} frames per action (1 fps over 1000 steps)")
         return simulate_many(request.task_id, actions, request.frames, request.need_features,
-                             pool=self.pool)
+                             pool=self.pool, frames_only=request.frames_only)
 
     def on_simulate(self, request, response):
         try:

@@ -64,7 +64,9 @@ class GraphPipeline:
 
     def simulate(self, task_id, actions, frames):
         name = f"/{self.node.get_parameter('simulator').value}/simulate"
-        req = Simulate.Request(task_id=task_id, actions=_flat(actions), frames=frames)
+        # Statuses come from the action cache: the frames are all the search needs.
+        req = Simulate.Request(task_id=task_id, actions=_flat(actions), frames=frames,
+                               frames_only=True)
         res = self._call(Simulate, name, req)
         return (np.array(res.statuses, np.int8),
                 convert.frames_from_msg(res.frames, (len(actions), frames)))
@@ -78,11 +80,11 @@ class GraphPipeline:
         return predicted, convert.latents_from_msg(res.latents, res.latent_shape), res.model, \
             res.model_version
 
-    def score(self, frames, latents):
+    def score(self, frames, latents, actions):
         name = f"/{self.node.get_parameter('classifier').value}/score"
         lat, shape = convert.latents_to_msg(latents)
         req = Score.Request(rollouts=len(frames), frames=convert.frames_to_msg(frames), latents=lat,
-                            latent_shape=shape)
+                            latent_shape=shape, actions=_flat(actions))
         res = self._call(Score, name, req)
         self.classifier_name = res.classifier
         return np.array(res.scores, np.float32)

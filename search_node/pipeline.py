@@ -21,12 +21,12 @@ class InProcessPipeline:
         self.pool = pool
 
     def simulate(self, task_id, actions, frames):
-        statuses, out, _ = simulate_many(task_id, actions, frames, pool=self.pool)
+        statuses, out, _ = simulate_many(task_id, actions, frames, pool=self.pool, frames_only=True)
         return statuses, out
 
     def rollout(self, task_id, actions, context, tau_prime):
         result = self.model.rollout(RolloutBatch(self.tasks[task_id], actions, context, tau_prime))
         return result.frames, result.latents, self.model.name, self.model.version
 
-    def score(self, frames, latents):
-        return self.classifier.score(frames, latents)
+    def score(self, frames, latents, actions):
+        return self.classifier.score(frames, latents, actions)

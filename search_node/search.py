@@ -63,8 +63,10 @@ class Pipeline(Protocol):
                 ) -> tuple[np.ndarray, np.ndarray | None, str, str]:
         """→ (K×τ′×H×W predicted frames, latents or None, model name, model version)."""
 
-    def score(self, frames: np.ndarray, latents: np.ndarray | None) -> np.ndarray:
-        """K×T×H×W frames → K scores."""
+    def score(self, frames: np.ndarray, latents: np.ndarray | None, actions: np.ndarray
+              ) -> np.ndarray:
+        """K×T×H×W frames (context + rollout), the forward model's latents, K×3 actions → K
+        scores."""
 
 
 def select_tasks(config: SearchConfig, task_ids) -> list[str]:
@@ -104,7 +106,8 @@ def rank_task(config: SearchConfig, pipeline: Pipeline, task_id: str, actions: n
         predicted, latents, model, version = pipeline.rollout(task_id, actions[idx], context,
                                                               config.tau_prime)
         t2 = time.perf_counter()
-        batch_scores = pipeline.score(np.concatenate([context, predicted], axis=1), latents)
+        batch_scores = pipeline.score(np.concatenate([context, predicted], axis=1), latents,
+                                      actions[idx])
         t3 = time.perf_counter()
         scores[idx] = batch_scores
         if record is None:

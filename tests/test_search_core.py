@@ -47,6 +47,21 @@ def test_oracle_predicts_the_true_future_and_static_repeats():
         RolloutBatch(task, actions, frames[:1, :3], tau_prime=5)
 
 
+def test_frames_only_runs_give_the_same_frames():
+    from phyre_sim_node.cache import ActionCache
+    cache = ActionCache.load()
+    # A solved and some unsolved actions of an easy task, and an invalid one.
+    task_id = cache.task_ids[0]
+    statuses = cache.statuses_for(task_id)
+    picks = [int(np.flatnonzero(statuses == s)[0]) for s in (1, -1, 0)]
+    actions = cache.actions[picks + list(range(10))]
+    full_status, full, _ = simulate_many(task_id, actions, 4)
+    fast_status, fast, _ = simulate_many(task_id, actions, 4, frames_only=True)
+    np.testing.assert_array_equal(fast, full)
+    assert ((fast_status == 0) == (full_status == 0)).all()
+    assert full_status[0] == 1  # the solved action really is solved when run to the end
+
+
 def test_oracle_touch_search_beats_random_on_a_small_fold(tmp_path):
     cfg = SearchConfig(tasks_per_template=1, k=40, tau=1, tau_prime=14, batch=20, gt_samples=2)
     tasks = load_tasks()

@@ -1,0 +1,29 @@
+"""Learned forward models as graph backends: ``NAME:CHECKPOINT`` loads a checkpoint written by
+``phyre-ros train`` (``training.py``) and serves its rollouts. torch is imported only when one is built.
+"""
+from __future__ import annotations
+
+from .base import RolloutBatch, RolloutResult, register
+
+FORWARD_MODELS = ("dec", "dec_joint")  # trainable models that predict frames
+
+
+class LearnedForwardModel:
+    def __init__(self, name: str, checkpoint: str | None):
+        from .training import load_learner
+        if not checkpoint:
+            raise ValueError(f"{name} needs a checkpoint: {name}:PATH (a file or run directory "
+                             f"written by `phyre-ros train`)")
+        self.learner = load_learner(checkpoint)
+        if self.learner.name != name:
+            raise ValueError(f"{checkpoint} holds a {self.learner.name} model, not {name}")
+        self.name = name
+        self.version = f"{self.learner.version}-step{self.learner.checkpoint['step']}"
+
+    def rollout(self, batch: RolloutBatch) -> RolloutResult:
+        frames, latents = self.learner.rollout(batch.context, batch.tau_prime)
+        return RolloutResult(frames, latents)
+
+
+for _name in FORWARD_MODELS:
+    register(_name)(lambda checkpoint, name=_name: LearnedForwardModel(name, checkpoint))

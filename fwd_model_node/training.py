@@ -1,0 +1,278 @@
+"""Training of every learned model (forward models and classifiers alike), with checkpoints.
+
+A model family provides a *learner* (``Learner`` below): it owns the torch modules, computes the
+training loss on a batch of the shared training data (``dataset.py``), scores validation actions from
+their context frames alone (so validation AUCCESS measures the whole agent), and, once trained,
+serves the graph (``rollout`` for forward models, ``score`` for classifiers).
+
+``train`` runs one configuration: balanced batches drawn from the training items, periodic
+validation AUCCESS on dev tasks, a checkpoint every ``checkpoint_every`` steps, and exact resumption
+after an interrupt (batches and noise depend only on the seed and the step). A run directory holds
+
+* ``checkpoint.pt``: weights, the full config, the git revision and the metrics (what is shipped and
+  what the nodes load, always with ``torch.load(..., weights_only=True)``);
+* ``resume.pt``: the optimiser state (not needed to use the model);
+* ``config.json`` and ``metrics.jsonl``: the same config and every logged metric, for people.
+"""
+from __future__ import annotations
+
+import importlib
+import json
+import math
+import time
+from dataclasses import asdict, dataclass, field, fields, replace
+from pathlib import Path
+from typing import Protocol
+
+import numpy as np
+import torch
+
+from search_node.evaluate import git_revision
+from search_node.fpa import fpa
+from search_node.metrics import NOT_SOLVED, SOLVED, auccess
+
+from .dataset import TRAIN, DataConfig, TrainingData, build
+
+CHECKPOINT_FORMAT = 1
+
+# name → "module:Class"; imported on use, so the node packages import no torch until they need it.
+LEARNERS = {
+    "dec": "fwd_model_node.dec:DecLearner",
+    "dec_joint": "fwd_model_node.dec:DecJointLearner",
+    "conv3d_pixel": "classifier_node.conv3d:Conv3DPixelLearner",
+    "dqn": "classifier_node.dqn:DQNLearner",
+}
+
+
+class Learner(Protocol):
+    name: str
+    kind: str  # "forward" (serves rollout), "classifier" (serves score) or "joint" (both)
+    version: str
+    PRESETS: dict  # preset name → {"train": TrainConfig overrides, "model": model arguments}
+
+    def __init__(self, model_args: dict, data: DataConfig): ...
+
+    def modules(self) -> torch.nn.Module: ...
+
+    def loss(self, batch: dict) -> tuple[torch.Tensor, dict]:
+        """A training batch (see ``batch_tensors``) → (loss, named parts for the log)."""
+
+    # classifiers and joint models
+    def val_scores(self, batch: dict) -> torch.Tensor:
+        """Validation items → scores, from what the agent sees (context frames, actions)."""
+
+    def score(self, frames: np.ndarray, latents=None, actions=None) -> np.ndarray:
+        """K×T×256×256 frames (context + rollout), optional latents and actions → K scores."""
+
+    # forward and joint models
+    def val_rollout(self, batch: dict) -> tuple[torch.Tensor, torch.Tensor]:
+        """Validation items → (predicted, true) future frames at the model's resolution."""
+
+    def rollout(self, context: np.ndarray, tau_prime: int) -> tuple[np.ndarray, np.ndarray | None]:
+        """K×τ×256×256 context frames → (K×τ′×256×256 predicted frames, latents or None)."""
+
+
+@dataclass
+class TrainConfig:
+    model: str
+    setup: str = "ball_within_template"
+    fold: int = 0
+    preset: str = "cpu"
+    steps: int = 2000
+    batch: int = 32
+    optimizer: str = "adam"  # or "sgd" (momentum 0.9)
+    lr: float = 1e-3
+    weight_decay: float = 0.0
+    val_every: int = 250
+    checkpoint_every: int = 100
+    val_batch: int = 100
+    seed: int = 0
+    data: dict = field(default_factory=dict)  # DataConfig fields beyond setup and fold
+    model_args: dict = field(default_factory=dict)
+
+    def data_config(self) -> DataConfig:
+        return DataConfig(setup=self.setup, fold=self.fold, **self.data)
+
+
+def learner_class(name: str):
+    if name not in LEARNERS:
+        raise ValueError(f"unknown model {name!r}; trainable: {', '.join(sorted(LEARNERS))}")
+    module, _, cls = LEARNERS[name].partition(":")
+    return getattr(importlib.import_module(module), cls)
+
+
+def make_config(name: str, setup: str, fold: int, preset: str = "cpu", **overrides) -> TrainConfig:
+    """The preset of ``name`` with ``overrides`` (TrainConfig fields; dicts are merged)."""
+    presets = learner_class(name).PRESETS
+    if preset not in presets:
+        raise ValueError(f"{name} has presets {', '.join(presets)}, not {preset!r}")
+    base = presets[preset]
+    config = TrainConfig(model=name, setup=setup, fold=fold, preset=preset, **base.get("train", {}),
+                         model_args=dict(base.get("model", {})))
+    known = {f.name for f in fields(TrainConfig)}
+    for key, value in overrides.items():
+        if key not in known:
+            raise ValueError(f"unknown training setting {key!r}")
+        if isinstance(value, dict):
+            value = {**getattr(config, key), **value}
+        config = replace(config, **{key: value})
+    return config
+
+
+def batch_tensors(data: TrainingData, items: np.ndarray) -> dict:
+    items = np.sort(items)  # memory-mapped reads in file order
+    return {"frames": torch.from_numpy(np.asarray(data.frames[items])),
+            "states": torch.from_numpy(np.asarray(data.states[items])),
+            "num_objects": torch.from_numpy(data.num_objects[data.job_of_item[items]].astype(np.int64)),
+            "actions": torch.from_numpy(data.actions[items]),
+            "labels": torch.from_numpy(data.labels[items].astype(np.float32))}
+
+
+FPA_ITEMS_PER_TASK = 4
+
+
+@torch.no_grad()
+def validate(learner, data: TrainingData, batch: int = 100) -> dict:
+    """Validation AUCCESS (classifiers) and FPA over the rollout (forward models)."""
+    module = learner.modules()
+    module.eval()
+    metrics = {}
+    if learner.kind in ("classifier", "joint"):
+        metrics["val_auccess"] = validation_auccess(learner, data, batch)
+    if learner.kind in ("forward", "joint"):
+        items = np.concatenate([g[:FPA_ITEMS_PER_TASK] for g in data.val_groups()])
+        per_frame = [fpa(*(t.numpy() for t in learner.val_rollout(batch_tensors(data, chunk))))
+                     for chunk in np.array_split(items, max(1, len(items) // batch))]
+        metrics["val_fpa"] = float(np.concatenate(per_frame).mean()) if per_frame else 0.0
+    module.train()
+    return metrics
+
+
+def validation_auccess(learner, data: TrainingData, batch: int = 100) -> float:
+    """AUCCESS over the validation tasks, ranking each task's valid cached actions by score."""
+    lists = []
+    for group in data.val_groups():
+        scores = torch.cat([learner.val_scores(batch_tensors(data, group[i:i + batch]))
+                            for i in range(0, len(group), batch)]).numpy()
+        order = np.argsort(-scores, kind="stable")
+        attempts = []
+        for i in order[:100]:
+            solved = bool(data.labels[group[i]])
+            attempts.append(SOLVED if solved else NOT_SOLVED)
+            if solved:
+                break
+        lists.append(attempts)
+    return auccess(lists)
+
+
+def _optimizer(config: TrainConfig, params):
+    if config.optimizer == "adam":
+        return torch.optim.Adam(params, lr=config.lr, weight_decay=config.weight_decay)
+    if config.optimizer == "sgd":
+        return torch.optim.SGD(params, lr=config.lr, momentum=0.9, weight_decay=config.weight_decay)
+    raise ValueError(f"unknown optimizer {config.optimizer!r}")
+
+
+def _cosine(config: TrainConfig, step: int) -> float:
+    return 0.5 * (1 + math.cos(math.pi * step / max(config.steps, 1)))
+
+
+def _save(path: Path, payload: dict) -> None:
+    tmp = path.with_suffix(".tmp")
+    torch.save(payload, tmp)
+    tmp.replace(path)  # atomic: a crash never leaves a broken checkpoint
+
+
+def load_checkpoint(path: Path | str) -> dict:
+    path = Path(path)
+    if path.is_dir():
+        path = path / "checkpoint.pt"
+    if not path.exists():
+        raise FileNotFoundError(f"no checkpoint at {path}")
+    payload = torch.load(path, map_location="cpu", weights_only=True)
+    if payload.get("format") != CHECKPOINT_FORMAT:
+        raise ValueError(f"{path} is not a phyre-ros checkpoint (format {payload.get('format')})")
+    return payload
+
+
+def load_learner(path: Path | str):
+    """A trained learner, in eval mode, from a checkpoint file or run directory."""
+    payload = load_checkpoint(path)
+    config = TrainConfig(**payload["config"])
+    learner = learner_class(config.model)(config.model_args, config.data_config())
+    learner.modules().load_state_dict(payload["state_dict"])
+    learner.modules().eval()
+    learner.checkpoint = payload
+    return learner
+
+
+def train(config: TrainConfig, out: Path | str, data_root: Path | None = None,
+          progress: bool = True, workers: int | None = None, stop_at: int | None = None) -> Path:
+    """Train (or resume) ``config`` into ``out``; returns the checkpoint path.
+
+    ``stop_at``: checkpoint and return after that step, to go on later (chunked training)."""
+    from tqdm import tqdm
+
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "config.json").write_text(json.dumps(
+        {"config": asdict(config), "git_revision": git_revision()}, indent=1))
+    data = build(config.data_config(), data_root, workers=workers, progress=progress)
+    torch.manual_seed(config.seed)
+    learner = learner_class(config.model)(config.model_args, config.data_config())
+    module = learner.modules()
+    optimizer = _optimizer(config, module.parameters())
+    schedule = torch.optim.lr_scheduler.LambdaLR(optimizer, lambda s: _cosine(config, s))
+    start, metrics = 0, {}
+    if (out / "resume.pt").exists():
+        state = torch.load(out / "resume.pt", map_location="cpu", weights_only=True)
+        module.load_state_dict(state["state_dict"])
+        optimizer.load_state_dict(state["optimizer"])
+        schedule.load_state_dict(state["schedule"])
+        start, metrics = state["step"], json.loads(state["metrics"])
+    train_items = data.items(TRAIN)
+    log = (out / "metrics.jsonl").open("a")
+
+    def checkpoint(step: int) -> None:
+        payload = {"format": CHECKPOINT_FORMAT, "model": config.model, "config": asdict(config),
+                   "git_revision": git_revision(), "step": step, "metrics": metrics,
+                   "state_dict": module.state_dict()}
+        _save(out / "checkpoint.pt", payload)
+        _save(out / "resume.pt", {"state_dict": module.state_dict(), "step": step,
+                                  "optimizer": optimizer.state_dict(),
+                                  "schedule": schedule.state_dict(),
+                                  "metrics": json.dumps(metrics)})
+
+    bar = tqdm(range(start, config.steps), initial=start, total=config.steps, unit="step",
+               desc=f"train {config.model}", disable=not progress)
+    module.train()
+    began = time.perf_counter()
+    for step in bar:
+        rng = np.random.default_rng([config.seed, step])  # a step's batch depends only on the step
+        torch.manual_seed(config.seed * 1_000_003 + step)
+        batch = batch_tensors(data, rng.choice(train_items, config.batch, replace=False))
+        loss, parts = learner.loss(batch)
+        optimizer.zero_grad()
+        loss.backward()
+        optimizer.step()
+        schedule.step()
+        bar.set_postfix(loss=f"{loss.item():.3f}")
+        done = step + 1
+        if done % config.val_every == 0 or done == config.steps:
+            metrics = {"step": done, "loss": loss.item(), **{k: float(v) for k, v in parts.items()},
+                       "samples_per_s": (done - start) * config.batch /
+                       (time.perf_counter() - began),
+                       **validate(learner, data, config.val_batch)}
+            log.write(json.dumps(metrics) + "\n")
+            log.flush()
+            shown = ", ".join(f"{k} {100 * metrics[k]:.1f}" for k in ("val_auccess", "val_fpa")
+                              if k in metrics)
+            bar.write(f"step {done}: loss {loss.item():.4f}, {shown}")
+        if done % config.checkpoint_every == 0 or done in (config.steps, stop_at):
+            checkpoint(done)
+        if done == stop_at:
+            break
+    log.close()
+    if start >= config.steps and not (out / "checkpoint.pt").exists():
+        checkpoint(start)
+    return out / "checkpoint.pt"

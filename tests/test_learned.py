@@ -1,0 +1,144 @@
+"""The learned models' core: training data, every learner's loss, training with checkpoints and exact
+resumption, and the graph backends that load checkpoints. Tiny data and models keep it fast."""
+import json
+
+import numpy as np
+import pytest
+import torch
+
+from classifier_node import make_classifier
+from fwd_model_node import RolloutBatch, make_model
+from fwd_model_node.dataset import TRAIN, VAL, DataConfig, build
+from fwd_model_node.frames import downsample
+from fwd_model_node.training import (LEARNERS, batch_tensors, learner_class, load_learner,
+                                     make_config, train)
+from phyre_sim_node.batch import padded
+from phyre_sim_node.taskset import load_tasks
+from phyre_sim_node.world import simulate
+
+TINY_DATA = {"train_tasks": 6, "val_tasks": 2, "val_k": 12, "resolution": 32}
+TINY_MODELS = {
+    "dec": {"widths": [8, 16], "decoder_hidden": 8},
+    "dec_joint": {"widths": [8, 16], "decoder_hidden": 8, "head_layers": 2},
+    "conv3d_pixel": {"widths": [8, 16]},
+    "dqn": {"widths": [8, 16]},
+}
+
+
+@pytest.fixture(scope="module")
+def data_root(tmp_path_factory):
+    return tmp_path_factory.mktemp("train_data")
+
+
+@pytest.fixture(scope="module")
+def data(data_root):
+    config = DataConfig(**TINY_DATA)
+    return build(config, data_root / config.name, workers=1, progress=False)
+
+
+def test_training_data_is_balanced_and_matches_the_simulator(data):
+    train_items = data.items(TRAIN)
+    assert data.complete and len(train_items) == 6 * 16
+    assert data.labels[train_items].mean() == 0.5
+    assert len(data.items(VAL)) == 2 * 12 and len(data.val_groups()) == 2
+    tasks = load_tasks()
+    for item in (train_items[0], train_items[-1], data.items(VAL)[3]):
+        run = simulate(tasks[data.item_task(item)], data.actions[item], frames=True, features=True)
+        assert (run.status == 1) == bool(data.labels[item])
+        np.testing.assert_array_equal(data.frames[item], downsample(padded(run.frames, 13), 32))
+        n = run.features.shape[1]
+        np.testing.assert_allclose(data.states[item][:, :n], padded(run.features, 13))
+        assert not data.states[item][:, n:].any()
+
+
+def test_an_interrupted_build_resumes_to_the_same_data(data, data_root):
+    config = DataConfig(**TINY_DATA)
+    root = data_root / config.name
+    done = np.load(root / "done.npy")
+    done[1:4] = False  # as if the build had stopped before these tasks
+    np.save(root / "done.npy", done)
+    frames = np.load(root / "frames.npy", mmap_mode="r+")
+    kept = np.array(frames)
+    frames[data.job_rows(2)] = 0
+    frames.flush()
+    rebuilt = build(config, root, workers=1, progress=False)
+    assert rebuilt.complete
+    np.testing.assert_array_equal(np.asarray(rebuilt.frames), kept)
+
+
+@pytest.mark.parametrize("name", sorted(LEARNERS))
+def test_every_learner_trains_on_a_batch(name, data):
+    torch.manual_seed(0)
+    learner = learner_class(name)(TINY_MODELS[name], data.config)
+    batch = batch_tensors(data, data.items(TRAIN)[:8])
+    loss, parts = learner.loss(batch)
+    assert torch.isfinite(loss) and loss.item() > 0
+    loss.backward()
+    grads = [p.grad for p in learner.modules().parameters() if p.grad is not None]
+    assert grads and any(g.abs().sum() > 0 for g in grads)
+    learner.modules().eval()
+    with torch.no_grad():
+        if learner.kind in ("classifier", "joint"):
+            scores = learner.val_scores(batch)
+            assert scores.shape == (8,) and ((scores >= 0) & (scores <= 1)).all()
+        if learner.kind in ("forward", "joint"):
+            predicted, truth = learner.val_rollout(batch)
+            assert predicted.shape == truth.shape and predicted.dtype == torch.uint8
+
+
+def _config(name, steps, **kw):
+    return make_config(name, "ball_within_template", 0, steps=steps, batch=8, val_every=4,
+                       checkpoint_every=4, data=TINY_DATA, model_args=TINY_MODELS[name], **kw)
+
+
+def test_training_writes_checkpoints_and_resumes_exactly(tmp_path, data, data_root):
+    straight = train(_config("dqn", 8), tmp_path / "straight", data_root / data.config.name,
+                     progress=False, workers=1)
+    train(_config("dqn", 8), tmp_path / "resumed", data_root / data.config.name, progress=False,
+          workers=1, stop_at=3)  # as if interrupted after step 3
+    resumed = train(_config("dqn", 8), tmp_path / "resumed", data_root / data.config.name,
+                    progress=False, workers=1)
+    a = torch.load(straight, weights_only=True)
+    b = torch.load(resumed, weights_only=True)
+    assert a["step"] == b["step"] == 8
+    for key in a["state_dict"]:
+        torch.testing.assert_close(a["state_dict"][key], b["state_dict"][key], msg=key)
+    assert "val_auccess" in a["metrics"] and a["git_revision"]
+    config = json.loads((tmp_path / "straight" / "config.json").read_text())
+    assert config["config"]["model"] == "dqn" and "git_revision" in config
+    assert len((tmp_path / "straight" / "metrics.jsonl").read_text().splitlines()) == 2
+    assert (tmp_path / "straight" / "checkpoint.pt").stat().st_size < 5e6
+
+
+@pytest.fixture(scope="module")
+def joint_checkpoint(tmp_path_factory, data, data_root):
+    out = tmp_path_factory.mktemp("joint")
+    return train(_config("dec_joint", 2), out, data_root / data.config.name, progress=False,
+                 workers=1)
+
+
+def test_a_joint_checkpoint_serves_rollouts_and_scores(joint_checkpoint):
+    tasks = load_tasks()
+    task = tasks[sorted(tasks)[0]]
+    actions = np.array([[0.5, 0.9, 0.3], [0.2, 0.8, 0.6]], np.float32)
+    context = np.stack([simulate(task, a, frames=True).frames[:1] for a in actions])
+    model = make_model(f"dec_joint:{joint_checkpoint}")
+    result = model.rollout(RolloutBatch(task, actions, context, tau_prime=4))
+    assert result.frames.shape == (2, 4, 256, 256) and result.frames.dtype == np.uint8
+    assert result.latents.shape[:2] == (2, 3 + 4)
+    classifier = make_classifier(f"conv3d_latent:{joint_checkpoint}")
+    clip = np.concatenate([context, result.frames], axis=1)
+    with_latents = classifier.score(clip, result.latents)
+    assert with_latents.shape == (2,) and np.isfinite(with_latents).all()
+    # Scoring is deterministic in eval mode and equals the learner's own scores.
+    np.testing.assert_allclose(load_learner(joint_checkpoint).score(clip, result.latents),
+                               with_latents, rtol=1e-5)
+
+
+def test_checkpoints_of_the_wrong_family_or_missing_are_refused(joint_checkpoint, tmp_path):
+    with pytest.raises(ValueError, match="holds a dec_joint model"):
+        make_classifier(f"dqn:{joint_checkpoint}")
+    with pytest.raises(ValueError, match="needs a checkpoint"):
+        make_model("dec_joint")
+    with pytest.raises(FileNotFoundError):
+        make_model(f"dec:{tmp_path / 'nothing.pt'}")
