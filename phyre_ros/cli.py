@@ -7,6 +7,9 @@ import sys
 from pathlib import Path
 
 
+PAPER_TAU_PRIMES = [0, 1, 2, 3, 5, 7, 10]
+
+
 class UsageError(Exception):
     """Bad input from the user: printed as one line, exit code 2."""
 
@@ -175,7 +178,12 @@ def cmd_select(args):
 
 def cmd_launch(args):
     from .graph import run_launch
-    if args.k < 1 or args.tau < 1 or args.tau_prime < 0:
+    try:
+        args.tau_primes = PAPER_TAU_PRIMES if args.tau_prime == "sweep" else \
+            [int(v) for v in args.tau_prime.split(",")]
+    except ValueError:
+        raise UsageError("--tau-prime takes N, a list N,M,… or 'sweep'") from None
+    if args.k < 1 or args.tau < 1 or min(args.tau_primes) < 0:
         raise UsageError("--k and --tau must be positive and --tau-prime >= 0")
     args.task_ids = parse_task_spec(args.tasks, list(_tasks())) if args.tasks else []
     run_launch(args)
@@ -302,7 +310,9 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--fwd", metavar="NAME[:CHECKPOINT]", help="forward model (default: oracle)")
     s.add_argument("--classifier", metavar="NAME[:CHECKPOINT]", help="default: touch")
     s.add_argument("--tau", type=int, default=3, help="context frames (s)")
-    s.add_argument("--tau-prime", type=int, default=10, help="predicted seconds")
+    s.add_argument("--tau-prime", default="10",
+                   help="predicted seconds: N, a list N,M,… or 'sweep' (0,1,2,3,5,7,10), one "
+                        "evaluation each in DIR/tau_prime_N/")
     s.add_argument("--config", metavar="YAML", help="graph config (default: configs/graph.yaml)")
     s.add_argument("--cache", metavar="FILE", help="action cache for the search node")
     s.add_argument("--out", required=True, metavar="DIR")

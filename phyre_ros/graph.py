@@ -110,6 +110,8 @@ class Graph:
 
 
 def run_launch(args) -> dict:
+    """One evaluation, or one per τ′ of ``args.tau_primes`` (a sweep: DIR/tau_prime_N/ each), through
+    one running graph. Returns the (last) report."""
     import json
 
     from domain_coordinator import domain_id
@@ -121,32 +123,46 @@ def run_launch(args) -> dict:
         overrides.setdefault("search", {})["cache"] = str(Path(args.cache).resolve())
     specs = load_graph_config(args.config or DEFAULT_CONFIG, overrides)
     out = Path(args.out).resolve()
-    goal = Evaluate.Goal(setup=args.setup, fold=args.fold, tasks_per_template=args.tasks_per_template,
-                         tasks=list(args.task_ids), k=args.k, tau=args.tau,
-                         tau_prime=args.tau_prime, out_dir=str(out))
+    sweep = len(args.tau_primes) > 1
+    rows = []
     with domain_id() as domain:
         start = time.perf_counter()
         with Graph(out, specs, domain) as graph:
-            bar = tqdm(desc="evaluate", unit="task")
+            for tau_prime in args.tau_primes:
+                run_dir = out / f"tau_prime_{tau_prime}" if sweep else out
+                goal = Evaluate.Goal(setup=args.setup, fold=args.fold,
+                                     tasks_per_template=args.tasks_per_template,
+                                     tasks=list(args.task_ids), k=args.k, tau=args.tau,
+                                     tau_prime=tau_prime, out_dir=str(run_dir))
+                bar = tqdm(desc=f"evaluate tau'={tau_prime}", unit="task")
 
-            def feedback(fb):
-                bar.total = fb.tasks_total
-                bar.n = fb.tasks_done
-                bar.set_postfix(task=fb.last_task, fwd=fb.forward_model)
-                bar.refresh()
-            result = graph.evaluate(goal, feedback)
-            bar.close()
+                def feedback(fb, bar=bar):
+                    bar.total = fb.tasks_total
+                    bar.n = fb.tasks_done
+                    bar.set_postfix(task=fb.last_task, fwd=fb.forward_model)
+                    bar.refresh()
+                result = graph.evaluate(goal, feedback)
+                bar.close()
+                rows.append((tau_prime, result))
         seconds = time.perf_counter() - start
-    report = json.loads(Path(result.report_path).read_text())
+    report = json.loads(Path(rows[-1][1].report_path).read_text())
     where = "the given tasks" if args.task_ids else f"{args.setup} fold {args.fold}"
-    print(f"{report['num_tasks']} tasks of {where}, K={args.k}, "
-          f"tau={args.tau}, tau'={args.tau_prime} ({seconds:.0f} s)")
-    print(f"| agent | AUCCESS |\n|---|---|\n"
-          f"| {args.fwd or 'oracle'} + {args.classifier or 'touch'} | "
-          f"{100 * result.auccess:.1f} |\n| OPTIMAL({args.k}) | {100 * result.optimal_auccess:.1f} |\n"
-          f"| RAND | {100 * result.rand_auccess:.1f} |")
-    print(f"report: {result.report_path}\nrollouts: {result.mcap_path} "
-          f"(look at it with `phyre-ros fpa {result.mcap_path}`, the `mcap` CLI, or Foxglove)")
+    agent = f"{args.fwd or 'oracle'} + {args.classifier or 'touch'}"
+    print(f"{report['num_tasks']} tasks of {where}, K={args.k}, tau={args.tau} ({seconds:.0f} s)")
+    print(f"| tau' | {agent} AUCCESS | OPTIMAL({args.k}) | RAND |\n|---|---|---|---|")
+    for tau_prime, result in rows:
+        print(f"| {tau_prime} | {100 * result.auccess:.1f} | {100 * result.optimal_auccess:.1f} "
+              f"| {100 * result.rand_auccess:.1f} |")
+    if sweep:
+        (out / "sweep.json").write_text(json.dumps(
+            {"agent": agent, "setup": args.setup, "fold": args.fold, "k": args.k, "tau": args.tau,
+             "runs": [{"tau_prime": t, "auccess": r.auccess, "optimal_auccess": r.optimal_auccess,
+                       "rand_auccess": r.rand_auccess, "report": r.report_path, "mcap": r.mcap_path}
+                      for t, r in rows]}, indent=1))
+        print(f"sweep: {out / 'sweep.json'}")
+    last = rows[-1][1]
+    print(f"report: {last.report_path}\nrollouts: {last.mcap_path} "
+          f"(look at it with `phyre-ros fpa {last.mcap_path}`, the `mcap` CLI, or Foxglove)")
     return report
 
 

@@ -6,7 +6,8 @@ Action
 Parameters
   simulator, forward_model, classifier (str): the nodes to call. ``forward_model`` may change while an
     evaluation runs: every batch goes, whole, to the node named at its start.
-  cache (str), batch (int), gt_samples (int), service_timeout (float, s)
+  cache (str), batch (int), gt_samples (int), service_timeout (float, s),
+  record_latents (bool): also record each rollout's latents (needed to replay latent classifiers)
 """
 from __future__ import annotations
 
@@ -101,6 +102,8 @@ def record_message(rollout, config: SearchConfig, classifier: str) -> RolloutRec
                         rollout_ms=rollout.timings_ms["rollout"], score_ms=rollout.timings_ms["score"])
     if rollout.gt_frames is not None:
         msg.gt_frames = convert.frames_to_msg(rollout.gt_frames)
+    if rollout.latents is not None:
+        msg.latents, msg.latent_shape = convert.latents_to_msg(rollout.latents)
     return msg
 
 
@@ -113,6 +116,7 @@ class SearchNode(Node):
         self.declare_parameter("cache", str(SHIPPED_CACHE))
         self.declare_parameter("batch", 50)
         self.declare_parameter("gt_samples", 4)
+        self.declare_parameter("record_latents", False)
         self.declare_parameter("service_timeout", 60.0)
         self.group = ReentrantCallbackGroup()
         self.cache = ActionCache.load(self.get_parameter("cache").value)
@@ -154,7 +158,8 @@ class SearchNode(Node):
                               tau_prime=goal.tau_prime, batch=self.get_parameter("batch").value,
                               fwd=self.get_parameter("forward_model").value,
                               classifier=self.get_parameter("classifier").value,
-                              gt_samples=self.get_parameter("gt_samples").value)
+                              gt_samples=self.get_parameter("gt_samples").value,
+                              record_latents=self.get_parameter("record_latents").value)
         out = Path(goal.out_dir)
         out.mkdir(parents=True, exist_ok=True)
         pipeline = GraphPipeline(self)

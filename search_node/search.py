@@ -37,6 +37,7 @@ class SearchConfig:
     fwd: str = "oracle"
     classifier: str = "touch"
     gt_samples: int = 4  # rollouts per task whose ground-truth frames are recorded (for FPA)
+    record_latents: bool = False  # also record the forward model's latents (large for pixel models)
 
 
 @dataclass
@@ -53,6 +54,7 @@ class Rollout:
     gt_status: int  # from the cache
     gt_frames: np.ndarray | None  # τ′×H×W when sampled
     timings_ms: dict
+    latents: np.ndarray | None = None  # the forward model's, when config.record_latents
 
 
 class Pipeline(Protocol):
@@ -115,8 +117,10 @@ def rank_task(config: SearchConfig, pipeline: Pipeline, task_id: str, actions: n
         per_item = {"simulate": 1e3 * (t1 - t0) / len(idx), "rollout": 1e3 * (t2 - t1) / len(idx),
                     "score": 1e3 * (t3 - t2) / len(idx)}
         for j, i in enumerate(idx):
+            kept = latents[j] if config.record_latents and latents is not None else None
             record(Rollout(task_id, actions[i], model, version, context[j], predicted[j],
-                           float(batch_scores[j]), int(statuses[i]), truth.get(int(i)), per_item))
+                           float(batch_scores[j]), int(statuses[i]), truth.get(int(i)), per_item,
+                           kept))
     return scores
 
 

@@ -13,3 +13,29 @@ def build_task(build, task_id="test:000") -> Task:
 @pytest.fixture
 def make_task():
     return build_task
+
+
+# Tiny training data and a tiny Dec[Joint] checkpoint, shared by the learned-model tests.
+TINY_DATA = {"train_tasks": 6, "val_tasks": 2, "val_k": 12, "resolution": 32}
+TINY_JOINT = {"widths": [8, 16], "decoder_hidden": 8, "head_layers": 2}
+
+
+@pytest.fixture(scope="session")
+def tiny_data_root(tmp_path_factory):
+    return tmp_path_factory.mktemp("train_data")
+
+
+@pytest.fixture(scope="session")
+def tiny_data(tiny_data_root):
+    from fwd_model_node.dataset import DataConfig, build
+    config = DataConfig(**TINY_DATA)
+    return build(config, tiny_data_root / config.name, workers=1, progress=False)
+
+
+@pytest.fixture(scope="session")
+def joint_checkpoint(tmp_path_factory, tiny_data, tiny_data_root):
+    from fwd_model_node.training import make_config, train
+    config = make_config("dec_joint", "ball_within_template", 0, steps=2, batch=8, val_every=2,
+                         checkpoint_every=2, data=TINY_DATA, model_args=TINY_JOINT)
+    return train(config, tmp_path_factory.mktemp("joint"), tiny_data_root / tiny_data.config.name,
+                 progress=False, workers=1)

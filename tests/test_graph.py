@@ -225,3 +225,35 @@ def test_an_evaluation_can_be_cancelled(graph, tmp_path):
     outcome = wait_for(handle.get_result_async(), 120)
     assert outcome.status == GoalStatus.STATUS_CANCELED
     assert outcome.result.message == "cancelled"
+
+
+def test_learned_checkpoints_serve_the_graph_like_in_process(graph, tmp_path, joint_checkpoint):
+    from phyre_sim_node.cache import ActionCache
+    from search_node.pipeline import InProcessPipeline
+    from search_node.search import run_search
+    graph.add_node(NodeSpec("fwd_joint", "fwd", {"model": "dec_joint", "tau": 1,
+                                                 "checkpoint": str(joint_checkpoint)}))
+    graph.add_node(NodeSpec("cls_joint", "classifier", {"classifier": "conv3d_latent",
+                                                        "checkpoint": str(joint_checkpoint)}))
+    from phyre_msgs.action import Evaluate
+    tasks = graph.task_ids[:2]
+    goal = Evaluate.Goal(setup="ball_within_template", fold=0, tasks=tasks, k=K, tau=1,
+                         tau_prime=4, out_dir=str(tmp_path / "learned"))
+    try:
+        graph.set_parameter("search", "forward_model", "fwd_joint")
+        graph.set_parameter("search", "classifier", "cls_joint")
+        result = graph.evaluate(goal, timeout=600)
+    finally:
+        graph.set_parameter("search", "forward_model", "fwd")
+        graph.set_parameter("search", "classifier", "classifier")
+        graph.launcher.stop("fwd_joint")
+        graph.launcher.stop("cls_joint")
+    records = _records(tmp_path / "learned" / "rollouts.mcap")
+    assert {r.model for r in records} == {"dec_joint"} and {r.classifier for r in records} == {
+        "conv3d_latent"}
+    config = SearchConfig(tasks=tuple(tasks), k=K, tau=1, tau_prime=4, batch=8)
+    local = run_search(config, ActionCache.load(graph.cache_path), InProcessPipeline(
+        f"dec_joint:{joint_checkpoint}", f"conv3d_latent:{joint_checkpoint}"), task_ids=tasks)
+    assert result.auccess == pytest.approx(local["auccess"], abs=1e-12)
+    scores = {(r.task_id, tuple(np.round(r.action, 6))): r.score for r in records}
+    assert len(scores) == len(records) and len(set(scores.values())) > 1  # real, varied scores

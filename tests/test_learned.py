@@ -16,24 +16,24 @@ from phyre_sim_node.batch import padded
 from phyre_sim_node.taskset import load_tasks
 from phyre_sim_node.world import simulate
 
-TINY_DATA = {"train_tasks": 6, "val_tasks": 2, "val_k": 12, "resolution": 32}
+from .conftest import TINY_DATA, TINY_JOINT
+
 TINY_MODELS = {
     "dec": {"widths": [8, 16], "decoder_hidden": 8},
-    "dec_joint": {"widths": [8, 16], "decoder_hidden": 8, "head_layers": 2},
+    "dec_joint": TINY_JOINT,
     "conv3d_pixel": {"widths": [8, 16]},
     "dqn": {"widths": [8, 16]},
 }
 
 
-@pytest.fixture(scope="module")
-def data_root(tmp_path_factory):
-    return tmp_path_factory.mktemp("train_data")
+@pytest.fixture
+def data(tiny_data):
+    return tiny_data
 
 
-@pytest.fixture(scope="module")
-def data(data_root):
-    config = DataConfig(**TINY_DATA)
-    return build(config, data_root / config.name, workers=1, progress=False)
+@pytest.fixture
+def data_root(tiny_data_root):
+    return tiny_data_root
 
 
 def test_training_data_is_balanced_and_matches_the_simulator(data):
@@ -108,13 +108,6 @@ def test_training_writes_checkpoints_and_resumes_exactly(tmp_path, data, data_ro
     assert config["config"]["model"] == "dqn" and "git_revision" in config
     assert len((tmp_path / "straight" / "metrics.jsonl").read_text().splitlines()) == 2
     assert (tmp_path / "straight" / "checkpoint.pt").stat().st_size < 5e6
-
-
-@pytest.fixture(scope="module")
-def joint_checkpoint(tmp_path_factory, data, data_root):
-    out = tmp_path_factory.mktemp("joint")
-    return train(_config("dec_joint", 2), out, data_root / data.config.name, progress=False,
-                 workers=1)
 
 
 def test_a_joint_checkpoint_serves_rollouts_and_scores(joint_checkpoint):
