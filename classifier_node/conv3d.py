@@ -22,6 +22,7 @@ from fwd_model_node.encoder import EncoderConfig, FrameEncoder
 from fwd_model_node.frames import HISTORY, downsample, history_and_future, one_hot
 
 TAU_PRIMES = (0, 1, 2, 3, 5, 7, 10)  # the seed paper's sweep
+VAL_TAU_PRIME = 10  # what models trained on the whole sweep are validated at
 
 
 class Conv3DHead(nn.Module):
@@ -107,7 +108,7 @@ class Conv3DPixelLearner:
         return loss, {"ce": loss.item(), "tau_prime": tau_prime}
 
     def val_scores(self, batch):
-        tau_prime = 10 if self.args["tau_prime"] < 0 else self.args["tau_prime"]
+        tau_prime = VAL_TAU_PRIME if self.args["tau_prime"] < 0 else self.args["tau_prime"]
         return torch.sigmoid(self.net(self._clip(batch["frames"], tau_prime)))
 
     @torch.no_grad()

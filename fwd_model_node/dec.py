@@ -23,7 +23,7 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
-from classifier_node.conv3d import Conv3DHead, classifier_clip
+from classifier_node.conv3d import VAL_TAU_PRIME, Conv3DHead, classifier_clip, rollout_length
 from phyre_sim_node.constants import NUM_COLORS
 
 from .encoder import EncoderConfig, FrameEncoder
@@ -169,12 +169,15 @@ class DecLearner:
 class DecJointLearner(DecLearner):
     """Dec[Joint]: Dec and the Conv3D-Latent classifier trained together (seed paper §4.3): the
     classifier's cross-entropy on [history, rollout] features plus the pixel loss on the first
-    ``pixel_steps`` rolled-out steps, with equal weights."""
+    ``pixel_steps`` rolled-out steps, with equal weights.
+
+    The paper trains one model per τ′; ``tau_prime: -1`` instead draws τ′ from the paper's sweep for
+    every batch, so one model serves the whole sweep (the CPU preset, to fit 2 cores)."""
 
     name, kind = "dec_joint", "joint"
     PRESETS = {
         "cpu": {"train": {"steps": 3000, "batch": 16, "lr": 1e-3},
-                "model": {"context": "1f", "tau_prime": 10, "pixel_steps": 5, "widths": [32, 64, 64],
+                "model": {"context": "1f", "tau_prime": -1, "pixel_steps": 5, "widths": [32, 64, 64],
                           "blocks": 1, "decoder_hidden": 64, "head_layers": 4}},
         "paper": {"train": {"steps": 150_000, "batch": 64, "optimizer": "sgd", "lr": 0.0125,
                             "data": {"resolution": 256, "positives": 100, "negatives": 100}},
@@ -190,10 +193,20 @@ class DecJointLearner(DecLearner):
         self.net = Dec(_dec_config(self.args))
         self.head = Conv3DHead(self.net.config.encoder.channels, self.args["head_layers"])
         self._modules = nn.ModuleDict({"dec": self.net, "cls": self.head})
-        self.version = f"{self.context}-tau{self.args['tau_prime']}-r{data.resolution}"
+        tau = 'sweep' if self.args['tau_prime'] < 0 else self.args['tau_prime']
+        self.version = f"{self.context}-tau{tau}-r{data.resolution}"
 
     def modules(self):
         return self._modules
+
+    @property
+    def _val_tau_prime(self) -> int:
+        return VAL_TAU_PRIME if self.args["tau_prime"] < 0 else self.args["tau_prime"]
+
+    def val_rollout(self, batch):
+        history, future = history_and_future(batch["frames"], self.context, self._val_tau_prime)
+        rolled = self.net.roll(self.net.encode(history), future.shape[1])
+        return self.net.decode(rolled).argmax(dim=2).to(torch.uint8), future
 
     def _features(self, frames, tau_prime):
         history, future = history_and_future(frames, self.context, tau_prime)
@@ -202,7 +215,7 @@ class DecJointLearner(DecLearner):
         return features, rolled, future
 
     def loss(self, batch):
-        tau_prime = self.args["tau_prime"]
+        tau_prime = rollout_length(self.args["tau_prime"])
         features, rolled, future = self._features(batch["frames"], tau_prime)
         logits = self.head(torch.cat([features, rolled], 1))
         ce = F.binary_cross_entropy_with_logits(logits, batch["labels"])
@@ -212,7 +225,7 @@ class DecJointLearner(DecLearner):
         return ce + pix, {"ce": ce.item(), "pix": pix.item()}
 
     def val_scores(self, batch):
-        features, rolled, _ = self._features(batch["frames"], self.args["tau_prime"])
+        features, rolled, _ = self._features(batch["frames"], self._val_tau_prime)
         return torch.sigmoid(self.head(torch.cat([features, rolled], 1)))
 
     @torch.no_grad()

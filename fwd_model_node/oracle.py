@@ -6,6 +6,7 @@ from __future__ import annotations
 import numpy as np
 
 from phyre_sim_node.batch import padded
+from phyre_sim_node.constants import DEFAULT_STRIDE
 from phyre_sim_node.world import simulate
 
 from .base import RolloutBatch, RolloutResult, register
@@ -16,9 +17,11 @@ class OracleModel:
 
     def rollout(self, batch: RolloutBatch) -> RolloutResult:
         tau = batch.context.shape[1]
+        # Only the first τ + τ′ frames are needed: stop each run after the last of them.
+        steps = (tau + batch.tau_prime - 1) * DEFAULT_STRIDE + 1
         out = []
         for action in batch.actions:
-            result = simulate(batch.task, action, frames=True)
+            result = simulate(batch.task, action, frames=True, max_steps=steps)
             if result.frames is None:
                 raise ValueError(f"action {action.tolist()} is invalid: {result.reason}")
             out.append(padded(result.frames, tau + batch.tau_prime)[tau:])

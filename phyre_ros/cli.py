@@ -185,6 +185,7 @@ def cmd_launch(args):
         raise UsageError("--tau-prime takes N, a list N,M,… or 'sweep'") from None
     if args.k < 1 or args.tau < 1 or min(args.tau_primes) < 0:
         raise UsageError("--k and --tau must be positive and --tau-prime >= 0")
+    args.sweep = len(args.tau_primes) > 1
     args.task_ids = parse_task_spec(args.tasks, list(_tasks())) if args.tasks else []
     run_launch(args)
 
@@ -250,6 +251,23 @@ def cmd_data(args):
                         train_tasks=args.train_tasks)
     data = build(config, workers=args.workers)
     print(f"{len(data.actions)} items ({len(data.items(0))} for training) in {data.root}")
+
+
+def cmd_study(args):
+    from .study import StudyConfig, run_study
+    config = StudyConfig(setup=args.setup, fold=args.fold, preset=args.config,
+                         tasks_per_template=args.tasks_per_template, k=args.k)
+    log = run_study(config, Path(args.out))
+    print(f"study done in {log['total_s'] / 3600:.2f} h of stages; `phyre-ros report {args.out} "
+          f"--out DIR` makes the tables and figures")
+
+
+def cmd_report(args):
+    from .report import build_report
+    out = Path(args.out)
+    summary = build_report([Path(d) for d in args.studies], out, args.cache)
+    print((out / "results.md").read_text())
+    print(f"{len(summary['studies'])} studies → {out / 'results.md'} and its figures")
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -353,6 +371,22 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--train-tasks", type=int, default=0, help="0: every training task")
     s.add_argument("--workers", type=int, default=None)
     s.set_defaults(func=cmd_data)
+
+    s = sub.add_parser("study", help="train every model and evaluate every agent for one fold")
+    s.add_argument("--setup", default="ball_within_template",
+                   choices=("ball_within_template", "ball_cross_template"))
+    s.add_argument("--fold", type=int, default=0)
+    s.add_argument("--config", default="cpu", help="training preset: cpu (default) or paper")
+    s.add_argument("--tasks-per-template", type=int, default=4, help="0: all test tasks")
+    s.add_argument("--k", type=int, default=100, help="actions ranked per task")
+    s.add_argument("--out", required=True, metavar="DIR")
+    s.set_defaults(func=cmd_study)
+
+    s = sub.add_parser("report", help="the paper's tables and figures from study directories")
+    s.add_argument("studies", nargs="+", metavar="STUDY_DIR")
+    s.add_argument("--cache", metavar="FILE")
+    s.add_argument("--out", required=True, metavar="DIR")
+    s.set_defaults(func=cmd_report)
 
     s = sub.add_parser("select", help="(re)run task selection and rebuild data/tasks.json.gz")
     s.add_argument("--templates", help="comma-separated template ids (default: all)")

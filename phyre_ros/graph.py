@@ -110,8 +110,8 @@ class Graph:
 
 
 def run_launch(args) -> dict:
-    """One evaluation, or one per τ′ of ``args.tau_primes`` (a sweep: DIR/tau_prime_N/ each), through
-    one running graph. Returns the (last) report."""
+    """One evaluation per τ′ of ``args.tau_primes``, through one running graph; with ``args.sweep``
+    each goes to DIR/tau_prime_N/. Returns the last report."""
     import json
 
     from domain_coordinator import domain_id
@@ -123,7 +123,7 @@ def run_launch(args) -> dict:
         overrides.setdefault("search", {})["cache"] = str(Path(args.cache).resolve())
     specs = load_graph_config(args.config or DEFAULT_CONFIG, overrides)
     out = Path(args.out).resolve()
-    sweep = len(args.tau_primes) > 1
+    sweep = args.sweep
     rows = []
     with domain_id() as domain:
         start = time.perf_counter()
@@ -154,12 +154,7 @@ def run_launch(args) -> dict:
         print(f"| {tau_prime} | {100 * result.auccess:.1f} | {100 * result.optimal_auccess:.1f} "
               f"| {100 * result.rand_auccess:.1f} |")
     if sweep:
-        (out / "sweep.json").write_text(json.dumps(
-            {"agent": agent, "setup": args.setup, "fold": args.fold, "k": args.k, "tau": args.tau,
-             "runs": [{"tau_prime": t, "auccess": r.auccess, "optimal_auccess": r.optimal_auccess,
-                       "rand_auccess": r.rand_auccess, "report": r.report_path, "mcap": r.mcap_path}
-                      for t, r in rows]}, indent=1))
-        print(f"sweep: {out / 'sweep.json'}")
+        print(f"one run per tau' in {out}/tau_prime_N/")
     last = rows[-1][1]
     print(f"report: {last.report_path}\nrollouts: {last.mcap_path} "
           f"(look at it with `phyre-ros fpa {last.mcap_path}`, the `mcap` CLI, or Foxglove)")

@@ -1,0 +1,208 @@
+"""``phyre-ros report``: the seed paper's tables and figures from ``phyre-ros study`` directories.
+
+Every number comes from the runs' own report.json and rollouts.mcap files, and RAND / MEM / OPTIMAL
+are recomputed from the action cache on exactly the tasks the agents were evaluated on:
+
+* Table 1: RAND, MEM, DQN, Dec[Joint] 1f at τ′=0 and τ′=10; AUCCESS and success@10 per setup;
+* AUCCESS vs τ′ of the simulator + pixel classifier (paper Fig. 2) and of every forward model (Fig. 3);
+* FPA per rollout second of every forward model, and best AUCCESS vs mean FPA (Fig. 4);
+* per-template AUCCESS gain from forward prediction (τ′=10 over τ′=0) against the template's number
+  of objects (Figs. 5–6).
+"""
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+
+from phyre_sim_node.cache import SHIPPED_CACHE, ActionCache
+from phyre_sim_node.taskset import load_tasks
+from search_node import agents
+from search_node.evaluate import EvalConfig, mem_rankings, per_template
+from search_node.folds import get_fold
+from search_node.metrics import auccess, success_at
+
+from .offline import fpa_table
+
+LABELS = {"dqn": "DQN", "dec_joint": "Dec[Joint] 1f", "oracle": "simulator + Conv3D-Pixel",
+          "dec": "Dec + Conv3D-Pixel", "stn": "STN + Conv3D-Pixel", "in": "IN + Conv3D-Pixel",
+          "tx": "Tx + Conv3D-Pixel"}
+SETUP_NAMES = {"ball_within_template": "within", "ball_cross_template": "cross"}
+
+
+def load_runs(study: Path) -> dict:
+    """agent → {τ′: report dict (with its directory under "dir")}."""
+    runs: dict[str, dict[int, dict]] = {}
+    for path in sorted((study / "evals").glob("**/report.json")):
+        report = json.loads(path.read_text())
+        report["dir"] = path.parent
+        runs.setdefault(path.relative_to(study / "evals").parts[0], {})[
+            report["config"]["tau_prime"]] = report
+    return runs
+
+
+def baselines(setup: str, fold: int, task_ids: list[str], cache: ActionCache) -> dict:
+    """RAND, MEM and OPTIMAL(1000) attempt lists on ``task_ids`` of this fold."""
+    split = get_fold(setup, fold, cache.task_ids)
+    ranking = mem_rankings(EvalConfig("mem", setup, [fold]), cache, split.train_dev, task_ids)
+    return {
+        "RAND": {t: agents.rand_attempts(cache.statuses_for(t)) for t in task_ids},
+        "MEM": {t: agents.attempts_in_order(cache.statuses_for(t), ranking(t)) for t in task_ids},
+        "OPTIMAL(1000)": {t: agents.optimal_attempts(cache.statuses_for(t), cache.num_actions)
+                          for t in task_ids}}
+
+
+def _metrics(attempts: dict) -> tuple[float, float]:
+    lists = list(attempts.values())
+    return 100 * auccess(lists), 100 * success_at(lists, 10)
+
+
+def build_report(studies: list[Path], out: Path, cache_path: str | None = None) -> dict:
+    cache = ActionCache.load(cache_path or SHIPPED_CACHE)
+    out.mkdir(parents=True, exist_ok=True)
+    summary = {"studies": []}
+    lines = ["# Results of `phyre-ros report`", ""]
+    table1: dict[str, dict[str, tuple]] = {}
+    figures = []
+    for study in map(Path, studies):
+        config = json.loads((study / "study.json").read_text())["config"]
+        setup, fold = config["setup"], config["fold"]
+        runs = load_runs(study)
+        if not runs:
+            raise ValueError(f"{study} holds no evaluations (run `phyre-ros study` first)")
+        name = SETUP_NAMES[setup]
+        tasks = sorted(next(iter(next(iter(runs.values())).values()))["attempts"])
+        rows = {k: _metrics(v) for k, v in baselines(setup, fold, tasks, cache).items()}
+        if "dqn" in runs:
+            rows["DQN"] = _metrics(runs["dqn"][0]["attempts"])
+        for tau_prime in (0, 10):
+            if tau_prime in runs.get("dec_joint", {}):
+                rows[f"Dec[Joint] 1f, τ′={tau_prime}"] = _metrics(
+                    runs["dec_joint"][tau_prime]["attempts"])
+        for row, values in rows.items():
+            table1.setdefault(row, {})[name] = values
+        sweeps = {agent: {t: 100 * r["auccess"] for t, r in sorted(by_tau.items())}
+                  for agent, by_tau in runs.items() if len(by_tau) > 1}
+        fpa = {agent: fpa_table(by_tau[max(by_tau)]["dir"] / "rollouts.mcap")
+               for agent, by_tau in runs.items() if agent != "dqn" and max(by_tau) > 0}
+        gains = template_gains(runs)
+        summary["studies"].append({"dir": str(study), "setup": setup, "fold": fold,
+                                   "tasks": len(tasks), "table1": rows, "auccess_vs_tau_prime": sweeps,
+                                   "fpa": fpa, "template_gain": gains})
+        lines += [f"## {name}-template, fold {fold}: {len(tasks)} test tasks, K = "
+                  f"{config['k']} ranked actions (`{study}`)", ""]
+        lines += _sweep_table(sweeps) + [""] + _fpa_table(fpa) + [""]
+        figures += plot_study(name, fold, sweeps, fpa, gains, rows.get("OPTIMAL(1000)"), out)
+    lines[2:2] = _table1(table1) + [""]
+    lines += ["## Figures", ""] + [f"![{f.stem}]({f.name})" for f in figures]
+    (out / "results.md").write_text("\n".join(lines) + "\n")
+    (out / "results.json").write_text(json.dumps(summary, indent=1, default=str))
+    return summary
+
+
+def _table1(table1: dict) -> list[str]:
+    setups = sorted({s for v in table1.values() for s in v}, key=lambda s: s != "within")
+    head = "| agent | " + " | ".join(f"AUCCESS {s} | success@10 {s}" for s in setups) + " |"
+    lines = ["### Table 1 (analogue of the seed paper's)", "", head,
+             "|---" * (1 + 2 * len(setups)) + "|"]
+    for row, by_setup in table1.items():
+        cells = [f"{by_setup[s][0]:.1f} | {by_setup[s][1]:.1f}" if s in by_setup else "– | –"
+                 for s in setups]
+        lines.append(f"| {row} | " + " | ".join(cells) + " |")
+    return lines
+
+
+def _sweep_table(sweeps: dict) -> list[str]:
+    taus = sorted({t for v in sweeps.values() for t in v})
+    lines = ["AUCCESS vs τ′:", "", "| agent | " + " | ".join(f"τ′={t}" for t in taus) + " |",
+             "|---" * (1 + len(taus)) + "|"]
+    for agent, values in sweeps.items():
+        lines.append(f"| {LABELS.get(agent, agent)} | " +
+                     " | ".join(f"{values[t]:.1f}" if t in values else "–" for t in taus) + " |")
+    return lines
+
+
+def _fpa_table(fpa: dict) -> list[str]:
+    if not fpa:
+        return []
+    seconds = max(len(v["per_second"]) for v in fpa.values())
+    lines = ["FPA (%) per predicted second (τ′ = longest run):", "",
+             "| model | mean | " + " | ".join(str(s + 1) for s in range(seconds)) + " |",
+             "|---" * (2 + seconds) + "|"]
+    for agent, table in fpa.items():
+        lines.append(f"| {LABELS.get(agent, agent)} | {table['mean']:.2f} | " +
+                     " | ".join(f"{v:.2f}" for v in table["per_second"]) + " |")
+    return lines
+
+
+def template_gains(runs: dict) -> dict:
+    """agent → template → (objects per task, AUCCESS gain of τ′=10 over τ′=0)."""
+    tasks = load_tasks()
+    out = {}
+    for agent, by_tau in runs.items():
+        if 0 not in by_tau or 10 not in by_tau:
+            continue
+        before = per_template(by_tau[0]["attempts"])
+        after = per_template(by_tau[10]["attempts"])
+        out[agent] = {}
+        for template in before:
+            ids = [t for t in by_tau[0]["attempts"] if t.startswith(template + ":")]
+            objects = float(np.mean([len(tasks[t].objects) for t in ids]))
+            out[agent][template] = (objects, 100 * (after[template] - before[template]))
+    return out
+
+
+def plot_study(name: str, fold: int, sweeps: dict, fpa: dict, gains: dict, optimal, out: Path
+               ) -> list[Path]:
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    paths = []
+
+    def save(fig, stem):
+        path = out / f"{stem}_{name}_fold{fold}.png"
+        fig.tight_layout()
+        fig.savefig(path, dpi=120)
+        plt.close(fig)
+        paths.append(path)
+
+    for stem, agents_shown, title in (
+            ("fig2_simulator", ["oracle"], "simulator + pixel classifier"),
+            ("fig3_forward_models", [a for a in sweeps if a != "oracle"], "learned forward models")):
+        shown = [a for a in agents_shown if a in sweeps]
+        if not shown:
+            continue
+        fig, ax = plt.subplots(figsize=(5, 3.4))
+        for agent in shown:
+            taus = sorted(sweeps[agent])
+            ax.plot(taus, [sweeps[agent][t] for t in taus], marker="o", label=LABELS.get(agent, agent))
+        if optimal:
+            ax.axhline(optimal[0], color="gray", ls="--", lw=1, label="OPTIMAL(1000)")
+        ax.set(xlabel="τ′ (predicted seconds)", ylabel="AUCCESS", title=f"{title} ({name})")
+        ax.legend(fontsize=7)
+        save(fig, stem)
+    if fpa:
+        fig, (left, right) = plt.subplots(1, 2, figsize=(9, 3.4))
+        for agent, table in fpa.items():
+            left.plot(range(1, len(table["per_second"]) + 1), table["per_second"], marker=".",
+                      label=LABELS.get(agent, agent))
+            if agent in sweeps:
+                right.scatter(table["mean"], max(sweeps[agent].values()))
+                right.annotate(LABELS.get(agent, agent), (table["mean"], max(sweeps[agent].values())),
+                               fontsize=7)
+        left.set(xlabel="predicted second", ylabel="FPA (%)", title=f"FPA ({name})")
+        left.legend(fontsize=7)
+        right.set(xlabel="mean FPA (%)", ylabel="best AUCCESS over τ′", title="AUCCESS vs FPA")
+        save(fig, "fig4_fpa")
+    if gains:
+        fig, ax = plt.subplots(figsize=(5, 3.4))
+        for agent, by_template in gains.items():
+            xs, ys = zip(*by_template.values())
+            ax.scatter(xs, ys, label=LABELS.get(agent, agent), s=14)
+        ax.axhline(0, color="gray", lw=0.8)
+        ax.set(xscale="log", xlabel="objects per task (log)", ylabel="AUCCESS gain τ′=10 over 0",
+               title=f"per-template gain ({name})")
+        ax.legend(fontsize=7)
+        save(fig, "fig5_template_gain")
+    return paths

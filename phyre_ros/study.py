@@ -1,0 +1,110 @@
+"""``phyre-ros study``: the seed paper's study at CPU scale for one setup and fold.
+
+It trains every learned model once (resumable: an interrupted run goes on where it stopped), then
+runs each agent through the node graph with ``phyre-ros launch`` on the same test tasks, sweeping τ′
+where the paper does. Everything lands in one directory that ``phyre-ros report`` turns into the
+paper's tables and figures:
+
+  DIR/models/NAME/        checkpoint.pt, config.json, metrics.jsonl   (phyre-ros train)
+  DIR/evals/AGENT/        report.json + rollouts.mcap, or tau_prime_N/ for a sweep (phyre-ros launch)
+  DIR/study.json          the study's config, git revision and the wall time of every stage
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import time
+from dataclasses import asdict, dataclass
+from pathlib import Path
+
+SWEEP = (0, 1, 2, 3, 5, 7, 10)
+
+# run name → trained model (each with its cpu preset)
+MODELS = ("dqn", "dec_joint", "conv3d_pixel", "dec", "stn", "in", "tx")
+
+
+@dataclass(frozen=True)
+class Agent:
+    name: str
+    fwd: str  # NAME[:CHECKPOINT]; {model} stands for DIR/models/model
+    classifier: str
+    tau: int  # context frames the forward model reads
+    tau_primes: tuple = SWEEP
+
+
+AGENTS = (
+    # PHYRE's DQN: no forward prediction, the first frame and the action.
+    Agent("dqn", "static", "dqn:{dqn}", 1, (0,)),
+    # Dec[Joint] 1f with its own Conv3D-Latent classifier (Table 1, Fig. 3).
+    Agent("dec_joint", "dec_joint:{dec_joint}", "conv3d_latent:{dec_joint}", 1),
+    # The simulator as forward model with the pixel classifier trained on its frames (Fig. 2).
+    Agent("oracle", "oracle", "conv3d_pixel:{conv3d_pixel}", 1),
+    # Forward models trained alone, scored by the same pixel classifier (Fig. 3).
+    Agent("dec", "dec:{dec}", "conv3d_pixel:{conv3d_pixel}", 3),
+    Agent("stn", "stn:{stn}", "conv3d_pixel:{conv3d_pixel}", 3),
+    Agent("in", "in:{in}", "conv3d_pixel:{conv3d_pixel}", 3),
+    Agent("tx", "tx:{tx}", "conv3d_pixel:{conv3d_pixel}", 3),
+)
+
+
+@dataclass
+class StudyConfig:
+    setup: str = "ball_within_template"
+    fold: int = 0
+    preset: str = "cpu"
+    tasks_per_template: int = 4  # test tasks per template each agent is evaluated on (0: all)
+    k: int = 100  # actions ranked per task
+
+
+def _spec(template: str, models: Path) -> str:
+    """'dec:{dec}' → 'dec:DIR/models/dec'."""
+    return template.format(**{m: models / m for m in MODELS})
+
+
+def _trained(run: Path) -> bool:
+    import torch
+    path = run / "checkpoint.pt"
+    if not path.exists():
+        return False
+    payload = torch.load(path, map_location="cpu", weights_only=True)
+    return payload["step"] >= payload["config"]["steps"]
+
+
+def run_study(config: StudyConfig, out: Path, models=MODELS, agents=AGENTS) -> dict:
+    from fwd_model_node.training import make_config, train
+    from search_node.evaluate import git_revision
+
+    from .graph import run_launch
+    out = Path(out).resolve()
+    out.mkdir(parents=True, exist_ok=True)
+    log_path = out / "study.json"
+    log = json.loads(log_path.read_text()) if log_path.exists() else {"stages": {}}
+    log.update(config=asdict(config), git_revision=git_revision())
+
+    def stage(name, work):
+        start = time.perf_counter()
+        work()
+        log["stages"][name] = log["stages"].get(name, 0.0) + time.perf_counter() - start
+        log_path.write_text(json.dumps(log, indent=1))
+
+    for model in models:
+        run = out / "models" / model
+        if not _trained(run):
+            train_config = make_config(model, config.setup, config.fold, config.preset)
+            stage(f"train {model}", lambda: train(train_config, run))
+    for agent in agents:
+        run = out / "evals" / agent.name
+        sweep = len(agent.tau_primes) > 1
+        missing = [t for t in agent.tau_primes
+                   if not ((run / f"tau_prime_{t}" if sweep else run) / "report.json").exists()]
+        if not missing:
+            continue
+        args = argparse.Namespace(
+            setup=config.setup, fold=config.fold, tasks_per_template=config.tasks_per_template,
+            task_ids=[], k=config.k, tau=agent.tau, tau_primes=missing, sweep=sweep,
+            fwd=_spec(agent.fwd, out / "models"), classifier=_spec(agent.classifier, out / "models"),
+            config=None, cache=None, out=run)
+        stage(f"evaluate {agent.name}", lambda: run_launch(args))
+    log["total_s"] = sum(log["stages"].values())
+    log_path.write_text(json.dumps(log, indent=1))
+    return log

@@ -1,0 +1,47 @@
+"""`phyre-ros study` and `phyre-ros report` on a small study of agents that need no training, run
+through the real node graph: the report must be built from the runs' own numbers."""
+import json
+
+import pytest
+
+from phyre_ros.report import build_report
+from phyre_sim_node.taskset import load_tasks
+from phyre_ros.study import Agent, StudyConfig, run_study
+
+
+@pytest.fixture(scope="module")
+def study(tmp_path_factory):
+    out = tmp_path_factory.mktemp("study")
+    agents = (Agent("oracle", "oracle", "touch", 1, (0, 10)), Agent("dqn", "static", "touch", 1, (0,)))
+    config = StudyConfig(tasks_per_template=1, k=10)
+    log = run_study(config, out, models=(), agents=agents)
+    return out, log
+
+
+def test_the_study_runs_each_agent_once_and_resumes_without_rerunning(study):
+    out, log = study
+    assert set(log["stages"]) == {"evaluate oracle", "evaluate dqn"}
+    for tau_prime in (0, 10):
+        report = json.loads((out / "evals" / "oracle" / f"tau_prime_{tau_prime}" / "report.json")
+                            .read_text())
+        templates = {t.split(":")[0] for t in load_tasks()}
+        assert report["config"]["tau_prime"] == tau_prime and report["num_tasks"] == len(templates)
+    assert (out / "evals" / "dqn" / "report.json").exists()
+    again = run_study(StudyConfig(tasks_per_template=1, k=10), out, models=(), agents=(
+        Agent("oracle", "oracle", "touch", 1, (0, 10)),))
+    assert again["stages"] == log["stages"]  # nothing ran again
+
+
+def test_the_report_reproduces_the_runs_numbers(study, tmp_path):
+    out, _ = study
+    summary = build_report([out], tmp_path)
+    (entry,) = summary["studies"]
+    oracle10 = json.loads((out / "evals" / "oracle" / "tau_prime_10" / "report.json").read_text())
+    assert entry["auccess_vs_tau_prime"]["oracle"][10] == pytest.approx(100 * oracle10["auccess"])
+    assert entry["table1"]["OPTIMAL(1000)"][0] >= entry["table1"]["RAND"][0]
+    assert entry["fpa"]["oracle"]["mean"] == pytest.approx(100.0)  # the simulator is exact
+    text = (tmp_path / "results.md").read_text()
+    assert "Table 1" in text and "| DQN |" in text
+    pngs = sorted(p.name for p in tmp_path.glob("*.png"))
+    assert pngs == ["fig2_simulator_within_fold0.png", "fig4_fpa_within_fold0.png",
+                    "fig5_template_gain_within_fold0.png"]
