@@ -270,6 +270,13 @@ def cmd_report(args):
     print(f"{len(summary['studies'])} studies → {out / 'results.md'} and its figures")
 
 
+def cmd_checkpoints_ship(args):
+    from .checkpoints import ship
+    entry = ship(Path(args.run), args.name)
+    print(f"checkpoints/{entry['file']}: {entry['model']} {entry['setup']} fold {entry['fold']}, "
+          f"{entry['steps']} steps, {entry['bytes'] / 1e6:.1f} MB, metrics {entry['metrics']}")
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="phyre-ros", description=__doc__)
     sub = p.add_subparsers(dest="command", required=True)
@@ -387,6 +394,13 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--cache", metavar="FILE")
     s.add_argument("--out", required=True, metavar="DIR")
     s.set_defaults(func=cmd_report)
+
+    s = sub.add_parser("checkpoints", help="the shipped checkpoints")
+    ck_sub = s.add_subparsers(dest="checkpoints_command", required=True)
+    b = ck_sub.add_parser("ship", help="copy a finished run's checkpoint into checkpoints/")
+    b.add_argument("run", metavar="RUN_DIR")
+    b.add_argument("--name", required=True, help="e.g. dec_joint_within_f0")
+    b.set_defaults(func=cmd_checkpoints_ship)
 
     s = sub.add_parser("select", help="(re)run task selection and rebuild data/tasks.json.gz")
     s.add_argument("--templates", help="comma-separated template ids (default: all)")

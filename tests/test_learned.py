@@ -10,7 +10,7 @@ from classifier_node import make_classifier
 from fwd_model_node import RolloutBatch, make_model
 from fwd_model_node.dataset import TRAIN, VAL, DataConfig, build
 from fwd_model_node.frames import downsample
-from fwd_model_node.training import (LEARNERS, batch_tensors, learner_class, load_learner,
+from fwd_model_node.training import (batch_tensors, learner_class, load_learner,
                                      make_config, train)
 from phyre_sim_node.batch import padded
 from phyre_sim_node.taskset import load_tasks
@@ -66,7 +66,7 @@ def test_an_interrupted_build_resumes_to_the_same_data(data, data_root):
     np.testing.assert_array_equal(np.asarray(rebuilt.frames), kept)
 
 
-@pytest.mark.parametrize("name", sorted(LEARNERS))
+@pytest.mark.parametrize("name", sorted(TINY_MODELS))
 def test_every_learner_trains_on_a_batch(name, data):
     torch.manual_seed(0)
     learner = learner_class(name)(TINY_MODELS[name], data.config)
@@ -135,3 +135,20 @@ def test_checkpoints_of_the_wrong_family_or_missing_are_refused(joint_checkpoint
         make_model("dec_joint")
     with pytest.raises(FileNotFoundError):
         make_model(f"dec:{tmp_path / 'nothing.pt'}")
+
+
+def test_shipping_a_checkpoint_records_it_in_the_manifest(joint_checkpoint, tmp_path):
+    from phyre_ros.checkpoints import ship
+    entry = ship(joint_checkpoint.parent, "joint_tiny", tmp_path)
+    manifest = json.loads((tmp_path / "manifest.json").read_text())
+    assert manifest["joint_tiny"] == entry
+    assert entry["model"] == "dec_joint" and entry["resolution"] == 32 and entry["steps"] == 2
+    assert make_model(f"dec_joint:{tmp_path / 'joint_tiny.pt'}").name == "dec_joint"
+
+
+def test_an_unfinished_run_is_not_shipped(tmp_path, data, data_root):
+    from phyre_ros.checkpoints import ship
+    train(_config("dqn", 8), tmp_path / "run", data_root / data.config.name, progress=False,
+          workers=1, stop_at=2)
+    with pytest.raises(ValueError, match="finish training first"):
+        ship(tmp_path / "run", "dqn_half", tmp_path / "shipped")
