@@ -5,7 +5,8 @@ from __future__ import annotations
 from .base import register
 
 # classifier name → the trained model whose checkpoint it reads
-CHECKPOINT_MODEL = {"conv3d_latent": "dec_joint", "conv3d_pixel": "conv3d_pixel", "dqn": "dqn"}
+CHECKPOINT_MODEL = {"conv3d_latent": "dec_joint", "conv3d_pixel": "conv3d_pixel", "dqn": "dqn",
+                    "tx_cls": "tx_cls"}
 
 
 class LearnedClassifier:

@@ -5,7 +5,7 @@ from __future__ import annotations
 
 from .base import RolloutBatch, RolloutResult, register
 
-FORWARD_MODELS = ("dec", "dec_joint")  # trainable models that predict frames
+FORWARD_MODELS = ("dec", "dec_joint", "stn", "in", "tx")  # trainable models that predict frames
 
 
 class LearnedForwardModel:
@@ -21,7 +21,12 @@ class LearnedForwardModel:
         self.version = f"{self.learner.version}-step{self.learner.checkpoint['step']}"
 
     def rollout(self, batch: RolloutBatch) -> RolloutResult:
-        frames, latents = self.learner.rollout(batch.context, batch.tau_prime)
+        if hasattr(self.learner, "rollout_batch"):
+            # Object models (in, tx) start from the true object states of the task and actions
+            # (object_states.py), not from the context frames.
+            frames, latents = self.learner.rollout_batch(batch)
+        else:
+            frames, latents = self.learner.rollout(batch.context, batch.tau_prime)
         return RolloutResult(frames, latents)
 
 

@@ -39,8 +39,12 @@ CHECKPOINT_FORMAT = 1
 LEARNERS = {
     "dec": "fwd_model_node.dec:DecLearner",
     "dec_joint": "fwd_model_node.dec:DecJointLearner",
+    "stn": "fwd_model_node.stn:STNLearner",
+    "in": "fwd_model_node.interaction_net:INLearner",
+    "tx": "fwd_model_node.transformer:TxLearner",
     "conv3d_pixel": "classifier_node.conv3d:Conv3DPixelLearner",
     "dqn": "classifier_node.dqn:DQNLearner",
+    "tx_cls": "classifier_node.tx_cls:TxClsLearner",
 }
 
 
@@ -251,6 +255,7 @@ def train(config: TrainConfig, out: Path | str, data_root: Path | None = None,
         rng = np.random.default_rng([config.seed, step])  # a step's batch depends only on the step
         torch.manual_seed(config.seed * 1_000_003 + step)
         batch = batch_tensors(data, rng.choice(train_items, config.batch, replace=False))
+        batch["progress"] = step / config.steps  # for schedules inside a loss (object-model noise)
         loss, parts = learner.loss(batch)
         optimizer.zero_grad()
         loss.backward()

@@ -27,7 +27,7 @@ from .offline import fpa_table
 
 LABELS = {"dqn": "DQN", "dec_joint": "Dec[Joint] 1f", "oracle": "simulator + Conv3D-Pixel",
           "dec": "Dec + Conv3D-Pixel", "stn": "STN + Conv3D-Pixel", "in": "IN + Conv3D-Pixel",
-          "tx": "Tx + Conv3D-Pixel"}
+          "tx": "Tx + Conv3D-Pixel", "in_tx_cls": "IN + Tx-Cls"}
 SETUP_NAMES = {"ball_within_template": "within", "ball_cross_template": "cross"}
 
 

@@ -20,7 +20,7 @@ from pathlib import Path
 SWEEP = (0, 1, 2, 3, 5, 7, 10)
 
 # run name → trained model (each with its cpu preset)
-MODELS = ("dqn", "dec_joint", "conv3d_pixel", "dec", "stn", "in", "tx")
+MODELS = ("dqn", "dec_joint", "conv3d_pixel", "dec", "stn", "in", "tx", "tx_cls")
 
 
 @dataclass(frozen=True)
@@ -44,6 +44,8 @@ AGENTS = (
     Agent("stn", "stn:{stn}", "conv3d_pixel:{conv3d_pixel}", 3),
     Agent("in", "in:{in}", "conv3d_pixel:{conv3d_pixel}", 3),
     Agent("tx", "tx:{tx}", "conv3d_pixel:{conv3d_pixel}", 3),
+    # An object model with the object classifier, on the rolled-out states (latents).
+    Agent("in_tx_cls", "in:{in}", "tx_cls:{tx_cls}", 3),
 )
 
 
