@@ -23,6 +23,7 @@ TINY_MODELS = {
     "dec_joint": TINY_JOINT,
     "conv3d_pixel": {"widths": [8, 16]},
     "dqn": {"widths": [8, 16]},
+    "stn": {"widths": [8, 16], "train_steps": 2},
 }
 
 

@@ -8,7 +8,7 @@ import pytest
 import torch
 
 from fwd_model_node import RolloutBatch, make_model
-from fwd_model_node.dataset import TRAIN, DataConfig, build
+from fwd_model_node.dataset import TRAIN
 from fwd_model_node.frames import HISTORY, history_and_future, one_hot
 from fwd_model_node.stn import (MOVABLE, STNLearner, label_components, spatial_cross_entropy,
                                 split_frame, split_objects, warp_objects)
@@ -17,19 +17,19 @@ from phyre_sim_node.constants import BLACK, GRAY, GREEN, PURPLE, RED, WHITE
 from phyre_sim_node.taskset import load_tasks
 from phyre_sim_node.world import simulate
 
-TINY_DATA = {"train_tasks": 6, "val_tasks": 2, "val_k": 12, "resolution": 32}
+from .conftest import TINY_DATA
+
 TINY_MODEL = {"widths": [8, 16], "train_steps": 2}
 
 
-@pytest.fixture(scope="module")
-def data_root(tmp_path_factory):
-    return tmp_path_factory.mktemp("train_data")
+@pytest.fixture
+def data(tiny_data):
+    return tiny_data
 
 
-@pytest.fixture(scope="module")
-def data(data_root):
-    config = DataConfig(**TINY_DATA)
-    return build(config, data_root / config.name, workers=1, progress=False)
+@pytest.fixture
+def data_root(tiny_data_root):
+    return tiny_data_root
 
 
 def _blobs():
