@@ -66,9 +66,12 @@ class ActionCache:
             raise KeyError(f"task {task_id} is not in the action cache") from None
 
     def save(self, path: Path | str) -> None:
-        Path(path).parent.mkdir(parents=True, exist_ok=True)
-        np.savez_compressed(path, actions=self.actions, task_ids=np.array(self.task_ids),
+        path = Path(path)
+        path.parent.mkdir(parents=True, exist_ok=True)
+        tmp = path.with_name(path.stem + ".tmp.npz")
+        np.savez_compressed(tmp, actions=self.actions, task_ids=np.array(self.task_ids),
                             statuses=self.statuses, digests=np.array(self.digests))
+        tmp.replace(path)  # readers never see a half-written cache
 
     @classmethod
     def load(cls, path: Path | str = SHIPPED_CACHE) -> "ActionCache":

@@ -274,6 +274,8 @@ def assemble_taskset(out_dir: Path = SELECTION_DIR, path: Path = TASKS_FILE) -> 
             tasks.append(entry)
     data = {"version": TASKSET_VERSION, "tier": "ball", "tasks": tasks}
     path.parent.mkdir(parents=True, exist_ok=True)
-    with open_gz_write(path) as f:
+    tmp = path.with_name(path.name + ".tmp")
+    with open_gz_write(tmp) as f:
         json.dump(data, f, separators=(",", ":"))
+    tmp.replace(path)  # readers never see a half-written task file
     return data
