@@ -170,6 +170,7 @@ class SearchParams:
     require_stable: bool = True
     max_search: int = 200  # PHYRE's max_search_tasks
     budget: int = 2000  # valid random actions at most per candidate (PHYRE: >= 10,000)
+    give_up: int = 0  # reject after this many valid actions without a single solve (0: budget / 2)
 
 
 @dataclass(frozen=True)

@@ -10,8 +10,8 @@ order and stop as soon as the verdict is clear:
   check and accept as GOOD once 3 plain solves are found, so no task is unsolvable;
 * TRIVIAL when the 95 % Wilson interval of the stable-solve rate lies above 10 %; NOT TRIVIAL when it
   lies below (only decided for templates that exclude trivial tasks);
-* REJECTED when no solve at all turned up in the first half of the budget, or fewer than 3
-  (stable) solves in the whole budget: 2,000 valid actions (solve rates below about 0.0015 are out of reach,
+* REJECTED when no solve at all turned up in the first half of the budget (or a template's
+  ``give_up``), or fewer than 3 (stable) solves in the whole budget: 2,000 valid actions (solve rates below about 0.0015 are out of reach,
   PHYRE's 10,000 were not), 10,000 for templates whose grid is too small to find 100 such tasks;
 * for templates with the diversity filter, every candidate also sees at least the first 500 pool
   entries, so the diversity filter compares all candidates on the same actions.
@@ -137,8 +137,9 @@ def _verdict(stats: CandidateStats, search) -> str:
     counted = stats.stable_solves if search.require_stable else stats.solves
     if counted >= STABLE_NEEDED and trivial_settled:
         return "GOOD_STABLE" if search.require_stable else "GOOD"
-    # Half the budget without a single solve: the rate is too low to reach 3 stable solves.
-    if stats.attempts >= search.budget // 2 and stats.solves == 0:
+    # Half the budget (or the template's give_up) without a single solve: the rate is too low to
+    # reach 3 stable solves.
+    if stats.attempts >= (search.give_up or search.budget // 2) and stats.solves == 0:
         return "REJECTED"
     if stats.attempts >= search.budget:
         return "TRIVIAL" if counted >= STABLE_NEEDED else "REJECTED"

@@ -2,8 +2,10 @@
 at a low height carries a gray pivot ball, a gray bar balanced on it and the small green ball on the
 bar's left end; a static ball near the ceiling above the pivot blocks the high route. On the right a
 static step (length .3, tilted −10…+10°) at the right wall holds a gray jar with the blue ball inside.
-Selection uses PHYRE's 10k-action budget: in our engine only about 1 candidate in 6 shows any solve in
-its first 1,000 actions, so the 2,000-action budget accepted only 4 % of them. Choices where the spec is
+Selection uses PHYRE's 10k-action budget: its solve rates are as low as PHYRE's (~0.001), so the
+2,000-action budget accepted only 4 % of the candidates. A candidate still gives up after 2,000 actions
+without any solve (instead of 5,000): 9 in 10 candidates never solve, and they would otherwise cost
+most of the selection's time. Choices where the spec is
 vague: the left step's top is at "base" of the height, the right step's top
 .3 + "height difference" above it; the jar stands tilted with the step; blue ball .05, blocker .1.
 """
@@ -22,7 +24,7 @@ BLOCKER = 0.1
 
 
 @template("00023", SearchParams(exclude_trivial=True, diversify=True, max_search=1000,
-                               budget=10000),
+                               budget=10000, give_up=2000),
           height_diff=np.linspace(-0.3, 0.3, 10), base=[0.01, 0.1], jar_scale=[0.15, 0.225, 0.3],
           jar_right=np.linspace(0.9, 0.98, 3), jar_angle=np.linspace(-10, 10, 13),
           step_x=np.linspace(0.05, 0.2, 5))
