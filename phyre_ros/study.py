@@ -58,6 +58,22 @@ class StudyConfig:
     k: int = 100  # actions ranked per task
 
 
+def needed_models(agents) -> tuple:
+    """The trained models the agents' specs refer to, in MODELS order."""
+    text = " ".join(a.fwd + " " + a.classifier for a in agents)
+    return tuple(m for m in MODELS if "{" + m + "}" in text)
+
+
+def pick_agents(names: str | None) -> tuple:
+    if not names:
+        return AGENTS
+    known = {a.name: a for a in AGENTS}
+    unknown = [n for n in names.split(",") if n not in known]
+    if unknown:
+        raise ValueError(f"unknown agents {unknown}; the study has {', '.join(known)}")
+    return tuple(known[n] for n in names.split(","))
+
+
 def _spec(template: str, models: Path) -> str:
     """'dec:{dec}' → 'dec:DIR/models/dec'."""
     return template.format(**{m: models / m for m in MODELS})
@@ -72,13 +88,15 @@ def _trained(run: Path) -> bool:
     return payload["step"] >= payload["config"]["steps"]
 
 
-def run_study(config: StudyConfig, out: Path, models=MODELS, agents=AGENTS) -> dict:
+def run_study(config: StudyConfig, out: Path, agents=AGENTS, models=None) -> dict:
+    """Train ``models`` (default: what ``agents`` need), then evaluate ``agents``."""
     from fwd_model_node.training import make_config, train
     from search_node.evaluate import git_revision
 
     from .graph import run_launch
     out = Path(out).resolve()
     out.mkdir(parents=True, exist_ok=True)
+    models = needed_models(agents) if models is None else models
     log_path = out / "study.json"
     log = json.loads(log_path.read_text()) if log_path.exists() else {"stages": {}}
     log.update(config=asdict(config), git_revision=git_revision())

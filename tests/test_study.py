@@ -14,7 +14,7 @@ def study(tmp_path_factory):
     out = tmp_path_factory.mktemp("study")
     agents = (Agent("oracle", "oracle", "touch", 1, (0, 10)), Agent("dqn", "static", "touch", 1, (0,)))
     config = StudyConfig(tasks_per_template=1, k=10)
-    log = run_study(config, out, models=(), agents=agents)
+    log = run_study(config, out, agents)
     return out, log
 
 
@@ -27,7 +27,7 @@ def test_the_study_runs_each_agent_once_and_resumes_without_rerunning(study):
         templates = {t.split(":")[0] for t in load_tasks()}
         assert report["config"]["tau_prime"] == tau_prime and report["num_tasks"] == len(templates)
     assert (out / "evals" / "dqn" / "report.json").exists()
-    again = run_study(StudyConfig(tasks_per_template=1, k=10), out, models=(), agents=(
+    again = run_study(StudyConfig(tasks_per_template=1, k=10), out, (
         Agent("oracle", "oracle", "touch", 1, (0, 10)),))
     assert again["stages"] == log["stages"]  # nothing ran again
 
@@ -45,3 +45,13 @@ def test_the_report_reproduces_the_runs_numbers(study, tmp_path):
     pngs = sorted(p.name for p in tmp_path.glob("*.png"))
     assert pngs == ["fig2_simulator_within_fold0.png", "fig4_fpa_within_fold0.png",
                     "fig5_template_gain_within_fold0.png"]
+
+
+def test_agents_name_the_models_they_need():
+    from phyre_ros.study import AGENTS, needed_models, pick_agents
+    assert needed_models(pick_agents("dqn,dec_joint")) == ("dqn", "dec_joint")
+    assert needed_models(pick_agents("in_tx_cls")) == ("in", "tx_cls")
+    assert set(needed_models(AGENTS)) == {"dqn", "dec_joint", "conv3d_pixel", "dec", "stn", "in",
+                                          "tx", "tx_cls"}
+    with pytest.raises(ValueError, match="unknown agents"):
+        pick_agents("dqn,nope")
