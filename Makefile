@@ -34,11 +34,17 @@ $(VENV)/.project-stamp: $(VENV)/.deps-stamp pyproject.toml
 	$(BIN)/pip install --disable-pip-version-check --no-deps --no-build-isolation -q -e .
 	touch $@
 
-# The main job: the node graph (oracle forward model + touch classifier) on 2 test tasks per
-# template of ball_within_template fold 0, K = 100, next to RAND and OPTIMAL(K); then the baselines.
+# The main job: the node graph on 2 test tasks per template of ball_within_template fold 0, K = 100,
+# next to RAND and OPTIMAL(K): first with the shipped Dec[Joint] 1f forward model and its Conv3D-Latent
+# classifier (tau = 1 context frame, tau' = 10), then with the simulator ("oracle") and the touch
+# classifier; then the baselines of fold 0.
+DEMO_CHECKPOINT := checkpoints/dec_joint_within_f0.pt
 demo: setup
 	$(BIN)/phyre-ros launch --setup ball_within_template --fold 0 --tasks-per-template 2 --k 100 \
-	  --out runs/demo
+	  --fwd dec_joint:$(DEMO_CHECKPOINT) --classifier conv3d_latent:$(DEMO_CHECKPOINT) \
+	  --tau 1 --tau-prime 10 --out runs/demo
+	$(BIN)/phyre-ros launch --setup ball_within_template --fold 0 --tasks-per-template 2 --k 100 \
+	  --out runs/demo_oracle
 	$(BIN)/phyre-ros baselines --setups ball_within_template --folds 0
 
 test: setup

@@ -37,6 +37,7 @@ class Graph:
 
     def __init__(self, out_dir: Path, specs, domain_id: int):
         self.out_dir, self.specs, self.domain_id = Path(out_dir), specs, domain_id
+        self._parameter_clients: dict = {}
 
     def __enter__(self):
         # The client joins the graph's private domain; discovery stays on this host.
@@ -76,11 +77,15 @@ class Graph:
         from rcl_interfaces.srv import SetParameters
 
         from phyre_ros.ros import call
-        client = self.node.create_client(SetParameters, f"/{node_name}/set_parameters")
+        # One client per node, kept: a swap in the middle of a run is then one quick round trip,
+        # with discovery done by the first call.
+        clients = self._parameter_clients
+        if node_name not in clients:
+            clients[node_name] = self.node.create_client(SetParameters,
+                                                         f"/{node_name}/set_parameters")
         value_msg = ParameterValue(type=ParameterType.PARAMETER_STRING, string_value=value)
-        res = call(client, SetParameters.Request(parameters=[Parameter(name=name, value=value_msg)]),
-                   30)
-        self.node.destroy_client(client)
+        res = call(clients[node_name],
+                   SetParameters.Request(parameters=[Parameter(name=name, value=value_msg)]), 30)
         if not res.results[0].successful:
             raise RuntimeError(f"{node_name} refused {name}={value}: {res.results[0].reason}")
 

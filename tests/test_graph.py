@@ -123,6 +123,7 @@ def test_services_refuse_malformed_requests_and_keep_serving(graph):
 
 def test_live_swap_of_forward_model_loses_and_duplicates_nothing(graph, tmp_path):
     graph.add_node(NodeSpec("fwd_b", "fwd", {"model": "static"}))
+    graph.set_parameter("search", "forward_model", "fwd")  # discovery now, not mid-run
     swapped = threading.Event()
 
     def on_feedback(fb):
