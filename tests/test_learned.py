@@ -38,8 +38,16 @@ def data_root(tiny_data_root):
 
 
 def test_training_data_is_balanced_and_matches_the_simulator(data):
+    from phyre_sim_node.cache import ActionCache
+    from search_node.folds import get_fold
+    from fwd_model_node.dataset import spread
     train_items = data.items(TRAIN)
-    assert data.complete and len(train_items) == 6 * 16
+    cache = ActionCache.load()
+    wanted = spread(list(get_fold("ball_within_template", 0, cache.task_ids).train), 6)
+    kept = [t for t, s in zip(data.task_ids, data.splits) if s == TRAIN]
+    # Every spread task with a solving cached action is in, 8 + 8 items each; the others are out.
+    assert kept == [t for t in wanted if (cache.statuses_for(t) == 1).any()] and kept
+    assert data.complete and len(train_items) == 16 * len(kept)
     assert data.labels[train_items].mean() == 0.5
     assert len(data.items(VAL)) == 2 * 12 and len(data.val_groups()) == 2
     tasks = load_tasks()
