@@ -49,7 +49,7 @@ class FiLMResNet(nn.Module):
 class DQNLearner:
     name, kind = "dqn", "classifier"
     PRESETS = {
-        "cpu": {"train": {"steps": 3000, "batch": 64, "lr": 1e-3},
+        "cpu": {"train": {"steps": 1500, "batch": 64, "lr": 1e-3},
                 "model": {"widths": [32, 64, 64]}},
         "paper": {"train": {"steps": 100_000, "batch": 64, "lr": 3e-4,
                             "data": {"resolution": 256, "positives": 100, "negatives": 100}},

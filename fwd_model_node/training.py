@@ -9,8 +9,10 @@ serves the graph (``rollout`` for forward models, ``score`` for classifiers).
 validation AUCCESS on dev tasks, a checkpoint every ``checkpoint_every`` steps, and exact resumption
 after an interrupt (batches and noise depend only on the seed and the step). A run directory holds
 
-* ``checkpoint.pt``: weights, the full config, the git revision and the metrics (what is shipped and
-  what the nodes load, always with ``torch.load(..., weights_only=True)``);
+* ``checkpoint.pt``: weights, the full config, the git revision and the metrics of the last step
+  (what the nodes load, always with ``torch.load(..., weights_only=True)``);
+* ``best.pt``: the same for the step with the best validation score (AUCCESS for classifiers and
+  joint models, FPA for forward models): model selection on dev tasks, never on test tasks;
 * ``resume.pt``: the optimiser state (not needed to use the model);
 * ``config.json`` and ``metrics.jsonl``: the same config and every logged metric, for people.
 """
@@ -187,6 +189,18 @@ def _save(path: Path, payload: dict) -> None:
     tmp.replace(path)  # atomic: a crash never leaves a broken checkpoint
 
 
+def selection_score(metrics: dict) -> float:
+    """What ``best.pt`` maximises: validation AUCCESS where there is one, else FPA."""
+    return metrics.get("val_auccess", metrics.get("val_fpa", -math.inf))
+
+
+def _is_best(path: Path, metrics: dict) -> bool:
+    if not path.exists():
+        return True
+    best = torch.load(path, map_location="cpu", weights_only=True)["metrics"]
+    return selection_score(metrics) > selection_score(best)
+
+
 def load_checkpoint(path: Path | str) -> dict:
     path = Path(path)
     if path.is_dir():
@@ -237,11 +251,13 @@ def train(config: TrainConfig, out: Path | str, data_root: Path | None = None,
     train_items = data.items(TRAIN)
     log = (out / "metrics.jsonl").open("a")
 
+    def payload(step: int) -> dict:
+        return {"format": CHECKPOINT_FORMAT, "model": config.model, "config": asdict(config),
+                "git_revision": git_revision(), "step": step, "metrics": metrics,
+                "state_dict": module.state_dict()}
+
     def checkpoint(step: int) -> None:
-        payload = {"format": CHECKPOINT_FORMAT, "model": config.model, "config": asdict(config),
-                   "git_revision": git_revision(), "step": step, "metrics": metrics,
-                   "state_dict": module.state_dict()}
-        _save(out / "checkpoint.pt", payload)
+        _save(out / "checkpoint.pt", payload(step))
         _save(out / "resume.pt", {"state_dict": module.state_dict(), "step": step,
                                   "optimizer": optimizer.state_dict(),
                                   "schedule": schedule.state_dict(),
@@ -273,6 +289,8 @@ def train(config: TrainConfig, out: Path | str, data_root: Path | None = None,
             shown = ", ".join(f"{k} {100 * metrics[k]:.1f}" for k in ("val_auccess", "val_fpa")
                               if k in metrics)
             bar.write(f"step {done}: loss {loss.item():.4f}, {shown}")
+            if _is_best(out / "best.pt", metrics):
+                _save(out / "best.pt", payload(done))
         if done % config.checkpoint_every == 0 or done in (config.steps, stop_at):
             checkpoint(done)
         if done == stop_at:

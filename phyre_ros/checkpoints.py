@@ -1,8 +1,9 @@
 """Shipped checkpoints: ``checkpoints/NAME.pt`` plus ``checkpoints/manifest.json``, which records for
 each its model, setup, fold, resolution, training steps, git revision and validation metrics.
 
-``phyre-ros checkpoints ship RUN_DIR --name NAME`` copies a finished run's checkpoint (weights, config
-and metrics, no optimiser state) into the repository and updates the manifest.
+``phyre-ros checkpoints ship RUN_DIR --name NAME`` copies a finished run's best-on-validation
+checkpoint (weights, config and metrics, no optimiser state) into the repository and updates the
+manifest.
 """
 from __future__ import annotations
 
@@ -16,12 +17,15 @@ MAX_SHIPPED_BYTES = 8_000_000  # "a few MB each"
 
 def ship(run_dir: Path, name: str, directory: Path = CHECKPOINT_DIR) -> dict:
     from fwd_model_node.training import load_checkpoint
-    source = Path(run_dir) / "checkpoint.pt" if Path(run_dir).is_dir() else Path(run_dir)
+    run_dir = Path(run_dir)
+    last = load_checkpoint(run_dir / "checkpoint.pt")
+    if last["step"] < last["config"]["steps"]:
+        raise ValueError(f"{run_dir} stopped at step {last['step']} of {last['config']['steps']}: "
+                         f"finish training first")
+    # The step chosen on validation (dev tasks) when there is one, else the last.
+    source = run_dir / "best.pt" if (run_dir / "best.pt").exists() else run_dir / "checkpoint.pt"
     payload = load_checkpoint(source)
     config = payload["config"]
-    if payload["step"] < config["steps"]:
-        raise ValueError(f"{source} stopped at step {payload['step']} of {config['steps']}: "
-                         f"finish training first")
     size = source.stat().st_size
     if size > MAX_SHIPPED_BYTES:
         raise ValueError(f"{source} is {size / 1e6:.1f} MB; shipped checkpoints stay under "

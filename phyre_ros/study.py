@@ -75,8 +75,10 @@ def pick_agents(names: str | None) -> tuple:
 
 
 def _spec(template: str, models: Path) -> str:
-    """'dec:{dec}' → 'dec:DIR/models/dec'."""
-    return template.format(**{m: models / m for m in MODELS})
+    """'dec:{dec}' → 'dec:DIR/models/dec/best.pt': the step chosen on validation (dev tasks)."""
+    def chosen(m):
+        return models / m / "best.pt" if (models / m / "best.pt").exists() else models / m
+    return template.format(**{m: chosen(m) for m in MODELS})
 
 
 def _trained(run: Path) -> bool:

@@ -117,6 +117,13 @@ def test_training_writes_checkpoints_and_resumes_exactly(tmp_path, data, data_ro
     assert config["config"]["model"] == "dqn" and "git_revision" in config
     assert len((tmp_path / "straight" / "metrics.jsonl").read_text().splitlines()) == 2
     assert (tmp_path / "straight" / "checkpoint.pt").stat().st_size < 5e6
+    # best.pt is the validated step with the highest AUCCESS.
+    logged = [json.loads(line) for line in
+              (tmp_path / "straight" / "metrics.jsonl").read_text().splitlines()]
+    best = torch.load(tmp_path / "straight" / "best.pt", weights_only=True)
+    assert best["metrics"]["val_auccess"] == max(m["val_auccess"] for m in logged)
+    assert best["step"] == next(m["step"] for m in logged
+                                if m["val_auccess"] == best["metrics"]["val_auccess"])
 
 
 def test_a_joint_checkpoint_serves_rollouts_and_scores(joint_checkpoint):
