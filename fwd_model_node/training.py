@@ -244,6 +244,9 @@ def train(config: TrainConfig, out: Path | str, data_root: Path | None = None,
     start, metrics = 0, {}
     if (out / "resume.pt").exists():
         state = torch.load(out / "resume.pt", map_location="cpu", weights_only=True)
+        if json.loads(state.get("config", "null")) != json.loads(json.dumps(asdict(config))):
+            raise ValueError(f"{out} holds a run with another config; resume it with that config, "
+                             f"or train into a new directory")
         module.load_state_dict(state["state_dict"])
         optimizer.load_state_dict(state["optimizer"])
         schedule.load_state_dict(state["schedule"])
@@ -259,6 +262,7 @@ def train(config: TrainConfig, out: Path | str, data_root: Path | None = None,
     def checkpoint(step: int) -> None:
         _save(out / "checkpoint.pt", payload(step))
         _save(out / "resume.pt", {"state_dict": module.state_dict(), "step": step,
+                                  "config": json.dumps(asdict(config)),
                                   "optimizer": optimizer.state_dict(),
                                   "schedule": schedule.state_dict(),
                                   "metrics": json.dumps(metrics)})

@@ -107,6 +107,9 @@ def test_training_writes_checkpoints_and_resumes_exactly(tmp_path, data, data_ro
           workers=1, stop_at=3)  # as if interrupted after step 3
     resumed = train(_config("dqn", 8), tmp_path / "resumed", data_root / data.config.name,
                     progress=False, workers=1)
+    with pytest.raises(ValueError, match="another config"):  # a stale run is never mixed in
+        train(_config("dqn", 9), tmp_path / "resumed", data_root / data.config.name,
+              progress=False, workers=1)
     a = torch.load(straight, weights_only=True)
     b = torch.load(resumed, weights_only=True)
     assert a["step"] == b["step"] == 8
