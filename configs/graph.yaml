@@ -24,3 +24,4 @@ search:
     classifier: classifier
     batch: 50
     gt_samples: 4
+    service_timeout: 300.0  # s per batched call; learned models on 2 CPU cores can take a while
