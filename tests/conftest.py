@@ -32,6 +32,16 @@ def tiny_data(tiny_data_root):
     return build(config, tiny_data_root / config.name, workers=1, progress=False)
 
 
+@pytest.fixture
+def data(tiny_data):
+    return tiny_data
+
+
+@pytest.fixture
+def data_root(tiny_data_root):
+    return tiny_data_root
+
+
 @pytest.fixture(scope="session")
 def joint_checkpoint(tmp_path_factory, tiny_data, tiny_data_root):
     from fwd_model_node.training import make_config, train

@@ -27,16 +27,6 @@ TINY_MODELS = {
 }
 
 
-@pytest.fixture
-def data(tiny_data):
-    return tiny_data
-
-
-@pytest.fixture
-def data_root(tiny_data_root):
-    return tiny_data_root
-
-
 def test_training_data_is_balanced_and_matches_the_simulator(data):
     from phyre_sim_node.cache import ActionCache
     from search_node.folds import get_fold

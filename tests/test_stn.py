@@ -22,16 +22,6 @@ from .conftest import TINY_DATA
 TINY_MODEL = {"widths": [8, 16], "train_steps": 2}
 
 
-@pytest.fixture
-def data(tiny_data):
-    return tiny_data
-
-
-@pytest.fixture
-def data_root(tiny_data_root):
-    return tiny_data_root
-
-
 def _blobs():
     """A 12×12 mask: a 3×3 blob, a 2×4 blob, and a single pixel touching the first at a corner."""
     mask = torch.zeros(12, 12, dtype=torch.bool)
