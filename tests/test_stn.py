@@ -4,7 +4,6 @@ fast."""
 import math
 
 import numpy as np
-import pytest
 import torch
 
 from fwd_model_node import RolloutBatch, make_model
