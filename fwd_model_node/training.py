@@ -29,6 +29,7 @@ from typing import Protocol
 import numpy as np
 import torch
 
+from search_node import agents
 from search_node.evaluate import git_revision
 from search_node.fpa import fpa
 from search_node.metrics import NOT_SOLVED, SOLVED, auccess
@@ -160,14 +161,8 @@ def validation_auccess(learner, data: TrainingData, batch: int = 100) -> float:
     for group in data.val_groups():
         scores = torch.cat([learner.val_scores(batch_tensors(data, group[i:i + batch]))
                             for i in range(0, len(group), batch)]).numpy()
-        order = np.argsort(-scores, kind="stable")
-        attempts = []
-        for i in order[:100]:
-            solved = bool(data.labels[group[i]])
-            attempts.append(SOLVED if solved else NOT_SOLVED)
-            if solved:
-                break
-        lists.append(attempts)
+        statuses = np.where(data.labels[group] == 1, SOLVED, NOT_SOLVED)
+        lists.append(agents.attempts_in_order(statuses, agents.ranked(scores)))
     return auccess(lists)
 
 
