@@ -3,7 +3,8 @@ ranked/s (simulate context → rollout → score, in-process, K actions of one t
 
   python bench/model_speed.py --study runs/study_within_f0 [--steps 20] [--tasks 4] [--k 100]
 
-Uses the study's trained checkpoints and its training data; writes bench/results/model_speed.json.
+Uses the study's trained checkpoints (agents whose models are not trained yet are left out) and its
+training data; writes bench/results/model_speed.json.
 Run it on an otherwise idle machine: it measures wall time.
 """
 import argparse
@@ -16,7 +17,7 @@ import torch
 
 from fwd_model_node.dataset import TRAIN, build
 from fwd_model_node.training import TrainConfig, batch_tensors, learner_class, load_checkpoint
-from phyre_ros.study import AGENTS, MODELS, _spec
+from phyre_ros.study import AGENTS, MODELS, _spec, needed_models
 from phyre_sim_node.cache import SHIPPED_CACHE, ActionCache
 from search_node.evaluate import git_revision
 from search_node.pipeline import InProcessPipeline
@@ -74,6 +75,8 @@ def main():
                                                                    args.steps)
             print(f"train {model}: {results['train_samples_per_s'][model]:.0f} samples/s")
     for agent in AGENTS:
+        if not all((study / "models" / m / "checkpoint.pt").exists() for m in needed_models([agent])):
+            continue  # not trained in this study (yet)
         results["ranked_actions_per_s"][agent.name] = ranking_speed(
             agent, study / "models", config["setup"], config["fold"], args.tasks, args.k)
         print(f"rank {agent.name} (tau'={max(agent.tau_primes)}): "
