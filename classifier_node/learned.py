@@ -11,16 +11,9 @@ CHECKPOINT_MODEL = {"conv3d_latent": "dec_joint", "conv3d_pixel": "conv3d_pixel"
 
 class LearnedClassifier:
     def __init__(self, name: str, checkpoint: str | None):
-        from fwd_model_node.training import load_learner
-        if not checkpoint:
-            raise ValueError(f"{name} needs a checkpoint: {name}:PATH (a file or run directory "
-                             f"written by `phyre-ros train`)")
-        self.learner = load_learner(checkpoint)
-        if self.learner.name != CHECKPOINT_MODEL[name]:
-            raise ValueError(f"{checkpoint} holds a {self.learner.name} model; {name} reads "
-                             f"{CHECKPOINT_MODEL[name]} checkpoints")
+        from fwd_model_node.training import load_backend
+        self.learner, self.version = load_backend(name, checkpoint, CHECKPOINT_MODEL[name])
         self.name = name
-        self.version = f"{self.learner.version}-step{self.learner.checkpoint['step']}"
 
     def score(self, frames, latents=None, actions=None):
         return self.learner.score(frames, latents, actions)

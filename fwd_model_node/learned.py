@@ -10,15 +10,9 @@ FORWARD_MODELS = ("dec", "dec_joint", "stn", "in", "tx")  # trainable models tha
 
 class LearnedForwardModel:
     def __init__(self, name: str, checkpoint: str | None):
-        from .training import load_learner
-        if not checkpoint:
-            raise ValueError(f"{name} needs a checkpoint: {name}:PATH (a file or run directory "
-                             f"written by `phyre-ros train`)")
-        self.learner = load_learner(checkpoint)
-        if self.learner.name != name:
-            raise ValueError(f"{checkpoint} holds a {self.learner.name} model, not {name}")
+        from .training import load_backend
+        self.learner, self.version = load_backend(name, checkpoint, name)
         self.name = name
-        self.version = f"{self.learner.version}-step{self.learner.checkpoint['step']}"
 
     def rollout(self, batch: RolloutBatch) -> RolloutResult:
         if hasattr(self.learner, "rollout_batch"):

@@ -219,6 +219,20 @@ def load_learner(path: Path | str):
     return learner
 
 
+def load_backend(name: str, checkpoint: str | None, model: str):
+    """A node backend's learner: ``name`` (as the user wrote it) reads ``model`` checkpoints.
+
+    → (learner, version string naming its step)."""
+    if not checkpoint:
+        raise ValueError(f"{name} needs a checkpoint: {name}:PATH (a file or run directory written "
+                         f"by `phyre-ros train`)")
+    learner = load_learner(checkpoint)
+    if learner.name != model:
+        raise ValueError(f"{checkpoint} holds a {learner.name} model; {name} reads {model} "
+                         f"checkpoints")
+    return learner, f"{learner.version}-step{learner.checkpoint['step']}"
+
+
 def train(config: TrainConfig, out: Path | str, data_root: Path | None = None,
           progress: bool = True, workers: int | None = None, stop_at: int | None = None) -> Path:
     """Train (or resume) ``config`` into ``out``; returns the checkpoint path.
