@@ -15,6 +15,7 @@ that training memory-maps: building fills them task by task on all cores, marks 
 """
 from __future__ import annotations
 
+import hashlib
 import json
 import multiprocessing as mp
 from dataclasses import asdict, dataclass
@@ -74,6 +75,14 @@ def spread(task_ids: list[str], count: int) -> list[str]:
     if not count or count >= len(task_ids):
         return task_ids
     return [task_ids[i] for i in np.linspace(0, len(task_ids) - 1, count).astype(int)]
+
+
+def plan_digest(p: Plan) -> str:
+    """8 hex digits of md5 over the tasks, actions and labels the plan puts in the set."""
+    md5 = hashlib.md5("\n".join(p.task_ids).encode())
+    for array in (p.splits, p.actions, p.labels):
+        md5.update(np.ascontiguousarray(array).tobytes())
+    return md5.hexdigest()[:8]
 
 
 def plan(config: DataConfig, cache: ActionCache) -> Plan:
@@ -172,12 +181,14 @@ def build(config: DataConfig, root: Path | None = None, workers: int | None = No
     """Build (or finish building) the set for ``config``; returns it memory-mapped."""
     from tqdm import tqdm
 
-    root = Path(root) if root else DATA_ROOT / config.name
     cache = ActionCache.load(config.cache)
     if SCENE_SIZE % config.resolution:
         raise ValueError(f"resolution must divide {SCENE_SIZE}")
+    p = plan(config, cache)
+    # The directory names the plan's digest too: a new task set or cache builds a new set
+    # instead of silently reusing rollouts of other tasks.
+    root = Path(root) if root else DATA_ROOT / f"{config.name}_{plan_digest(p)}"
     if not (root / "index.npz").exists():
-        p = plan(config, cache)
         n_max = max_objects(p.task_ids)
         root.mkdir(parents=True, exist_ok=True)
         shape = (len(p.actions), config.frames)
@@ -192,6 +203,9 @@ def build(config: DataConfig, root: Path | None = None, workers: int | None = No
                  starts=p.starts, actions=p.actions, labels=p.labels, job_of_item=p.job_of_item,
                  num_objects=np.zeros(len(p.task_ids), np.int16))
     data = TrainingData(root)
+    if list(data.task_ids) != p.task_ids or not np.array_equal(data.actions, p.actions):
+        raise ValueError(f"{root} holds training data of other tasks or actions than {config.name} "
+                         f"plans now (task set or action cache changed); build into a new directory")
     frames = np.load(root / "frames.npy", mmap_mode="r+")
     states = np.load(root / "states.npy", mmap_mode="r+")
     done = data.done.copy()

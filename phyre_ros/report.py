@@ -3,7 +3,7 @@
 Every number comes from the runs' own report.json and rollouts.mcap files, and RAND / MEM / OPTIMAL
 are recomputed from the action cache on exactly the tasks the agents were evaluated on:
 
-* Table 1: RAND, MEM, DQN, Dec[Joint] 1f at τ′=0 and τ′=10; AUCCESS and success@10 per setup;
+* Table 1: RAND, MEM, DQN (ranking the study's K actions, and 1000 as PHYRE's baselines do), Dec[Joint] 1f at τ′=0 and τ′=10; AUCCESS and success@10 per setup;
 * AUCCESS vs τ′ of the simulator + pixel classifier (paper Fig. 2) and of every forward model (Fig. 3);
 * FPA per rollout second of every forward model, and best AUCCESS vs mean FPA (Fig. 4);
 * per-template AUCCESS gain from forward prediction (τ′=10 over τ′=0) against the template's number
@@ -25,7 +25,8 @@ from search_node.metrics import auccess, success_at
 
 from .offline import fpa_table
 
-LABELS = {"dqn": "DQN", "dec_joint": "Dec[Joint] 1f", "oracle": "simulator + Conv3D-Pixel",
+LABELS = {"dqn": "DQN", "dqn_k1000": "DQN", "dec_joint": "Dec[Joint] 1f",
+          "oracle": "simulator + Conv3D-Pixel",
           "dec": "Dec + Conv3D-Pixel", "stn": "STN + Conv3D-Pixel", "in": "IN + Conv3D-Pixel",
           "tx": "Tx + Conv3D-Pixel", "in_tx_cls": "IN + Tx-Cls"}
 SETUP_NAMES = {"ball_within_template": "within", "ball_cross_template": "cross"}
@@ -74,8 +75,10 @@ def build_report(studies: list[Path], out: Path, cache_path: str | None = None) 
         name = SETUP_NAMES[setup]
         tasks = sorted(next(iter(next(iter(runs.values())).values()))["attempts"])
         rows = {k: _metrics(v) for k, v in baselines(setup, fold, tasks, cache).items()}
-        if "dqn" in runs:
-            rows["DQN"] = _metrics(runs["dqn"][0]["attempts"])
+        for agent in ("dqn", "dqn_k1000"):
+            if agent in runs:
+                run = runs[agent][0]
+                rows[f"DQN (K={run['config']['k']})"] = _metrics(run["attempts"])
         for tau_prime in (0, 10):
             if tau_prime in runs.get("dec_joint", {}):
                 rows[f"Dec[Joint] 1f, τ′={tau_prime}"] = _metrics(
@@ -85,7 +88,7 @@ def build_report(studies: list[Path], out: Path, cache_path: str | None = None) 
         sweeps = {agent: {t: 100 * r["auccess"] for t, r in sorted(by_tau.items())}
                   for agent, by_tau in runs.items() if len(by_tau) > 1}
         fpa = {agent: fpa_table(by_tau[max(by_tau)]["dir"] / "rollouts.mcap")
-               for agent, by_tau in runs.items() if agent != "dqn" and max(by_tau) > 0}
+               for agent, by_tau in runs.items() if max(by_tau) > 0}
         gains = template_gains(runs)
         summary["studies"].append({"dir": str(study), "setup": setup, "fold": fold,
                                    "tasks": len(tasks), "table1": rows, "auccess_vs_tau_prime": sweeps,

@@ -8,6 +8,7 @@ paper's tables and figures:
   DIR/models/NAME/        checkpoint.pt, config.json, metrics.jsonl   (phyre-ros train)
   DIR/evals/AGENT/        report.json + rollouts.mcap, or tau_prime_N/ for a sweep (phyre-ros launch)
   DIR/study.json          the study's config, git revision and the wall time of every stage
+                          (building the training data, each training, each evaluation)
 """
 from __future__ import annotations
 
@@ -30,11 +31,15 @@ class Agent:
     classifier: str
     tau: int  # context frames the forward model reads
     tau_primes: tuple = SWEEP
+    k: int | None = None  # actions ranked per task; None: the study's K
 
 
 AGENTS = (
-    # PHYRE's DQN: no forward prediction, the first frame and the action.
+    # PHYRE's DQN: no forward prediction, the first frame and the action. It is cheap enough to
+    # rank 1000 actions, as PHYRE's "1K baselines" do; with the study's K it is compared like for
+    # like with the forward-model agents.
     Agent("dqn", "static", "dqn:{dqn}", 1, (0,)),
+    Agent("dqn_k1000", "static", "dqn:{dqn}", 1, (0,), k=1000),
     # Dec[Joint] 1f with its own Conv3D-Latent classifier (Table 1, Fig. 3).
     Agent("dec_joint", "dec_joint:{dec_joint}", "conv3d_latent:{dec_joint}", 1),
     # The simulator as forward model with the pixel classifier trained on its frames (Fig. 2).
@@ -92,6 +97,7 @@ def _trained(run: Path) -> bool:
 
 def run_study(config: StudyConfig, out: Path, agents=AGENTS, models=None) -> dict:
     """Train ``models`` (default: what ``agents`` need), then evaluate ``agents``."""
+    from fwd_model_node.dataset import build
     from fwd_model_node.training import make_config, train
     from search_node.evaluate import git_revision
 
@@ -109,11 +115,12 @@ def run_study(config: StudyConfig, out: Path, agents=AGENTS, models=None) -> dic
         log["stages"][name] = log["stages"].get(name, 0.0) + time.perf_counter() - start
         log_path.write_text(json.dumps(log, indent=1))
 
-    for model in models:
-        run = out / "models" / model
-        if not _trained(run):
-            train_config = make_config(model, config.setup, config.fold, config.preset)
-            stage(f"train {model}", lambda: train(train_config, run))
+    untrained = {m: make_config(m, config.setup, config.fold, config.preset) for m in models
+                 if not _trained(out / "models" / m)}
+    for data_config in {c.data_config() for c in untrained.values()}:
+        stage(f"training data {data_config.name}", lambda: build(data_config))  # once per set
+    for model, train_config in untrained.items():
+        stage(f"train {model}", lambda: train(train_config, out / "models" / model))
     for agent in agents:
         run = out / "evals" / agent.name
         sweep = len(agent.tau_primes) > 1
@@ -123,7 +130,7 @@ def run_study(config: StudyConfig, out: Path, agents=AGENTS, models=None) -> dic
             continue
         args = argparse.Namespace(
             setup=config.setup, fold=config.fold, tasks_per_template=config.tasks_per_template,
-            task_ids=[], k=config.k, tau=agent.tau, tau_primes=missing, sweep=sweep,
+            task_ids=[], k=agent.k or config.k, tau=agent.tau, tau_primes=missing, sweep=sweep,
             fwd=_spec(agent.fwd, out / "models"), classifier=_spec(agent.classifier, out / "models"),
             config=None, cache=None, out=run)
         stage(f"evaluate {agent.name}", lambda: run_launch(args))

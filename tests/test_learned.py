@@ -65,6 +65,18 @@ def test_an_interrupted_build_resumes_to_the_same_data(data, data_root):
     np.testing.assert_array_equal(np.asarray(rebuilt.frames), kept)
 
 
+def test_data_of_another_plan_is_never_reused(data, data_root):
+    from fwd_model_node.dataset import plan, plan_digest
+    from phyre_sim_node.cache import ActionCache
+    config = DataConfig(**TINY_DATA)
+    other = DataConfig(**{**TINY_DATA, "seed": 1})  # other sampled actions, as after a cache change
+    cache = ActionCache.load()
+    assert plan_digest(plan(config, cache)) != plan_digest(plan(other, cache))
+    assert plan_digest(plan(config, cache)) == plan_digest(plan(config, cache))
+    with pytest.raises(ValueError, match="other tasks or actions"):
+        build(other, data_root / config.name, workers=1, progress=False)
+
+
 @pytest.mark.parametrize("name", sorted(TINY_MODELS))
 def test_every_learner_trains_on_a_batch(name, data):
     torch.manual_seed(0)

@@ -12,7 +12,8 @@ from phyre_ros.study import Agent, StudyConfig, run_study
 @pytest.fixture(scope="module")
 def study(tmp_path_factory):
     out = tmp_path_factory.mktemp("study")
-    agents = (Agent("oracle", "oracle", "touch", 1, (0, 10)), Agent("dqn", "static", "touch", 1, (0,)))
+    agents = (Agent("oracle", "oracle", "touch", 1, (0, 10)),
+              Agent("dqn", "static", "touch", 1, (0,), k=20))  # its own K, above the study's
     config = StudyConfig(tasks_per_template=1, k=10)
     log = run_study(config, out, agents)
     return out, log
@@ -26,7 +27,8 @@ def test_the_study_runs_each_agent_once_and_resumes_without_rerunning(study):
                             .read_text())
         templates = {t.split(":")[0] for t in load_tasks()}
         assert report["config"]["tau_prime"] == tau_prime and report["num_tasks"] == len(templates)
-    assert (out / "evals" / "dqn" / "report.json").exists()
+    dqn = json.loads((out / "evals" / "dqn" / "report.json").read_text())
+    assert dqn["config"]["k"] == 20 and report["config"]["k"] == 10
     again = run_study(StudyConfig(tasks_per_template=1, k=10), out, (
         Agent("oracle", "oracle", "touch", 1, (0, 10)),))
     assert again["stages"] == log["stages"]  # nothing ran again
@@ -41,7 +43,7 @@ def test_the_report_reproduces_the_runs_numbers(study, tmp_path):
     assert entry["table1"]["OPTIMAL(1000)"][0] >= entry["table1"]["RAND"][0]
     assert entry["fpa"]["oracle"]["mean"] == pytest.approx(100.0)  # the simulator is exact
     text = (tmp_path / "results.md").read_text()
-    assert "Table 1" in text and "| DQN |" in text
+    assert "Table 1" in text and "| DQN (K=20) |" in text
     pngs = sorted(p.name for p in tmp_path.glob("*.png"))
     assert pngs == ["fig2_simulator_within_fold0.png", "fig4_fpa_within_fold0.png",
                     "fig5_template_gain_within_fold0.png"]
