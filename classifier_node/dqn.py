@@ -6,6 +6,11 @@ of the stage's output. Global average pooling and a linear layer give one logit,
 cross-entropy on balanced solved / not-solved actions. In the graph it is a classifier that needs no
 rollout: run it with τ′ = 0 (e.g. the ``static`` forward model); it reads only the first frame and the
 actions of the Score request.
+
+Like PHYRE's DQN it trains on the action cache itself rather than on the shared rollout set: every
+batch draws training tasks (those with a solving cached action) and, for each, a solving or a failing
+cached action, half and half, and renders the first frame with that ball. Needing no simulation, it
+sees all 1,000 cached actions of every training task instead of the 16 the forward models get.
 """
 from __future__ import annotations
 
@@ -14,10 +19,13 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
-from fwd_model_node.dataset import DataConfig
+from fwd_model_node.dataset import TRAIN, DataConfig, TrainingData
 from fwd_model_node.encoder import BasicBlock
 from fwd_model_node.frames import downsample, one_hot
-from phyre_sim_node.constants import NUM_COLORS
+from phyre_sim_node.cache import ActionCache
+from phyre_sim_node.constants import NOT_SOLVED, NUM_COLORS, SOLVED
+from phyre_sim_node.taskset import load_tasks
+from phyre_sim_node.world import initial_frame
 
 
 class FiLMResNet(nn.Module):
@@ -64,6 +72,26 @@ class DQNLearner:
 
     def modules(self):
         return self.net
+
+    def train_batch(self, data: TrainingData, rng: np.random.Generator, size: int) -> dict:
+        """A balanced batch of (first frame, cached action, solved) from the training tasks."""
+        if not hasattr(self, "_cache"):
+            self._cache = ActionCache.load(data.config.cache)
+            self._tasks = [t for t, split in zip(data.task_ids, data.splits) if split == TRAIN]
+            statuses = [self._cache.statuses_for(t) for t in self._tasks]
+            self._solving = [np.flatnonzero(s == SOLVED) for s in statuses]
+            self._failing = [np.flatnonzero(s == NOT_SOLVED) for s in statuses]
+        tasks = load_tasks()
+        labels = np.arange(size) < size // 2  # first half solving
+        frames, actions = [], []
+        for label, task in zip(labels, rng.integers(len(self._tasks), size=size)):
+            action = self._cache.actions[rng.choice((self._solving if label else self._failing)[task])]
+            frames.append(initial_frame(tasks[self._tasks[task]], action))
+            actions.append(action)
+        small = downsample(np.stack(frames), data.config.resolution)  # size×r×r
+        return {"frames": torch.from_numpy(small[:, None]),
+                "actions": torch.from_numpy(np.stack(actions).astype(np.float32)),
+                "labels": torch.from_numpy(labels.astype(np.float32))}
 
     def loss(self, batch):
         logits = self.net(batch["frames"][:, 0], batch["actions"])

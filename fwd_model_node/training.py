@@ -64,6 +64,9 @@ class Learner(Protocol):
     def loss(self, batch: dict) -> tuple[torch.Tensor, dict]:
         """A training batch (see ``batch_tensors``) → (loss, named parts for the log)."""
 
+    # optional: a learner with ``train_batch(data, rng, size) -> batch`` draws its own training
+    # batches instead of the shared set's items (the DQN samples the whole action cache)
+
     # classifiers and joint models
     def val_scores(self, batch: dict) -> torch.Tensor:
         """Validation items → scores, from what the agent sees (context frames, actions)."""
@@ -283,7 +286,10 @@ def train(config: TrainConfig, out: Path | str, data_root: Path | None = None,
     for step in bar:
         rng = np.random.default_rng([config.seed, step])  # a step's batch depends only on the step
         torch.manual_seed(config.seed * 1_000_003 + step)
-        batch = batch_tensors(data, rng.choice(train_items, config.batch, replace=False))
+        if hasattr(learner, "train_batch"):  # a learner that draws its own batches (the DQN)
+            batch = learner.train_batch(data, rng, config.batch)
+        else:
+            batch = batch_tensors(data, rng.choice(train_items, config.batch, replace=False))
         batch["progress"] = step / config.steps  # for schedules inside a loss (object-model noise)
         loss, parts = learner.loss(batch)
         optimizer.zero_grad()

@@ -97,6 +97,27 @@ def test_every_learner_trains_on_a_batch(name, data):
             assert predicted.shape == truth.shape and predicted.dtype == torch.uint8
 
 
+def test_the_dqn_trains_on_balanced_cached_actions_of_training_tasks(data):
+    from phyre_sim_node.cache import ActionCache
+    from phyre_sim_node.world import initial_frame
+    learner = learner_class("dqn")(TINY_MODELS["dqn"], data.config)
+    batch = learner.train_batch(data, np.random.default_rng(0), 10)
+    assert batch["frames"].shape == (10, 1, 32, 32) and batch["labels"].tolist() == [1] * 5 + [0] * 5
+    again = learner.train_batch(data, np.random.default_rng(0), 10)
+    assert torch.equal(batch["frames"], again["frames"])  # a step's batch depends on its seed only
+    cache, tasks = ActionCache.load(), load_tasks()
+    train_tasks = {t for t, split in zip(data.task_ids, data.splits) if split == TRAIN}
+    row = {tuple(a): i for i, a in enumerate(cache.actions)}
+    for frame, action, label in zip(batch["frames"], batch["actions"].numpy(), batch["labels"]):
+        # The frame is one training task's first frame with this cached action's ball …
+        matching = [t for t in train_tasks if np.array_equal(
+            downsample(initial_frame(tasks[t], action), 32), frame[0].numpy())]
+        assert matching
+        # … and the label is that task's cached status of the action.
+        status = cache.statuses_for(matching[0])[row[tuple(action)]]
+        assert status == (1 if label else -1)
+
+
 def _config(name, steps, **kw):
     return make_config(name, "ball_within_template", 0, steps=steps, batch=8, val_every=4,
                        checkpoint_every=4, data=TINY_DATA, model_args=TINY_MODELS[name], **kw)
