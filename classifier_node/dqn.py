@@ -57,7 +57,8 @@ class FiLMResNet(nn.Module):
 class DQNLearner:
     name, kind = "dqn", "classifier"
     PRESETS = {
-        "cpu": {"train": {"steps": 1500, "batch": 64, "lr": 1e-3},
+        # cpu: 3000 steps of 64 see ~190k of the ~1.5M cached (task, action) pairs, ~8 min on 2 cores
+        "cpu": {"train": {"steps": 3000, "batch": 64, "lr": 1e-3},
                 "model": {"widths": [32, 64, 64]}},
         "paper": {"train": {"steps": 100_000, "batch": 64, "lr": 3e-4,
                             "data": {"resolution": 256, "positives": 100, "negatives": 100}},

@@ -176,7 +176,8 @@ class DecJointLearner(DecLearner):
 
     name, kind = "dec_joint", "joint"
     PRESETS = {
-        "cpu": {"train": {"steps": 3000, "batch": 16, "lr": 1e-3},
+        # cpu: 6000 steps (~16 min at ~100 samples/s on 2 cores); at 3000 validation was still rising
+        "cpu": {"train": {"steps": 6000, "batch": 16, "lr": 1e-3},
                 "model": {"context": "1f", "tau_prime": -1, "pixel_steps": 5, "widths": [32, 64, 64],
                           "blocks": 1, "decoder_hidden": 64, "head_layers": 4}},
         "paper": {"train": {"steps": 150_000, "batch": 64, "optimizer": "sgd", "lr": 0.0125,
