@@ -70,24 +70,26 @@ class DQNLearner:
         self.data = data
         self.net = FiLMResNet(tuple(self.args["widths"]))
         self.version = f"r{data.resolution}"
+        self._pool = None  # (training task ids, their solving and failing cache rows), on first use
 
     def modules(self):
         return self.net
 
     def train_batch(self, data: TrainingData, rng: np.random.Generator, size: int) -> dict:
         """A balanced batch of (first frame, cached action, solved) from the training tasks."""
-        if not hasattr(self, "_cache"):
-            self._cache = ActionCache.load(data.config.cache)
-            self._tasks = [t for t, split in zip(data.task_ids, data.splits) if split == TRAIN]
-            statuses = [self._cache.statuses_for(t) for t in self._tasks]
-            self._solving = [np.flatnonzero(s == SOLVED) for s in statuses]
-            self._failing = [np.flatnonzero(s == NOT_SOLVED) for s in statuses]
+        if self._pool is None:
+            cache = ActionCache.load(data.config.cache)
+            ids = [t for t, split in zip(data.task_ids, data.splits) if split == TRAIN]
+            statuses = [cache.statuses_for(t) for t in ids]
+            self._pool = (cache.actions, ids, [np.flatnonzero(s == SOLVED) for s in statuses],
+                          [np.flatnonzero(s == NOT_SOLVED) for s in statuses])
+        cached_actions, ids, solving, failing = self._pool
         tasks = load_tasks()
         labels = np.arange(size) < size // 2  # first half solving
         frames, actions = [], []
-        for label, task in zip(labels, rng.integers(len(self._tasks), size=size)):
-            action = self._cache.actions[rng.choice((self._solving if label else self._failing)[task])]
-            frames.append(initial_frame(tasks[self._tasks[task]], action))
+        for label, task in zip(labels, rng.integers(len(ids), size=size)):
+            action = cached_actions[rng.choice((solving if label else failing)[task])]
+            frames.append(initial_frame(tasks[ids[task]], action))
             actions.append(action)
         small = downsample(np.stack(frames), data.config.resolution)  # size×r×r
         return {"frames": torch.from_numpy(small[:, None]),

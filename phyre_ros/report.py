@@ -3,7 +3,8 @@
 Every number comes from the runs' own report.json and rollouts.mcap files, and RAND / MEM / OPTIMAL
 are recomputed from the action cache on exactly the tasks the agents were evaluated on:
 
-* Table 1: RAND, MEM, DQN (ranking the study's K actions, and 1000 as PHYRE's baselines do), Dec[Joint] 1f at τ′=0 and τ′=10; AUCCESS and success@10 per setup;
+* Table 1: RAND, MEM, DQN (ranking the study's K actions, and 1000 as PHYRE's baselines do),
+  Dec[Joint] 1f at τ′=0 and τ′=10; AUCCESS and success@10 per setup;
 * AUCCESS vs τ′ of the simulator + pixel classifier (paper Fig. 2) and of every forward model (Fig. 3);
 * FPA per rollout second of every forward model, and best AUCCESS vs mean FPA (Fig. 4);
 * per-template AUCCESS gain from forward prediction (τ′=10 over τ′=0) against the template's number
