@@ -20,7 +20,10 @@ def run(*args, check=True):
 
 def test_tasks_json_lists_ids_and_describe():
     ids = json.loads(run("tasks", "--json").stdout)
-    assert ids == sorted(load_tasks())
+    # Every task, by template and then instance number (00023's numbers pass 999: '00023:1007'
+    # comes after '00023:119').
+    assert ids == sorted(load_tasks(), key=lambda t: (t.split(":")[0], int(t.split(":")[1])))
+    assert len(ids) == 2500
     out = run("tasks", "--describe", TASK).stdout
     assert "green" in out and "make the green" in out
 
