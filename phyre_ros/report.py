@@ -118,6 +118,8 @@ def _table1(table1: dict) -> list[str]:
 
 
 def _sweep_table(sweeps: dict) -> list[str]:
+    if not sweeps:
+        return []
     taus = sorted({t for v in sweeps.values() for t in v})
     lines = ["AUCCESS vs τ′:", "", "| agent | " + " | ".join(f"τ′={t}" for t in taus) + " |",
              "|---" * (1 + len(taus)) + "|"]
