@@ -111,9 +111,11 @@ def run_study(config: StudyConfig, out: Path, agents=AGENTS, models=None) -> dic
 
     def stage(name, work):
         start = time.perf_counter()
-        work()
-        log["stages"][name] = log["stages"].get(name, 0.0) + time.perf_counter() - start
-        log_path.write_text(json.dumps(log, indent=1))
+        try:
+            work()
+        finally:  # an interrupted stage (Ctrl-C) still counts the time it ran; resuming adds to it
+            log["stages"][name] = log["stages"].get(name, 0.0) + time.perf_counter() - start
+            log_path.write_text(json.dumps(log, indent=1))
 
     untrained = {m: make_config(m, config.setup, config.fold, config.preset) for m in models
                  if not _trained(out / "models" / m)}
