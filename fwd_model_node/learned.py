@@ -15,13 +15,17 @@ class LearnedForwardModel:
         self.name = name
 
     def rollout(self, batch: RolloutBatch) -> RolloutResult:
-        if hasattr(self.learner, "rollout_batch"):
-            # Object models (in, tx) start from the true object states of the task and actions
-            # (object_states.py), not from the context frames.
-            frames, latents = self.learner.rollout_batch(batch)
-        else:
-            frames, latents = self.learner.rollout(batch.context, batch.tau_prime)
-        return RolloutResult(frames, latents)
+        return learner_rollout(self.learner, batch)
+
+
+def learner_rollout(learner, batch: RolloutBatch) -> RolloutResult:
+    if hasattr(learner, "rollout_batch"):
+        # Object models (in, tx) start from the true object states of the task and actions
+        # (object_states.py), not from the context frames.
+        frames, latents = learner.rollout_batch(batch)
+    else:
+        frames, latents = learner.rollout(batch.context, batch.tau_prime)
+    return RolloutResult(frames, latents)
 
 
 for _name in FORWARD_MODELS:

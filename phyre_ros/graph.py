@@ -115,8 +115,9 @@ class Graph:
 
 
 def run_launch(args) -> dict:
-    """One evaluation per τ′ of ``args.tau_primes``, through one running graph; with ``args.sweep``
-    each goes to DIR/tau_prime_N/. Returns the last report."""
+    """One evaluation of ``args.tau_primes`` through a running graph: a single τ′ writes DIR/,
+    a sweep (``args.sweep``) one goal that writes DIR/tau_prime_N/ for each. Returns the report of
+    the largest τ′."""
     import json
 
     from domain_coordinator import domain_id
@@ -128,41 +129,38 @@ def run_launch(args) -> dict:
         overrides.setdefault("search", {})["cache"] = str(Path(args.cache).resolve())
     specs = load_graph_config(args.config or DEFAULT_CONFIG, overrides)
     out = Path(args.out).resolve()
-    sweep = args.sweep
-    rows = []
+    tau_primes = sorted(set(args.tau_primes))
+    goal = Evaluate.Goal(setup=args.setup, fold=args.fold, tasks_per_template=args.tasks_per_template,
+                         tasks=list(args.task_ids), k=args.k, tau=args.tau,
+                         tau_prime=tau_primes[-1], tau_primes=tau_primes if args.sweep else [],
+                         out_dir=str(out))
     with domain_id() as domain:
         start = time.perf_counter()
         with Graph(out, specs, domain) as graph:
-            for tau_prime in args.tau_primes:
-                run_dir = out / f"tau_prime_{tau_prime}" if sweep else out
-                goal = Evaluate.Goal(setup=args.setup, fold=args.fold,
-                                     tasks_per_template=args.tasks_per_template,
-                                     tasks=list(args.task_ids), k=args.k, tau=args.tau,
-                                     tau_prime=tau_prime, out_dir=str(run_dir))
-                bar = tqdm(desc=f"evaluate tau'={tau_prime}", unit="task")
+            bar = tqdm(desc=f"evaluate tau'={','.join(map(str, tau_primes))}", unit="task")
 
-                def feedback(fb, bar=bar):
-                    bar.total = fb.tasks_total
-                    bar.n = fb.tasks_done
-                    bar.set_postfix(task=fb.last_task, fwd=fb.forward_model)
-                    bar.refresh()
-                result = graph.evaluate(goal, feedback)
-                bar.close()
-                rows.append((tau_prime, result))
+            def feedback(fb):
+                bar.total = fb.tasks_total
+                bar.n = fb.tasks_done
+                bar.set_postfix(task=fb.last_task, fwd=fb.forward_model)
+                bar.refresh()
+            result = graph.evaluate(goal, feedback)
+            bar.close()
         seconds = time.perf_counter() - start
-    report = json.loads(Path(rows[-1][1].report_path).read_text())
+    reports = {t: json.loads(((out / f"tau_prime_{t}") if args.sweep else out)
+                             .joinpath("report.json").read_text()) for t in tau_primes}
+    report = reports[tau_primes[-1]]
     where = "the given tasks" if args.task_ids else f"{args.setup} fold {args.fold}"
     agent = f"{args.fwd or 'oracle'} + {args.classifier or 'touch'}"
     print(f"{report['num_tasks']} tasks of {where}, K={args.k}, tau={args.tau} ({seconds:.0f} s)")
     print(f"| tau' | {agent} AUCCESS | OPTIMAL({args.k}) | RAND |\n|---|---|---|---|")
-    for tau_prime, result in rows:
-        print(f"| {tau_prime} | {100 * result.auccess:.1f} | {100 * result.optimal_auccess:.1f} "
-              f"| {100 * result.rand_auccess:.1f} |")
-    if sweep:
-        print(f"one run per tau' in {out}/tau_prime_N/")
-    last = rows[-1][1]
-    print(f"report: {last.report_path}\nrollouts: {last.mcap_path} "
-          f"(look at it with `phyre-ros fpa {last.mcap_path}`, the `mcap` CLI, or Foxglove)")
+    for tau_prime, rep in reports.items():
+        print(f"| {tau_prime} | {100 * rep['auccess']:.1f} | {100 * rep['optimal_auccess']:.1f} "
+              f"| {100 * rep['rand_auccess']:.1f} |")
+    if args.sweep:
+        print(f"one run per tau' in {out}/tau_prime_N/, all from one rollout per action")
+    print(f"report: {result.report_path}\nrollouts: {result.mcap_path} "
+          f"(look at it with `phyre-ros fpa {result.mcap_path}`, the `mcap` CLI, or Foxglove)")
     return report
 
 

@@ -1,5 +1,6 @@
-"""ROS 2 adapter of the search: the ``~/evaluate`` action runs ``search.run_search`` with a pipeline of
-service calls (sim → forward model → classifier) and records every rollout to MCAP.
+"""ROS 2 adapter of the search: the ``~/evaluate`` action runs ``search.run_sweep`` (one τ′, or a
+sweep from one rollout per action) with a pipeline of service calls (sim → forward model →
+classifier) and records every rollout to MCAP, one log per τ′.
 
 Action
   ~/evaluate (phyre_msgs/action/Evaluate)  feedback per task, cancel between tasks
@@ -13,7 +14,7 @@ from __future__ import annotations
 
 import json
 import threading
-from dataclasses import asdict
+from dataclasses import asdict, replace
 import time
 from pathlib import Path
 
@@ -31,7 +32,7 @@ from phyre_ros.ros import call, run_node
 from phyre_sim_node.cache import SHIPPED_CACHE, ActionCache
 
 from .recording import McapRecorder
-from .search import SearchConfig, run_search
+from .search import SearchConfig, run_sweep
 
 ROLLOUT_TOPIC = "/search/rollouts"
 RECORD_TYPE = "phyre_msgs/msg/RolloutRecord"
@@ -160,15 +161,23 @@ class SearchNode(Node):
                               classifier=self.get_parameter("classifier").value,
                               gt_samples=self.get_parameter("gt_samples").value,
                               record_latents=self.get_parameter("record_latents").value)
+        sweep = sorted(set(goal.tau_primes))
+        tau_primes = sweep or [goal.tau_prime]
         out = Path(goal.out_dir)
-        out.mkdir(parents=True, exist_ok=True)
+        dirs = {t: out / f"tau_prime_{t}" if sweep else out for t in tau_primes}
         pipeline = GraphPipeline(self)
-        recorder = McapRecorder(out / "rollouts.mcap")
-        recorder.add_metadata("search_config", {"json": json.dumps(asdict(config))})
+        recorders = {}
+        for tau_prime, run_dir in dirs.items():
+            run_dir.mkdir(parents=True, exist_ok=True)
+            recorders[tau_prime] = McapRecorder(run_dir / "rollouts.mcap")
+            recorders[tau_prime].add_metadata("search_config", {"json": json.dumps(
+                asdict(replace(config, tau_prime=tau_prime)))})
 
-        def record(rollout):
-            msg = record_message(rollout, config, pipeline.classifier_name)
-            recorder.write(ROLLOUT_TOPIC, RECORD_TYPE, serialize_message(msg), time.time_ns())
+        def record(tau_prime, rollout):
+            msg = record_message(rollout, replace(config, tau_prime=tau_prime),
+                                 pipeline.classifier_name)
+            recorders[tau_prime].write(ROLLOUT_TOPIC, RECORD_TYPE, serialize_message(msg),
+                                       time.time_ns())
 
         def progress(done, total, task_id):
             if goal_handle.is_cancel_requested:
@@ -178,15 +187,20 @@ class SearchNode(Node):
             goal_handle.publish_feedback(fb)
 
         try:
-            report = run_search(config, self.cache, pipeline, record=record, progress=progress)
+            reports = run_sweep(config, self.cache, pipeline, tuple(tau_primes), record=record,
+                                progress=progress)
         finally:
-            recorder.close()
-        report["mcap"] = str(out / "rollouts.mcap")
-        (out / "report.json").write_text(json.dumps(report, indent=1))
-        result.success, result.message = True, f"{report['num_tasks']} tasks"
-        result.report_path, result.mcap_path = str(out / "report.json"), report["mcap"]
-        result.auccess, result.optimal_auccess = report["auccess"], report["optimal_auccess"]
-        result.rand_auccess = report["rand_auccess"]
+            for recorder in recorders.values():
+                recorder.close()
+        for tau_prime, report in reports.items():
+            report["mcap"] = str(dirs[tau_prime] / "rollouts.mcap")
+            (dirs[tau_prime] / "report.json").write_text(json.dumps(report, indent=1))
+        last = reports[tau_primes[-1]]
+        result.success, result.message = True, f"{last['num_tasks']} tasks"
+        result.report_path = str(dirs[tau_primes[-1]] / "report.json")
+        result.mcap_path = last["mcap"]
+        result.auccess, result.optimal_auccess = last["auccess"], last["optimal_auccess"]
+        result.rand_auccess = last["rand_auccess"]
         return result
 
 

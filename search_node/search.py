@@ -10,7 +10,7 @@ tasks.
 from __future__ import annotations
 
 import time
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, replace
 from typing import Callable, Protocol
 
 import numpy as np
@@ -90,15 +90,23 @@ def select_tasks(config: SearchConfig, task_ids) -> list[str]:
 
 
 def rank_task(config: SearchConfig, pipeline: Pipeline, task_id: str, actions: np.ndarray,
-              statuses: np.ndarray, record: Callable[[Rollout], None] | None = None) -> np.ndarray:
-    """Scores of the K actions (invalid ones get -inf and are never rolled out)."""
-    scores = np.full(len(actions), -np.inf)
+              statuses: np.ndarray, record: Callable[[int, Rollout], None] | None = None,
+              tau_primes: tuple = ()) -> dict[int, np.ndarray]:
+    """Scores of the K actions at each τ′ of ``tau_primes`` (default: ``config.tau_prime``);
+    invalid actions get -inf and are never rolled out. ``record(τ′, rollout)`` sees every rollout.
+
+    The forward model runs once, for the largest τ′: a model predicts each second from the seconds
+    before it only, so the first τ′ seconds of a longer rollout are the τ′ rollout (tested for every
+    model), and each shorter τ′ is scored on that prefix. A sweep costs one rollout, not seven."""
+    tau_primes = sorted(set(tau_primes or (config.tau_prime,)))
+    horizon = tau_primes[-1]
+    scores = {tau_prime: np.full(len(actions), -np.inf) for tau_prime in tau_primes}
     valid = np.flatnonzero(statuses != INVALID)
     # Ground truth of the first few rollouts, for FPA: one extra small simulate call per task.
     sampled = valid[:config.gt_samples] if record is not None else valid[:0]
     truth = {}
     if len(sampled):
-        _, gt = pipeline.simulate(task_id, actions[sampled], config.tau + config.tau_prime)
+        _, gt = pipeline.simulate(task_id, actions[sampled], config.tau + horizon)
         truth = {int(i): gt[j, config.tau:] for j, i in enumerate(sampled)}
     for start in range(0, len(valid), config.batch):
         idx = valid[start:start + config.batch]
@@ -106,21 +114,26 @@ def rank_task(config: SearchConfig, pipeline: Pipeline, task_id: str, actions: n
         _, context = pipeline.simulate(task_id, actions[idx], config.tau)
         t1 = time.perf_counter()
         predicted, latents, model, version = pipeline.rollout(task_id, actions[idx], context,
-                                                              config.tau_prime)
+                                                              horizon)
         t2 = time.perf_counter()
-        batch_scores = pipeline.score(np.concatenate([context, predicted], axis=1), latents,
-                                      actions[idx])
-        t3 = time.perf_counter()
-        scores[idx] = batch_scores
-        if record is None:
-            continue
-        per_item = {"simulate": 1e3 * (t1 - t0) / len(idx), "rollout": 1e3 * (t2 - t1) / len(idx),
-                    "score": 1e3 * (t3 - t2) / len(idx)}
-        for j, i in enumerate(idx):
-            kept = latents[j] if config.record_latents and latents is not None else None
-            record(Rollout(task_id, actions[i], model, version, context[j], predicted[j],
-                           float(batch_scores[j]), int(statuses[i]), truth.get(int(i)), per_item,
-                           kept))
+        for tau_prime in tau_primes:
+            # Latents end with one entry per predicted second (history first): drop the surplus.
+            kept = None if latents is None else latents[:, :latents.shape[1] - (horizon - tau_prime)]
+            t3 = time.perf_counter()
+            batch_scores = pipeline.score(
+                np.concatenate([context, predicted[:, :tau_prime]], axis=1), kept, actions[idx])
+            t4 = time.perf_counter()
+            scores[tau_prime][idx] = batch_scores
+            if record is None:
+                continue
+            per_item = {"simulate": 1e3 * (t1 - t0) / len(idx), "rollout": 1e3 * (t2 - t1) / len(idx),
+                        "score": 1e3 * (t4 - t3) / len(idx)}
+            for j, i in enumerate(idx):
+                recorded = kept[j] if config.record_latents and kept is not None else None
+                gt_frames = truth[int(i)][:tau_prime] if int(i) in truth else None
+                record(tau_prime, Rollout(task_id, actions[i], model, version, context[j],
+                                          predicted[j, :tau_prime], float(batch_scores[j]),
+                                          int(statuses[i]), gt_frames, per_item, recorded))
     return scores
 
 
@@ -129,32 +142,51 @@ def run_search(config: SearchConfig, cache, pipeline: Pipeline,
                progress: Callable[[int, int, str], None] | None = None,
                task_ids: list[str] | None = None) -> dict:
     """Evaluate ``config`` on its fold's test tasks; returns the report dictionary."""
+    reports = run_sweep(config, cache, pipeline, (config.tau_prime,),
+                        record and (lambda _, rollout: record(rollout)), progress, task_ids)
+    return reports[config.tau_prime]
+
+
+def run_sweep(config: SearchConfig, cache, pipeline: Pipeline, tau_primes: tuple,
+              record: Callable[[int, Rollout], None] | None = None,
+              progress: Callable[[int, int, str], None] | None = None,
+              task_ids: list[str] | None = None) -> dict[int, dict]:
+    """Evaluate ``config`` at every τ′ of ``tau_primes`` from one rollout per action (``rank_task``);
+    returns one report per τ′, each as ``run_search`` would write it for that τ′ alone."""
     if not 1 <= config.k <= cache.num_actions:
         raise ValueError(f"k must be in 1..{cache.num_actions} (the cache's actions)")
-    if config.tau < 1 or config.tau_prime < 0:
-        raise ValueError("tau must be >= 1 and tau_prime >= 0")
+    if config.tau < 1 or min(tau_primes, default=-1) < 0:
+        raise ValueError("tau must be >= 1 and every tau_prime >= 0")
     tasks = task_ids if task_ids is not None else select_tasks(config, list(load_tasks()))
     actions = cache.actions[:config.k]
-    ranked, optimal, rand = {}, {}, {}
+    ranked = {tau_prime: {} for tau_prime in tau_primes}
+    optimal, rand = {}, {}
     start = time.perf_counter()
     for n, task_id in enumerate(tasks):
         statuses = cache.statuses_for(task_id)
-        scores = rank_task(config, pipeline, task_id, actions, statuses[:config.k], record)
-        order = agents.ranked(scores)
-        ranked[task_id] = agents.attempts_in_order(statuses[:config.k], order)
+        scores = rank_task(config, pipeline, task_id, actions, statuses[:config.k], record,
+                           tuple(tau_primes))
+        for tau_prime, task_scores in scores.items():
+            ranked[tau_prime][task_id] = agents.attempts_in_order(statuses[:config.k],
+                                                                  agents.ranked(task_scores))
         optimal[task_id] = agents.optimal_attempts(statuses, config.k)
         rand[task_id] = agents.rand_attempts(statuses)
         if progress:
             progress(n + 1, len(tasks), task_id)
     elapsed = time.perf_counter() - start
-    lists = list(ranked.values())
     valid_actions = sum(int((cache.statuses_for(t)[:config.k] != INVALID).sum()) for t in tasks)
-    return {
-        "config": asdict(config), "git_revision": git_revision(), "num_tasks": len(tasks),
-        "auccess": auccess(lists), "success_at_10": success_at(lists, 10),
-        "optimal_auccess": auccess(list(optimal.values())),
-        "rand_auccess": auccess(list(rand.values())),
-        "per_template_auccess": per_template(ranked),
-        "seconds": elapsed, "actions_scored_per_s": valid_actions / elapsed if elapsed else None,
-        "attempts": ranked,
-    }
+    reports = {}
+    for tau_prime, attempts in ranked.items():
+        lists = list(attempts.values())
+        reports[tau_prime] = {
+            "config": asdict(replace(config, tau_prime=tau_prime)), "git_revision": git_revision(),
+            "num_tasks": len(tasks), "auccess": auccess(lists), "success_at_10": success_at(lists, 10),
+            "optimal_auccess": auccess(list(optimal.values())),
+            "rand_auccess": auccess(list(rand.values())),
+            "per_template_auccess": per_template(attempts),
+            # a sweep's time is shared by its τ′ values: the rollout is made once, for the largest
+            "seconds": elapsed, "actions_scored_per_s": valid_actions / elapsed if elapsed else None,
+            "sweep": sorted(tau_primes),
+            "attempts": attempts,
+        }
+    return reports

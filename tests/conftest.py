@@ -18,6 +18,12 @@ def make_task():
 # Tiny training data and a tiny Dec[Joint] checkpoint, shared by the learned-model tests.
 TINY_DATA = {"train_tasks": 6, "val_tasks": 2, "val_k": 12, "resolution": 32}
 TINY_JOINT = {"widths": [8, 16], "decoder_hidden": 8, "head_layers": 2}
+TINY_OBJECT_MODELS = {
+    "in": {"relation_hidden": 16, "relation_layers": 2, "effect_dim": 8, "object_hidden": 16,
+           "object_layers": 2, "combine_hidden": 16},
+    "tx": {"dim": 16, "heads": 2, "layers": 1, "feedforward": 32, "head_hidden": 16},
+    "tx_cls": {"dim": 16, "heads": 2, "layers": 1, "feedforward": 32, "head_hidden": 16},
+}
 
 
 @pytest.fixture(scope="session")

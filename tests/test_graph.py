@@ -229,6 +229,8 @@ def test_an_evaluation_can_be_cancelled(graph, tmp_path):
 
 
 def test_learned_checkpoints_serve_the_graph_like_in_process(graph, tmp_path, joint_checkpoint):
+    """A τ′ sweep of a learned model (one rollout per action, scored on its prefixes, latents
+    included) through the graph gives, at every τ′, what an in-process run of that τ′ alone gives."""
     from phyre_sim_node.cache import ActionCache
     from search_node.pipeline import InProcessPipeline
     from search_node.search import run_search
@@ -239,7 +241,7 @@ def test_learned_checkpoints_serve_the_graph_like_in_process(graph, tmp_path, jo
     from phyre_msgs.action import Evaluate
     tasks = graph.task_ids[:2]
     goal = Evaluate.Goal(setup="ball_within_template", fold=0, tasks=tasks, k=K, tau=1,
-                         tau_prime=4, out_dir=str(tmp_path / "learned"))
+                         tau_prime=4, tau_primes=[1, 4], out_dir=str(tmp_path / "learned"))
     try:
         graph.set_parameter("search", "forward_model", "fwd_joint")
         graph.set_parameter("search", "classifier", "cls_joint")
@@ -249,12 +251,21 @@ def test_learned_checkpoints_serve_the_graph_like_in_process(graph, tmp_path, jo
         graph.set_parameter("search", "classifier", "classifier")
         graph.launcher.stop("fwd_joint")
         graph.launcher.stop("cls_joint")
-    records = _records(tmp_path / "learned" / "rollouts.mcap")
-    assert {r.model for r in records} == {"dec_joint"} and {r.classifier for r in records} == {
-        "conv3d_latent"}
-    config = SearchConfig(tasks=tuple(tasks), k=K, tau=1, tau_prime=4, batch=8)
-    local = run_search(config, ActionCache.load(graph.cache_path), InProcessPipeline(
-        f"dec_joint:{joint_checkpoint}", f"conv3d_latent:{joint_checkpoint}"), task_ids=tasks)
-    assert result.auccess == pytest.approx(local["auccess"], abs=1e-12)
-    scores = {(r.task_id, tuple(np.round(r.action, 6))): r.score for r in records}
-    assert len(scores) == len(records) and len(set(scores.values())) > 1  # real, varied scores
+    assert result.report_path == str(tmp_path / "learned" / "tau_prime_4" / "report.json")
+    pipeline = InProcessPipeline(f"dec_joint:{joint_checkpoint}", f"conv3d_latent:{joint_checkpoint}")
+    scores = {}
+    for tau_prime in (1, 4):
+        records = _records(tmp_path / "learned" / f"tau_prime_{tau_prime}" / "rollouts.mcap")
+        assert {r.model for r in records} == {"dec_joint"} and {r.classifier for r in records} == {
+            "conv3d_latent"}
+        assert {r.tau_prime for r in records} == {tau_prime}
+        report = json.loads((tmp_path / "learned" / f"tau_prime_{tau_prime}" / "report.json")
+                            .read_text())
+        config = SearchConfig(tasks=tuple(tasks), k=K, tau=1, tau_prime=tau_prime, batch=8)
+        local = run_search(config, ActionCache.load(graph.cache_path), pipeline, task_ids=tasks)
+        assert report["auccess"] == pytest.approx(local["auccess"], abs=1e-12)
+        assert report["attempts"] == local["attempts"]
+        scores[tau_prime] = {(r.task_id, tuple(np.round(r.action, 6))): r.score for r in records}
+        assert len(scores[tau_prime]) == len(records) and len(set(scores[tau_prime].values())) > 1
+    assert result.auccess == pytest.approx(report["auccess"], abs=1e-12)
+    assert scores[1] != scores[4]  # each τ′ is scored on its own prefix

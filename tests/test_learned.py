@@ -10,13 +10,14 @@ from classifier_node import make_classifier
 from fwd_model_node import RolloutBatch, make_model
 from fwd_model_node.dataset import TRAIN, VAL, DataConfig, build
 from fwd_model_node.frames import downsample
+from fwd_model_node.learned import learner_rollout
 from fwd_model_node.training import (batch_tensors, learner_class, load_learner,
                                      make_config, train)
 from phyre_sim_node.batch import padded
 from phyre_sim_node.taskset import load_tasks
 from phyre_sim_node.world import simulate
 
-from .conftest import TINY_DATA, TINY_JOINT
+from .conftest import TINY_DATA, TINY_JOINT, TINY_OBJECT_MODELS
 
 TINY_MODELS = {
     "dec": {"widths": [8, 16], "decoder_hidden": 8},
@@ -95,6 +96,31 @@ def test_every_learner_trains_on_a_batch(name, data):
         if learner.kind in ("forward", "joint"):
             predicted, truth = learner.val_rollout(batch)
             assert predicted.shape == truth.shape and predicted.dtype == torch.uint8
+
+
+PREDICTORS = {name: TINY_MODELS.get(name) or TINY_OBJECT_MODELS[name]
+              for name in ("dec", "dec_joint", "stn", "in", "tx")}
+
+
+@pytest.mark.parametrize("name", sorted(PREDICTORS))
+def test_a_longer_rollout_starts_with_the_shorter_one(name, data):
+    """What lets one rollout serve a whole τ′ sweep (search.rank_task): predicted second t, and
+    its latents, depend only on the seconds before it."""
+    torch.manual_seed(0)
+    learner = learner_class(name)(PREDICTORS[name], data.config)
+    learner.modules().eval()
+    tasks = load_tasks()
+    task = tasks[sorted(tasks)[0]]
+    actions = np.array([[0.5, 0.9, 0.3], [0.2, 0.8, 0.6]], np.float32)
+    tau = 3 if learner.args["context"] == "3f" else 1
+    context = np.stack([padded(simulate(task, a, frames=True).frames, tau) for a in actions])
+    long = learner_rollout(learner, RolloutBatch(task, actions, context, tau_prime=5))
+    short = learner_rollout(learner, RolloutBatch(task, actions, context, tau_prime=2))
+    assert long.frames.shape[1] == 5 and short.frames.shape[1] == 2
+    np.testing.assert_array_equal(long.frames[:, :2], short.frames)
+    if long.latents is not None:
+        assert long.latents.shape[1] - short.latents.shape[1] == 3  # one per predicted second
+        np.testing.assert_allclose(long.latents[:, :-3], short.latents, rtol=1e-5, atol=1e-6)
 
 
 def test_the_dqn_trains_on_balanced_cached_actions_of_training_tasks(data):

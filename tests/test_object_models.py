@@ -15,14 +15,8 @@ from fwd_model_node.training import batch_tensors, learner_class, load_learner, 
 from phyre_sim_node.taskset import load_tasks
 from phyre_sim_node.world import simulate
 
-from .conftest import TINY_DATA
+from .conftest import TINY_DATA, TINY_OBJECT_MODELS
 
-TINY_OBJECT_MODELS = {
-    "in": {"relation_hidden": 16, "relation_layers": 2, "effect_dim": 8, "object_hidden": 16,
-           "object_layers": 2, "combine_hidden": 16},
-    "tx": {"dim": 16, "heads": 2, "layers": 1, "feedforward": 32, "head_hidden": 16},
-    "tx_cls": {"dim": 16, "heads": 2, "layers": 1, "feedforward": 32, "head_hidden": 16},
-}
 ACTIONS = np.array([[0.5, 0.9, 0.3], [0.2, 0.8, 0.6]], np.float32)
 
 

@@ -1,4 +1,6 @@
 """The forward-model / classifier / search cores, without ROS."""
+from dataclasses import replace
+
 import numpy as np
 import pytest
 
@@ -11,7 +13,7 @@ from phyre_sim_node.taskset import load_tasks
 from search_node.fpa import fpa
 from phyre_sim_node.batch import simulate_many
 from search_node.pipeline import InProcessPipeline
-from search_node.search import SearchConfig, run_search, select_tasks
+from search_node.search import SearchConfig, run_search, run_sweep, select_tasks
 
 
 def test_touch_detects_adjacent_pixels_and_runs():
@@ -76,3 +78,23 @@ def test_oracle_touch_search_beats_random_on_a_small_fold(tmp_path):
     valid = sum(int((cache.statuses_for(t)[:40] != 0).sum()) for t in fold_ids)
     assert len(recorded) == valid  # every rolled-out action is recorded once
     assert sum(r.gt_frames is not None for r in recorded) == 2 * 4
+
+
+def test_a_sweep_from_one_rollout_equals_one_run_per_tau_prime(tmp_path):
+    cfg = SearchConfig(tasks_per_template=1, k=30, tau=1, tau_prime=6, batch=16, gt_samples=2)
+    fold_ids = select_tasks(cfg, list(load_tasks()))[3:6]
+    cache = build_cache(fold_ids, 60, workers=1, work_dir=tmp_path, progress=False)
+    pipeline = InProcessPipeline("oracle", "touch")
+    recorded = []
+    sweep = run_sweep(cfg, cache, pipeline, (0, 2, 6), record=lambda t, r: recorded.append((t, r)),
+                      task_ids=fold_ids)
+    assert sorted(sweep) == [0, 2, 6]
+    for tau_prime, report in sweep.items():
+        alone = run_search(replace(cfg, tau_prime=tau_prime), cache, pipeline, task_ids=fold_ids)
+        assert report["attempts"] == alone["attempts"] and report["auccess"] == alone["auccess"]
+        assert report["config"]["tau_prime"] == tau_prime
+        rollouts = [r for t, r in recorded if t == tau_prime]
+        assert {r.predicted.shape[0] for r in rollouts} == {tau_prime}
+        assert {r.gt_frames.shape[0] for r in rollouts if r.gt_frames is not None} == {tau_prime}
+    scores = {t: [r.score for u, r in recorded if u == t] for t in sweep}
+    assert scores[0] != scores[6]  # the longer prefix is really scored, not the same one again
