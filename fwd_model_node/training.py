@@ -153,7 +153,9 @@ def validate(learner, data: TrainingData, batch: int = 100) -> dict:
         items = np.concatenate([g[:FPA_ITEMS_PER_TASK] for g in data.val_groups()])
         per_frame = [fpa(*(t.numpy() for t in learner.val_rollout(batch_tensors(data, chunk))))
                      for chunk in np.array_split(items, max(1, len(items) // batch))]
-        metrics["val_fpa"] = float(np.concatenate(per_frame).mean()) if per_frame else 0.0
+        scores = np.concatenate(per_frame) if per_frame else np.zeros(0)
+        if scores.size:  # a joint model trained at τ′ = 0 predicts nothing to compare
+            metrics["val_fpa"] = float(scores.mean())
     module.train()
     return metrics
 

@@ -4,7 +4,8 @@ Every number comes from the runs' own report.json and rollouts.mcap files, and R
 are recomputed from the action cache on exactly the tasks the agents were evaluated on:
 
 * Table 1: RAND, MEM, DQN (ranking the study's K actions, and 1000 as PHYRE's baselines do),
-  Dec[Joint] 1f at τ′=0 and τ′=10; AUCCESS and success@10 per setup;
+  Dec[Joint] 1f at τ′=0 and τ′=10 (a model trained for each, as the paper's, and the one model of
+  the sweep); AUCCESS and success@10 per setup;
 * AUCCESS vs τ′ of the simulator + pixel classifier (paper Fig. 2) and of every forward model (Fig. 3);
 * FPA per rollout second of every forward model, and best AUCCESS vs mean FPA (Fig. 4);
 * per-template AUCCESS gain from forward prediction (τ′=10 over τ′=0) against the template's number
@@ -26,11 +27,14 @@ from search_node.metrics import auccess, success_at
 
 from .offline import fpa_table
 
-LABELS = {"dqn": "DQN", "dqn_k1000": "DQN", "dec_joint": "Dec[Joint] 1f",
+LABELS = {"dqn": "DQN", "dqn_k1000": "DQN", "dec_joint": "Dec[Joint] 1f (one model)",
+          "dec_joint_per_tau": "Dec[Joint] 1f (a model per τ′)",
           "oracle": "simulator + Conv3D-Pixel",
           "dec": "Dec + Conv3D-Pixel", "stn": "STN + Conv3D-Pixel", "in": "IN + Conv3D-Pixel",
           "tx": "Tx + Conv3D-Pixel", "in_tx_cls": "IN + Tx-Cls"}
 SETUP_NAMES = {"ball_within_template": "within", "ball_cross_template": "cross"}
+# Models trained one per τ′ (as the paper trains its Table 1 Dec[Joint]), shown as one agent over τ′.
+PER_TAU = {"dec_joint_per_tau": ("dec_joint_tau0", "dec_joint_tau10")}
 
 
 def load_runs(study: Path) -> dict:
@@ -41,6 +45,15 @@ def load_runs(study: Path) -> dict:
         report["dir"] = path.parent
         runs.setdefault(path.relative_to(study / "evals").parts[0], {})[
             report["config"]["tau_prime"]] = report
+    return runs
+
+
+def merge_per_tau(runs: dict) -> dict:
+    """``load_runs``' agents with each PER_TAU group joined into one agent over its τ′ values."""
+    for merged, parts in PER_TAU.items():
+        found = [runs.pop(part) for part in parts if part in runs]
+        if found:
+            runs[merged] = {t: report for part in found for t, report in part.items()}
     return runs
 
 
@@ -70,7 +83,7 @@ def build_report(studies: list[Path], out: Path, cache_path: str | None = None) 
     for study in map(Path, studies):
         config = json.loads((study / "study.json").read_text())["config"]
         setup, fold = config["setup"], config["fold"]
-        runs = load_runs(study)
+        runs = merge_per_tau(load_runs(study))
         if not runs:
             raise ValueError(f"{study} holds no evaluations (run `phyre-ros study` first)")
         name = SETUP_NAMES[setup]
@@ -80,10 +93,12 @@ def build_report(studies: list[Path], out: Path, cache_path: str | None = None) 
             if agent in runs:
                 run = runs[agent][0]
                 rows[f"DQN (K={run['config']['k']})"] = _metrics(run["attempts"])
-        for tau_prime in (0, 10):
-            if tau_prime in runs.get("dec_joint", {}):
-                rows[f"Dec[Joint] 1f, τ′={tau_prime}"] = _metrics(
-                    runs["dec_joint"][tau_prime]["attempts"])
+        for agent, how in (("dec_joint_per_tau", "a model per τ′"),
+                           ("dec_joint", "one model for all τ′")):
+            for tau_prime in (0, 10):
+                if tau_prime in runs.get(agent, {}):
+                    rows[f"Dec[Joint] 1f, τ′={tau_prime} ({how})"] = _metrics(
+                        runs[agent][tau_prime]["attempts"])
         for row, values in rows.items():
             table1.setdefault(row, {})[name] = values
         sweeps = {agent: {t: 100 * r["auccess"] for t, r in sorted(by_tau.items())}

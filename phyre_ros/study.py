@@ -20,8 +20,16 @@ from pathlib import Path
 
 SWEEP = (0, 1, 2, 3, 5, 7, 10)
 
-# run name → trained model (each with its cpu preset)
-MODELS = ("dqn", "dec_joint", "conv3d_pixel", "dec", "stn", "in", "tx", "tx_cls")
+# run name → (trained model, model arguments that differ from its preset)
+MODELS = {
+    "dqn": ("dqn", {}), "dec_joint": ("dec_joint", {}), "conv3d_pixel": ("conv3d_pixel", {}),
+    "dec": ("dec", {}), "stn": ("stn", {}), "in": ("in", {}), "tx": ("tx", {}),
+    "tx_cls": ("tx_cls", {}),
+    # The paper trains one Dec[Joint] per τ′ and evaluates it at that τ′ (Table 1: τ′ = 0 and 10);
+    # the preset's one model for every τ′ (drawn per batch) is the cheap sweep of Fig. 3.
+    "dec_joint_tau0": ("dec_joint", {"tau_prime": 0}),
+    "dec_joint_tau10": ("dec_joint", {"tau_prime": 10}),
+}
 
 
 @dataclass(frozen=True)
@@ -40,7 +48,7 @@ AGENTS = (
     # like with the forward-model agents.
     Agent("dqn", "static", "dqn:{dqn}", 1, (0,)),
     Agent("dqn_k1000", "static", "dqn:{dqn}", 1, (0,), k=1000),
-    # Dec[Joint] 1f with its own Conv3D-Latent classifier (Table 1, Fig. 3).
+    # Dec[Joint] 1f with its own Conv3D-Latent classifier: one model for the whole sweep (Fig. 3)…
     Agent("dec_joint", "dec_joint:{dec_joint}", "conv3d_latent:{dec_joint}", 1),
     # The simulator as forward model with the pixel classifier trained on its frames (Fig. 2).
     Agent("oracle", "oracle", "conv3d_pixel:{conv3d_pixel}", 1),
@@ -51,6 +59,10 @@ AGENTS = (
     Agent("tx", "tx:{tx}", "conv3d_pixel:{conv3d_pixel}", 3),
     # An object model with the object classifier, on the rolled-out states (latents).
     Agent("in_tx_cls", "in:{in}", "tx_cls:{tx_cls}", 3),
+    # … and one trained for each τ′ of Table 1, as the paper does.
+    Agent("dec_joint_tau0", "dec_joint:{dec_joint_tau0}", "conv3d_latent:{dec_joint_tau0}", 1, (0,)),
+    Agent("dec_joint_tau10", "dec_joint:{dec_joint_tau10}", "conv3d_latent:{dec_joint_tau10}", 1,
+          (10,)),
 )
 
 
@@ -86,6 +98,13 @@ def _spec(template: str, models: Path) -> str:
     return template.format(**{m: chosen(m) for m in MODELS})
 
 
+def train_config(run: str, config: StudyConfig):
+    """The training config of the study's model ``run`` (a MODELS name)."""
+    from fwd_model_node.training import make_config
+    model, model_args = MODELS[run]
+    return make_config(model, config.setup, config.fold, config.preset, model_args=model_args)
+
+
 def _trained(run: Path) -> bool:
     import torch
     path = run / "checkpoint.pt"
@@ -98,7 +117,7 @@ def _trained(run: Path) -> bool:
 def run_study(config: StudyConfig, out: Path, agents=AGENTS, models=None) -> dict:
     """Train ``models`` (default: what ``agents`` need), then evaluate ``agents``."""
     from fwd_model_node.dataset import build
-    from fwd_model_node.training import make_config, train
+    from fwd_model_node.training import train
     from search_node.evaluate import git_revision
 
     from .graph import run_launch
@@ -117,8 +136,7 @@ def run_study(config: StudyConfig, out: Path, agents=AGENTS, models=None) -> dic
             log["stages"][name] = log["stages"].get(name, 0.0) + time.perf_counter() - start
             log_path.write_text(json.dumps(log, indent=1))
 
-    untrained = {m: make_config(m, config.setup, config.fold, config.preset) for m in models
-                 if not _trained(out / "models" / m)}
+    untrained = {m: train_config(m, config) for m in models if not _trained(out / "models" / m)}
     for data_config in {c.data_config() for c in untrained.values()}:
         stage(f"training data {data_config.name}", lambda: build(data_config))  # once per set
     for model, train_config in untrained.items():

@@ -49,11 +49,27 @@ def test_the_report_reproduces_the_runs_numbers(study, tmp_path):
                     "fig5_template_gain_within_fold0.png"]
 
 
+def test_models_trained_per_tau_prime_are_reported_as_one_agent():
+    from phyre_ros.report import merge_per_tau
+    runs = {"dec_joint_tau0": {0: "r0"}, "dec_joint_tau10": {10: "r10"}, "oracle": {0: "o"}}
+    assert merge_per_tau(runs) == {"dec_joint_per_tau": {0: "r0", 10: "r10"}, "oracle": {0: "o"}}
+    assert merge_per_tau({"oracle": {0: "o"}}) == {"oracle": {0: "o"}}
+
+
 def test_agents_name_the_models_they_need():
     from phyre_ros.study import AGENTS, needed_models, pick_agents
     assert needed_models(pick_agents("dqn,dec_joint")) == ("dqn", "dec_joint")
     assert needed_models(pick_agents("in_tx_cls")) == ("in", "tx_cls")
     assert set(needed_models(AGENTS)) == {"dqn", "dec_joint", "conv3d_pixel", "dec", "stn", "in",
-                                          "tx", "tx_cls"}
+                                          "tx", "tx_cls", "dec_joint_tau0", "dec_joint_tau10"}
+    assert needed_models(pick_agents("dec_joint_tau10")) == ("dec_joint_tau10",)
     with pytest.raises(ValueError, match="unknown agents"):
         pick_agents("dqn,nope")
+
+
+def test_models_trained_per_tau_prime_differ_from_the_preset_only_in_tau_prime():
+    from phyre_ros.study import train_config
+    sweep, fixed = (train_config(run, StudyConfig()) for run in ("dec_joint", "dec_joint_tau10"))
+    assert fixed.model == "dec_joint" and sweep.model_args["tau_prime"] < 0
+    assert fixed.model_args == {**sweep.model_args, "tau_prime": 10}
+    assert fixed.data_config() == sweep.data_config()  # the same training data
