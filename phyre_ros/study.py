@@ -139,8 +139,8 @@ def run_study(config: StudyConfig, out: Path, agents=AGENTS, models=None) -> dic
     untrained = {m: train_config(m, config) for m in models if not _trained(out / "models" / m)}
     for data_config in {c.data_config() for c in untrained.values()}:
         stage(f"training data {data_config.name}", lambda: build(data_config))  # once per set
-    for model, train_config in untrained.items():
-        stage(f"train {model}", lambda: train(train_config, out / "models" / model))
+    for model, run_config in untrained.items():
+        stage(f"train {model}", lambda: train(run_config, out / "models" / model))
     for agent in agents:
         run = out / "evals" / agent.name
         sweep = len(agent.tau_primes) > 1

@@ -73,3 +73,17 @@ def test_models_trained_per_tau_prime_differ_from_the_preset_only_in_tau_prime()
     assert fixed.model == "dec_joint" and sweep.model_args["tau_prime"] < 0
     assert fixed.model_args == {**sweep.model_args, "tau_prime": 10}
     assert fixed.data_config() == sweep.data_config()  # the same training data
+
+
+def test_the_study_builds_data_once_and_trains_each_missing_model(tmp_path, monkeypatch):
+    import fwd_model_node.dataset
+    import fwd_model_node.training
+    built, trained = [], []
+    monkeypatch.setattr(fwd_model_node.dataset, "build", built.append)
+    monkeypatch.setattr(fwd_model_node.training, "train",
+                        lambda config, out: trained.append((config, out.name)))
+    log = run_study(StudyConfig(), tmp_path, agents=(), models=("dec_joint", "dec_joint_tau10"))
+    assert len(built) == 1  # both read the same training data
+    assert [(c.model, c.model_args["tau_prime"], name) for c, name in trained] == [
+        ("dec_joint", -1, "dec_joint"), ("dec_joint", 10, "dec_joint_tau10")]
+    assert {"train dec_joint", "train dec_joint_tau10"} <= set(log["stages"])
