@@ -115,3 +115,13 @@ class Conv3DPixelLearner:
     def score(self, frames: np.ndarray, latents=None, actions=None) -> np.ndarray:
         clip = classifier_clip(downsample(frames, self.data.resolution), self.context)
         return torch.sigmoid(self.net(torch.from_numpy(np.ascontiguousarray(clip)))).numpy()
+
+    @torch.no_grad()
+    def score_prefixes(self, frames: np.ndarray, latents, actions, lengths) -> np.ndarray:
+        """P×K: the trunk encodes each frame alone, so a prefix's features are the first ones of
+        the whole clip's; encode once and run only the head per prefix."""
+        clip = classifier_clip(downsample(frames, self.data.resolution), self.context)
+        blanks = clip.shape[1] - frames.shape[1]
+        features = self.net.encoder.encode_video(one_hot(torch.from_numpy(np.ascontiguousarray(clip))))
+        return np.stack([torch.sigmoid(self.net.head(features[:, :blanks + n])).numpy()
+                         for n in lengths])

@@ -2,7 +2,7 @@
 ``phyre-ros train``. ``conv3d_latent`` is the classifier half of a Dec[Joint] checkpoint."""
 from __future__ import annotations
 
-from .base import register
+from .base import register, score_prefixes
 
 # classifier name → the trained model whose checkpoint it reads
 CHECKPOINT_MODEL = {"conv3d_latent": "dec_joint", "conv3d_pixel": "conv3d_pixel", "dqn": "dqn",
@@ -17,6 +17,9 @@ class LearnedClassifier:
 
     def score(self, frames, latents=None, actions=None):
         return self.learner.score(frames, latents, actions)
+
+    def score_prefixes(self, frames, latents, actions, lengths):
+        return score_prefixes(self.learner, frames, latents, actions, lengths)
 
 
 for _name in CHECKPOINT_MODEL:

@@ -1,7 +1,7 @@
 """ROS 2 adapter of one classifier.
 
 Services
-  ~/score (phyre_msgs/srv/Score)  K rollouts → K scores
+  ~/score (phyre_msgs/srv/Score)  K rollouts → K scores (or P×K: each on P prefixes)
   ~/load  (phyre_msgs/srv/Load)   swap the classifier in place
 Parameters
   classifier (str), checkpoint (str), max_batch (int)
@@ -18,7 +18,7 @@ from phyre_msgs.srv import Load, Score
 from phyre_ros import convert
 from phyre_ros.ros import run_node
 
-from .base import make_classifier
+from .base import make_classifier, score_prefixes
 
 
 class ClassifierNode(Node):
@@ -52,14 +52,17 @@ class ClassifierNode(Node):
             actions = convert.actions_from_msg(request.actions) if len(request.actions) else None
             if actions is not None and len(actions) != k:
                 raise ValueError(f"{len(actions)} actions for {k} rollouts")
+            lengths = list(request.prefixes) or [frames.shape[1]]
+            if not all(1 <= n <= frames.shape[1] for n in lengths):
+                raise ValueError(f"prefixes {lengths} must lie in 1..{frames.shape[1]} frames")
             with self._lock:
                 classifier = self.classifier
-                scores = classifier.score(frames, latents, actions)
+                scores = score_prefixes(classifier, frames, latents, actions, lengths)
         except (ValueError, RuntimeError) as err:  # RuntimeError: torch refused the input
             response.success, response.message = False, str(err)
             return response
         response.success, response.classifier = True, classifier.name
-        response.scores = np.asarray(scores, np.float32).tolist()
+        response.scores = np.asarray(scores, np.float32).ravel().tolist()
         return response
 
     def on_load(self, request, response):

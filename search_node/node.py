@@ -82,14 +82,14 @@ class GraphPipeline:
         return predicted, convert.latents_from_msg(res.latents, res.latent_shape), res.model, \
             res.model_version
 
-    def score(self, frames, latents, actions):
+    def score(self, frames, latents, actions, lengths):
         name = f"/{self.node.get_parameter('classifier').value}/score"
         lat, shape = convert.latents_to_msg(latents)
         req = Score.Request(rollouts=len(frames), frames=convert.frames_to_msg(frames), latents=lat,
-                            latent_shape=shape, actions=_flat(actions))
+                            latent_shape=shape, actions=_flat(actions), prefixes=list(lengths))
         res = self._call(Score, name, req)
         self.classifier_name = res.classifier
-        return np.array(res.scores, np.float32)
+        return np.array(res.scores, np.float32).reshape(len(lengths), len(frames))
 
 
 def record_message(rollout, config: SearchConfig, classifier: str) -> RolloutRecord:

@@ -5,7 +5,7 @@ It is the reference the ROS graph is measured against (same batches, same code p
 """
 from __future__ import annotations
 
-from classifier_node import make_classifier
+from classifier_node import make_classifier, score_prefixes
 from fwd_model_node import RolloutBatch, make_model
 from phyre_sim_node.batch import simulate_many
 from phyre_sim_node.taskset import load_tasks
@@ -28,5 +28,5 @@ class InProcessPipeline:
         result = self.model.rollout(RolloutBatch(self.tasks[task_id], actions, context, tau_prime))
         return result.frames, result.latents, self.model.name, self.model.version
 
-    def score(self, frames, latents, actions):
-        return self.classifier.score(frames, latents, actions)
+    def score(self, frames, latents, actions, lengths):
+        return score_prefixes(self.classifier, frames, latents, actions, lengths)

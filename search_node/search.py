@@ -15,6 +15,7 @@ from typing import Callable, Protocol
 
 import numpy as np
 
+from classifier_node.base import trim_latents
 from phyre_sim_node.constants import INVALID
 from phyre_sim_node.taskset import load_tasks
 
@@ -65,10 +66,10 @@ class Pipeline(Protocol):
                 ) -> tuple[np.ndarray, np.ndarray | None, str, str]:
         """→ (K×τ′×H×W predicted frames, latents or None, model name, model version)."""
 
-    def score(self, frames: np.ndarray, latents: np.ndarray | None, actions: np.ndarray
-              ) -> np.ndarray:
-        """K×T×H×W frames (context + rollout), the forward model's latents, K×3 actions → K
-        scores."""
+    def score(self, frames: np.ndarray, latents: np.ndarray | None, actions: np.ndarray,
+              lengths: list[int]) -> np.ndarray:
+        """K×T×H×W frames (context + rollout), the forward model's latents, K×3 actions → P×K
+        scores: each rollout scored on its first n frames for every n of the P ``lengths``."""
 
 
 def select_tasks(config: SearchConfig, task_ids) -> list[str]:
@@ -97,7 +98,8 @@ def rank_task(config: SearchConfig, pipeline: Pipeline, task_id: str, actions: n
 
     The forward model runs once, for the largest τ′: a model predicts each second from the seconds
     before it only, so the first τ′ seconds of a longer rollout are the τ′ rollout (tested for every
-    model), and each shorter τ′ is scored on that prefix. A sweep costs one rollout, not seven."""
+    model), and each shorter τ′ is scored on that prefix, all in one classifier call. A sweep
+    costs one rollout, not seven. Timings in the records are per action and shared by the τ′s."""
     tau_primes = sorted(set(tau_primes or (config.tau_prime,)))
     horizon = tau_primes[-1]
     scores = {tau_prime: np.full(len(actions), -np.inf) for tau_prime in tau_primes}
@@ -116,18 +118,17 @@ def rank_task(config: SearchConfig, pipeline: Pipeline, task_id: str, actions: n
         predicted, latents, model, version = pipeline.rollout(task_id, actions[idx], context,
                                                               horizon)
         t2 = time.perf_counter()
-        for tau_prime in tau_primes:
-            # Latents end with one entry per predicted second (history first): drop the surplus.
-            kept = None if latents is None else latents[:, :latents.shape[1] - (horizon - tau_prime)]
-            t3 = time.perf_counter()
-            batch_scores = pipeline.score(
-                np.concatenate([context, predicted[:, :tau_prime]], axis=1), kept, actions[idx])
-            t4 = time.perf_counter()
+        # One classifier call scores every τ′ (latents are trimmed with the frames).
+        all_scores = pipeline.score(np.concatenate([context, predicted], axis=1), latents,
+                                    actions[idx], [config.tau + t for t in tau_primes])
+        t3 = time.perf_counter()
+        per_item = {"simulate": 1e3 * (t1 - t0) / len(idx), "rollout": 1e3 * (t2 - t1) / len(idx),
+                    "score": 1e3 * (t3 - t2) / len(idx)}
+        for tau_prime, batch_scores in zip(tau_primes, all_scores):
             scores[tau_prime][idx] = batch_scores
             if record is None:
                 continue
-            per_item = {"simulate": 1e3 * (t1 - t0) / len(idx), "rollout": 1e3 * (t2 - t1) / len(idx),
-                        "score": 1e3 * (t4 - t3) / len(idx)}
+            kept = trim_latents(latents, horizon - tau_prime)
             for j, i in enumerate(idx):
                 recorded = kept[j] if config.record_latents and kept is not None else None
                 gt_frames = truth[int(i)][:tau_prime] if int(i) in truth else None

@@ -119,6 +119,12 @@ def test_services_refuse_malformed_requests_and_keep_serving(graph):
     res = _call(graph, Score, "/classifier/score", Score.Request(
         rollouts=1, frames=Frames(count=2, height=4, width=4, data=bytes(32))))
     assert res.success and len(res.scores) == 1
+    res = _call(graph, Score, "/classifier/score", Score.Request(
+        rollouts=1, frames=Frames(count=2, height=4, width=4, data=bytes(32)), prefixes=[1, 2]))
+    assert res.success and len(res.scores) == 2  # one score per prefix
+    res = _call(graph, Score, "/classifier/score", Score.Request(
+        rollouts=1, frames=Frames(count=2, height=4, width=4, data=bytes(32)), prefixes=[3]))
+    assert not res.success and "prefixes" in res.message
 
 
 def test_live_swap_of_forward_model_loses_and_duplicates_nothing(graph, tmp_path):

@@ -220,3 +220,26 @@ def test_an_unfinished_run_is_not_shipped(tmp_path, data, data_root):
           workers=1, stop_at=2)
     with pytest.raises(ValueError, match="finish training first"):
         ship(tmp_path / "run", "dqn_half", tmp_path / "shipped")
+
+
+def test_the_pixel_classifier_scores_prefixes_like_separate_calls(data):
+    """Conv3D-Pixel shares the frame encoding between prefixes (a τ′ sweep in one call); the generic
+    path scores each prefix alone, trimming latents with the frames."""
+    from classifier_node import score_prefixes
+    torch.manual_seed(0)
+    learner = learner_class("conv3d_pixel")(TINY_MODELS["conv3d_pixel"], data.config)
+    learner.modules().eval()
+    frames = np.asarray(data.frames[:6, :8])  # 6 rollouts of 8 frames (64×64 colour codes)
+    lengths = [1, 4, 8]
+    shared = learner.score_prefixes(frames, None, None, lengths)
+    alone = np.stack([learner.score(frames[:, :n]) for n in lengths])
+    assert shared.shape == (3, 6)
+    np.testing.assert_allclose(shared, alone, rtol=1e-4, atol=1e-6)
+
+    class LastLatent:  # scores each rollout by the last latent it is given
+        def score(self, frames, latents=None, actions=None):
+            assert latents.shape[1] == frames.shape[1] + 2  # the trimmed latents match the frames
+            return latents[:, -1, 0]
+    latents = np.arange(6 * 10, dtype=np.float32).reshape(6, 10, 1)  # 2 history entries + 8
+    generic = score_prefixes(LastLatent(), frames, latents, None, lengths)
+    np.testing.assert_array_equal(generic, latents[:, [2, 5, 9], 0].T)
