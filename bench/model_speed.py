@@ -16,7 +16,7 @@ import numpy as np
 import torch
 
 from fwd_model_node.dataset import TRAIN, build
-from fwd_model_node.training import TrainConfig, batch_tensors, learner_class, load_checkpoint
+from fwd_model_node.training import TrainConfig, learner_class, load_checkpoint, training_batch
 from phyre_ros.study import AGENTS, MODELS, _spec, needed_models
 from phyre_sim_node.cache import SHIPPED_CACHE, ActionCache
 from search_node.evaluate import git_revision
@@ -33,11 +33,11 @@ def training_speed(run: Path, steps: int) -> float:
     optimizer = torch.optim.Adam(learner.modules().parameters(), lr=config.lr)
     items = data.items(TRAIN)
     rng = np.random.default_rng(0)
-    batches = [batch_tensors(data, rng.choice(items, config.batch, replace=False))
-               for _ in range(steps + 2)]
-    for i, batch in enumerate(batches):
+    for i in range(steps + 2):  # drawing the batch counts, as in training
         if i == 2:  # the first steps warm up allocators and caches
             start = time.perf_counter()
+        batch = training_batch(learner, data, rng, config.batch, items)
+        batch["progress"] = 0.5  # halfway through any noise schedule
         loss, _ = learner.loss(batch)
         optimizer.zero_grad()
         loss.backward()

@@ -129,6 +129,14 @@ def make_config(name: str, setup: str, fold: int, preset: str = "cpu", **overrid
     return config
 
 
+def training_batch(learner, data: TrainingData, rng, size: int, items: np.ndarray) -> dict:
+    """A training batch of ``size`` items drawn from ``items``, or the learner's own kind of batch
+    (``train_batch``: the DQN samples the whole action cache)."""
+    if hasattr(learner, "train_batch"):
+        return learner.train_batch(data, rng, size)
+    return batch_tensors(data, rng.choice(items, size, replace=False))
+
+
 def batch_tensors(data: TrainingData, items: np.ndarray) -> dict:
     items = np.sort(items)  # memory-mapped reads in file order
     return {"frames": torch.from_numpy(np.asarray(data.frames[items])),
@@ -288,10 +296,7 @@ def train(config: TrainConfig, out: Path | str, data_root: Path | None = None,
     for step in bar:
         rng = np.random.default_rng([config.seed, step])  # a step's batch depends only on the step
         torch.manual_seed(config.seed * 1_000_003 + step)
-        if hasattr(learner, "train_batch"):  # a learner that draws its own batches (the DQN)
-            batch = learner.train_batch(data, rng, config.batch)
-        else:
-            batch = batch_tensors(data, rng.choice(train_items, config.batch, replace=False))
+        batch = training_batch(learner, data, rng, config.batch, train_items)
         batch["progress"] = step / config.steps  # for schedules inside a loss (object-model noise)
         loss, parts = learner.loss(batch)
         optimizer.zero_grad()
