@@ -198,7 +198,8 @@ def cmd_fpa(args):
     if args.json:
         print(json.dumps(table))
         return
-    print(f"FPA over {table['rollouts']} rollouts with ground truth (mean {table['mean']:.2f} %)")
+    print(f"FPA over {table['rollouts']} rollouts with ground truth (mean {table['mean']:.2f} %; "
+          f"no motion, the last context frame repeated: {table['no_motion_mean']:.2f} %)")
     print("| second | " + " | ".join(str(i + 1) for i in range(len(table["per_second"]))) + " |")
     print("|---" * (len(table["per_second"]) + 1) + "|")
     print("| FPA % | " + " | ".join(f"{v:.2f}" for v in table["per_second"]) + " |")

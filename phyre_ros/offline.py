@@ -30,6 +30,7 @@ def fpa_table(path: Path | str) -> dict:
     per_second: list[list[float]] = []
     per_template: dict[str, list[float]] = defaultdict(list)
     per_model: dict[str, list[float]] = defaultdict(list)
+    no_motion: list[float] = []  # the no-motion reference: the last context frame, repeated
     count = 0
     for rec in read_records(path):
         if rec.gt_frames.count == 0:
@@ -37,6 +38,8 @@ def fpa_table(path: Path | str) -> dict:
         pred = convert.frames_from_msg(rec.predicted)
         gt = convert.frames_from_msg(rec.gt_frames)
         scores = 100 * fpa(pred, gt)
+        last = convert.frames_from_msg(rec.context)[-1:]
+        no_motion += (100 * fpa(np.repeat(last, len(gt), axis=0), gt)).tolist()
         for t, value in enumerate(scores):
             while len(per_second) <= t:
                 per_second.append([])
@@ -49,6 +52,7 @@ def fpa_table(path: Path | str) -> dict:
     return {"rollouts": count,
             "per_second": [float(np.mean(v)) for v in per_second],
             "mean": float(np.mean([x for v in per_second for x in v])) if per_second else 100.0,
+            "no_motion_mean": float(np.mean(no_motion)) if no_motion else 100.0,
             "per_template": {t: float(np.mean(v)) for t, v in sorted(per_template.items())},
             "per_model": {m: float(np.mean(v)) for m, v in sorted(per_model.items())}}
 

@@ -148,11 +148,13 @@ def _fpa_table(fpa: dict) -> list[str]:
     if not fpa:
         return []
     seconds = max(len(v["per_second"]) for v in fpa.values())
-    lines = ["FPA (%) per predicted second (τ′ = longest run):", "",
-             "| model | mean | " + " | ".join(str(s + 1) for s in range(seconds)) + " |",
-             "|---" * (2 + seconds) + "|"]
+    lines = ["FPA (%) per predicted second (τ′ = longest run; *no motion*: the last context frame "
+             "repeated, on the same rollouts):", "",
+             "| model | mean | no motion | " + " | ".join(str(s + 1) for s in range(seconds)) + " |",
+             "|---" * (3 + seconds) + "|"]
     for agent, table in fpa.items():
-        lines.append(f"| {LABELS.get(agent, agent)} | {table['mean']:.2f} | " +
+        lines.append(f"| {LABELS.get(agent, agent)} | {table['mean']:.2f} | "
+                     f"{table['no_motion_mean']:.2f} | " +
                      " | ".join(f"{v:.2f}" for v in table["per_second"]) + " |")
     return lines
 

@@ -82,7 +82,9 @@ def test_evaluation_end_to_end_records_every_rollout(graph, tmp_path):
     assert "message_count: %d" % len(records) in (tmp_path / "run" / "metadata.yaml").read_text()
     # FPA of the oracle is exactly 100 %, and replay through a classifier node gives the same AUCCESS.
     from phyre_ros.offline import fpa_table
-    assert fpa_table(tmp_path / "run" / "rollouts.mcap")["mean"] == 100.0
+    table = fpa_table(tmp_path / "run" / "rollouts.mcap")
+    assert table["mean"] == 100.0
+    assert table["no_motion_mean"] < 100.0  # not predicting motion costs FPA: the reference is real
     from phyre_ros.cli import main
     assert main(["replay", str(tmp_path / "run" / "rollouts.mcap"), "--cache", str(graph.cache_path),
                  "--out", str(tmp_path / "replay")]) == 0
