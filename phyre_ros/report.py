@@ -81,7 +81,8 @@ def build_report(studies: list[Path], out: Path, cache_path: str | None = None) 
     table1: dict[str, dict[str, tuple]] = {}
     figures = []
     for study in map(Path, studies):
-        config = json.loads((study / "study.json").read_text())["config"]
+        log = json.loads((study / "study.json").read_text())
+        config = log["config"]
         setup, fold = config["setup"], config["fold"]
         runs = merge_per_tau(load_runs(study))
         if not runs:
@@ -111,7 +112,7 @@ def build_report(studies: list[Path], out: Path, cache_path: str | None = None) 
                                    "fpa": fpa, "template_gain": gains})
         lines += [f"## {name}-template, fold {fold}: {len(tasks)} test tasks, K = "
                   f"{config['k']} ranked actions (`{study}`)", ""]
-        lines += _sweep_table(sweeps) + [""] + _fpa_table(fpa) + [""]
+        lines += _sweep_table(sweeps) + [""] + _fpa_table(fpa) + [""] + _stage_table(log) + [""]
         figures += plot_study(name, fold, sweeps, fpa, gains, rows.get("OPTIMAL(1000)"), out)
     lines[2:2] = _table1(table1) + [""]
     lines += ["## Figures", ""] + [f"![{f.stem}]({f.name})" for f in figures]
@@ -142,6 +143,14 @@ def _sweep_table(sweeps: dict) -> list[str]:
         lines.append(f"| {LABELS.get(agent, agent)} | " +
                      " | ".join(f"{values[t]:.1f}" if t in values else "–" for t in taus) + " |")
     return lines
+
+
+def _stage_table(log: dict) -> list[str]:
+    """Wall time of every stage the study ran (study.json), and their sum."""
+    lines = ["Wall time of each stage (`study.json`):", "", "| stage | minutes |", "|---|---|"]
+    lines += [f"| {stage} | {seconds / 60:.1f} |" for stage, seconds in log["stages"].items()]
+    total = sum(log["stages"].values())
+    return lines + [f"| **all stages** | **{total / 60:.1f}** ({total / 3600:.2f} h) |"]
 
 
 def _fpa_table(fpa: dict) -> list[str]:

@@ -34,6 +34,10 @@ def test_the_study_runs_each_agent_once_and_resumes_without_rerunning(study):
     assert again["stages"] == log["stages"]  # nothing ran again
 
 
+def _study_minutes(out):
+    return {k: v / 60 for k, v in json.loads((out / "study.json").read_text())["stages"].items()}
+
+
 def test_the_report_reproduces_the_runs_numbers(study, tmp_path):
     out, _ = study
     summary = build_report([out], tmp_path)
@@ -44,6 +48,8 @@ def test_the_report_reproduces_the_runs_numbers(study, tmp_path):
     assert entry["fpa"]["oracle"]["mean"] == pytest.approx(100.0)  # the simulator is exact
     text = (tmp_path / "results.md").read_text()
     assert "Table 1" in text and "| DQN (K=20) |" in text
+    minutes = _study_minutes(out)
+    assert f"| evaluate oracle | {minutes['evaluate oracle']:.1f} |" in text
     pngs = sorted(p.name for p in tmp_path.glob("*.png"))
     assert pngs == ["fig2_simulator_within_fold0.png", "fig4_fpa_within_fold0.png",
                     "fig5_template_gain_within_fold0.png"]
