@@ -111,10 +111,8 @@ class Conv3DPixelLearner:
         tau_prime = VAL_TAU_PRIME if self.args["tau_prime"] < 0 else self.args["tau_prime"]
         return torch.sigmoid(self.net(self._clip(batch["frames"], tau_prime)))
 
-    @torch.no_grad()
     def score(self, frames: np.ndarray, latents=None, actions=None) -> np.ndarray:
-        clip = classifier_clip(downsample(frames, self.data.resolution), self.context)
-        return torch.sigmoid(self.net(torch.from_numpy(np.ascontiguousarray(clip)))).numpy()
+        return self.score_prefixes(frames, latents, actions, [frames.shape[1]])[0]
 
     @torch.no_grad()
     def score_prefixes(self, frames: np.ndarray, latents, actions, lengths) -> np.ndarray:

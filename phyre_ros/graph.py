@@ -124,6 +124,7 @@ def run_launch(args) -> dict:
     from tqdm import tqdm
 
     from phyre_msgs.action import Evaluate
+    from search_node.search import run_dir
     overrides = graph_overrides(args.fwd, args.classifier)
     if args.cache:
         overrides.setdefault("search", {})["cache"] = str(Path(args.cache).resolve())
@@ -147,8 +148,8 @@ def run_launch(args) -> dict:
             result = graph.evaluate(goal, feedback)
             bar.close()
         seconds = time.perf_counter() - start
-    reports = {t: json.loads(((out / f"tau_prime_{t}") if args.sweep else out)
-                             .joinpath("report.json").read_text()) for t in tau_primes}
+    reports = {t: json.loads((run_dir(out, t, args.sweep) / "report.json").read_text())
+               for t in tau_primes}
     report = reports[tau_primes[-1]]
     where = "the given tasks" if args.task_ids else f"{args.setup} fold {args.fold}"
     agent = f"{args.fwd or 'oracle'} + {args.classifier or 'touch'}"

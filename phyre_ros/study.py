@@ -119,6 +119,7 @@ def run_study(config: StudyConfig, out: Path, agents=AGENTS, models=None) -> dic
     from fwd_model_node.dataset import build
     from fwd_model_node.training import train
     from search_node.evaluate import git_revision
+    from search_node.search import run_dir
 
     from .graph import run_launch
     out = Path(out).resolve()
@@ -145,7 +146,7 @@ def run_study(config: StudyConfig, out: Path, agents=AGENTS, models=None) -> dic
         run = out / "evals" / agent.name
         sweep = len(agent.tau_primes) > 1
         missing = [t for t in agent.tau_primes
-                   if not ((run / f"tau_prime_{t}" if sweep else run) / "report.json").exists()]
+                   if not (run_dir(run, t, sweep) / "report.json").exists()]
         if not missing:
             continue
         args = argparse.Namespace(

@@ -32,7 +32,7 @@ from phyre_ros.ros import call, run_node
 from phyre_sim_node.cache import SHIPPED_CACHE, ActionCache
 
 from .recording import McapRecorder
-from .search import SearchConfig, run_sweep
+from .search import SearchConfig, run_dir, run_sweep
 
 ROLLOUT_TOPIC = "/search/rollouts"
 RECORD_TYPE = "phyre_msgs/msg/RolloutRecord"
@@ -164,12 +164,12 @@ class SearchNode(Node):
         sweep = sorted(set(goal.tau_primes))
         tau_primes = sweep or [goal.tau_prime]
         out = Path(goal.out_dir)
-        dirs = {t: out / f"tau_prime_{t}" if sweep else out for t in tau_primes}
+        dirs = {t: run_dir(out, t, bool(sweep)) for t in tau_primes}
         pipeline = GraphPipeline(self)
         recorders = {}
-        for tau_prime, run_dir in dirs.items():
-            run_dir.mkdir(parents=True, exist_ok=True)
-            recorders[tau_prime] = McapRecorder(run_dir / "rollouts.mcap")
+        for tau_prime, directory in dirs.items():
+            directory.mkdir(parents=True, exist_ok=True)
+            recorders[tau_prime] = McapRecorder(directory / "rollouts.mcap")
             recorders[tau_prime].add_metadata("search_config", {"json": json.dumps(
                 asdict(replace(config, tau_prime=tau_prime)))})
 

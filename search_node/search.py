@@ -72,6 +72,11 @@ class Pipeline(Protocol):
         scores: each rollout scored on its first n frames for every n of the P ``lengths``."""
 
 
+def run_dir(out, tau_prime: int, sweep: bool):
+    """Where one τ′'s report.json and rollouts.mcap go: OUT, or OUT/tau_prime_N/ in a sweep."""
+    return out / f"tau_prime_{tau_prime}" if sweep else out
+
+
 def select_tasks(config: SearchConfig, task_ids) -> list[str]:
     if config.tasks:
         unknown = sorted(set(config.tasks) - set(task_ids))
