@@ -257,7 +257,7 @@ def cmd_data(args):
 def cmd_study(args):
     from .study import StudyConfig, pick_agents, run_study
     config = StudyConfig(setup=args.setup, fold=args.fold, preset=args.config,
-                         tasks_per_template=args.tasks_per_template, k=args.k)
+                         test_tasks=args.test_tasks, k=args.k)
     log = run_study(config, Path(args.out), pick_agents(args.agents))
     print(f"study done in {log['total_s'] / 3600:.2f} h of stages; `phyre-ros report {args.out} "
           f"--out DIR` makes the tables and figures")
@@ -385,7 +385,8 @@ def build_parser() -> argparse.ArgumentParser:
                    choices=("ball_within_template", "ball_cross_template"))
     s.add_argument("--fold", type=int, default=0)
     s.add_argument("--config", default="cpu", help="training preset: cpu (default) or paper")
-    s.add_argument("--tasks-per-template", type=int, default=4, help="0: all test tasks")
+    s.add_argument("--test-tasks", type=int, default=100,
+                   help="test tasks per agent, spread evenly over the fold's test templates (0: all)")
     s.add_argument("--k", type=int, default=100, help="actions ranked per task")
     s.add_argument("--agents", metavar="A,B", help="only these agents (and the models they need), "
                    "e.g. dqn,dec_joint; default: all")

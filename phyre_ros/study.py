@@ -71,8 +71,18 @@ class StudyConfig:
     setup: str = "ball_within_template"
     fold: int = 0
     preset: str = "cpu"
-    tasks_per_template: int = 4  # test tasks per template each agent is evaluated on (0: all)
+    test_tasks: int = 100  # spread evenly over the fold's test templates (0: every test task)
     k: int = 100  # actions ranked per task
+
+    def tasks_per_template(self) -> int:
+        """Test tasks per template: within-template folds test 25 templates, cross-template ones 5,
+        so the same ``test_tasks`` is 4 per template within and 20 cross."""
+        if self.test_tasks <= 0:
+            return 0
+        from phyre_sim_node.taskset import load_tasks
+        from search_node.folds import get_fold
+        test = get_fold(self.setup, self.fold, list(load_tasks())).test
+        return max(1, self.test_tasks // len({t.split(":")[0] for t in test}))
 
 
 def needed_models(agents) -> tuple:
@@ -103,6 +113,14 @@ def train_config(run: str, config: StudyConfig):
     from fwd_model_node.training import make_config
     model, model_args = MODELS[run]
     return make_config(model, config.setup, config.fold, config.preset, model_args=model_args)
+
+
+def _evaluated(report: Path, tasks_per_template: int, k: int) -> bool:
+    """Whether ``report`` exists and ranked as many tasks and actions as asked (else: run again)."""
+    if not report.exists():
+        return False
+    config = json.loads(report.read_text())["config"]
+    return (config["tasks_per_template"], config["k"]) == (tasks_per_template, k)
 
 
 def _trained(run: Path) -> bool:
@@ -142,16 +160,17 @@ def run_study(config: StudyConfig, out: Path, agents=AGENTS, models=None) -> dic
         stage(f"training data {data_config.name}", lambda: build(data_config))  # once per set
     for model, run_config in untrained.items():
         stage(f"train {model}", lambda: train(run_config, out / "models" / model))
+    per_template = config.tasks_per_template()
     for agent in agents:
         run = out / "evals" / agent.name
-        sweep = len(agent.tau_primes) > 1
+        sweep, k = len(agent.tau_primes) > 1, agent.k or config.k
         missing = [t for t in agent.tau_primes
-                   if not (run_dir(run, t, sweep) / "report.json").exists()]
+                   if not _evaluated(run_dir(run, t, sweep) / "report.json", per_template, k)]
         if not missing:
             continue
         args = argparse.Namespace(
-            setup=config.setup, fold=config.fold, tasks_per_template=config.tasks_per_template,
-            task_ids=[], k=agent.k or config.k, tau=agent.tau, tau_primes=missing, sweep=sweep,
+            setup=config.setup, fold=config.fold, tasks_per_template=per_template,
+            task_ids=[], k=k, tau=agent.tau, tau_primes=missing, sweep=sweep,
             fwd=_spec(agent.fwd, out / "models"), classifier=_spec(agent.classifier, out / "models"),
             config=None, cache=None, out=run)
         stage(f"evaluate {agent.name}", lambda: run_launch(args))

@@ -14,7 +14,7 @@ def study(tmp_path_factory):
     out = tmp_path_factory.mktemp("study")
     agents = (Agent("oracle", "oracle", "touch", 1, (0, 10)),
               Agent("dqn", "static", "touch", 1, (0,), k=20))  # its own K, above the study's
-    config = StudyConfig(tasks_per_template=1, k=10)
+    config = StudyConfig(test_tasks=25, k=10)
     log = run_study(config, out, agents)
     return out, log
 
@@ -29,7 +29,7 @@ def test_the_study_runs_each_agent_once_and_resumes_without_rerunning(study):
         assert report["config"]["tau_prime"] == tau_prime and report["num_tasks"] == len(templates)
     dqn = json.loads((out / "evals" / "dqn" / "report.json").read_text())
     assert dqn["config"]["k"] == 20 and report["config"]["k"] == 10
-    again = run_study(StudyConfig(tasks_per_template=1, k=10), out, (
+    again = run_study(StudyConfig(test_tasks=25, k=10), out, (
         Agent("oracle", "oracle", "touch", 1, (0, 10)),))
     assert again["stages"] == log["stages"]  # nothing ran again
 
@@ -93,3 +93,18 @@ def test_the_study_builds_data_once_and_trains_each_missing_model(tmp_path, monk
     assert [(c.model, c.model_args["tau_prime"], name) for c, name in trained] == [
         ("dec_joint", -1, "dec_joint"), ("dec_joint", 10, "dec_joint_tau10")]
     assert {"train dec_joint", "train dec_joint_tau10"} <= set(log["stages"])
+
+
+def test_both_setups_test_as_many_tasks_spread_over_their_test_templates():
+    assert StudyConfig("ball_within_template", test_tasks=100).tasks_per_template() == 4
+    assert StudyConfig("ball_cross_template", test_tasks=100).tasks_per_template() == 20
+    assert StudyConfig("ball_cross_template", test_tasks=0).tasks_per_template() == 0  # all
+
+
+def test_an_evaluation_of_other_tasks_or_k_is_run_again(tmp_path):
+    from phyre_ros.study import _evaluated
+    report = tmp_path / "report.json"
+    assert not _evaluated(report, 4, 100)
+    report.write_text(json.dumps({"config": {"tasks_per_template": 4, "k": 100}}))
+    assert _evaluated(report, 4, 100)
+    assert not _evaluated(report, 20, 100) and not _evaluated(report, 4, 1000)
