@@ -57,15 +57,16 @@ def merge_per_tau(runs: dict) -> dict:
     return runs
 
 
-def baselines(setup: str, fold: int, task_ids: list[str], cache: ActionCache) -> dict:
-    """RAND, MEM and OPTIMAL(1000) attempt lists on ``task_ids`` of this fold."""
+def baselines(setup: str, fold: int, task_ids: list[str], cache: ActionCache, k: int) -> dict:
+    """RAND, MEM, OPTIMAL(1000) and OPTIMAL(k) attempt lists on ``task_ids`` of this fold: OPTIMAL(k)
+    is the cap of every agent that ranks the first k cached actions."""
     split = get_fold(setup, fold, cache.task_ids)
     ranking = mem_rankings(EvalConfig("mem", setup, [fold]), cache, split.train_dev, task_ids)
     return {
         "RAND": {t: agents.rand_attempts(cache.statuses_for(t)) for t in task_ids},
         "MEM": {t: agents.attempts_in_order(cache.statuses_for(t), ranking(t)) for t in task_ids},
-        "OPTIMAL(1000)": {t: agents.optimal_attempts(cache.statuses_for(t), cache.num_actions)
-                          for t in task_ids}}
+        **{f"OPTIMAL({n})": {t: agents.optimal_attempts(cache.statuses_for(t), n) for t in task_ids}
+           for n in sorted({k, cache.num_actions})}}
 
 
 def _metrics(attempts: dict) -> tuple[float, float]:
@@ -89,7 +90,7 @@ def build_report(studies: list[Path], out: Path, cache_path: str | None = None) 
             raise ValueError(f"{study} holds no evaluations (run `phyre-ros study` first)")
         name = SETUP_NAMES[setup]
         tasks = sorted(next(iter(next(iter(runs.values())).values()))["attempts"])
-        rows = {k: _metrics(v) for k, v in baselines(setup, fold, tasks, cache).items()}
+        rows = {k: _metrics(v) for k, v in baselines(setup, fold, tasks, cache, config["k"]).items()}
         for agent in ("dqn", "dqn_k1000"):
             if agent in runs:
                 run = runs[agent][0]

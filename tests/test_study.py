@@ -45,6 +45,8 @@ def test_the_report_reproduces_the_runs_numbers(study, tmp_path):
     oracle10 = json.loads((out / "evals" / "oracle" / "tau_prime_10" / "report.json").read_text())
     assert entry["auccess_vs_tau_prime"]["oracle"][10] == pytest.approx(100 * oracle10["auccess"])
     assert entry["table1"]["OPTIMAL(1000)"][0] >= entry["table1"]["RAND"][0]
+    # the cap of ranking the study's K actions, as the search node computes it
+    assert entry["table1"]["OPTIMAL(10)"][0] == pytest.approx(100 * oracle10["optimal_auccess"])
     assert entry["fpa"]["oracle"]["mean"] == pytest.approx(100.0)  # the simulator is exact
     text = (tmp_path / "results.md").read_text()
     assert "Table 1" in text and "| DQN (K=20) |" in text
