@@ -9,7 +9,8 @@ are recomputed from the action cache on exactly the tasks the agents were evalua
 * AUCCESS vs τ′ of the simulator + pixel classifier (paper Fig. 2) and of every forward model (Fig. 3);
 * FPA per rollout second of every forward model, and best AUCCESS vs mean FPA (Fig. 4);
 * per-template AUCCESS gain from forward prediction (τ′=10 over τ′=0) against the template's number
-  of objects (Figs. 5–6).
+  of objects (Figs. 5–6), and each agent's overall gain with a 95 % paired bootstrap interval over
+  the test tasks (how large a gain these tasks can resolve).
 """
 from __future__ import annotations
 
@@ -108,13 +109,18 @@ def build_report(studies: list[Path], out: Path, cache_path: str | None = None) 
         fpa = {agent: fpa_table(by_tau[max(by_tau)]["dir"] / "rollouts.mcap")
                for agent, by_tau in runs.items() if max(by_tau) > 0}
         gains = template_gains(runs)
+        intervals = {agent: gain_interval(by_tau[0]["attempts"], by_tau[10]["attempts"])
+                     for agent, by_tau in runs.items() if 0 in by_tau and 10 in by_tau}
         summary["studies"].append({"dir": str(study), "setup": setup, "fold": fold,
                                    "tasks": len(tasks), "table1": rows, "auccess_vs_tau_prime": sweeps,
-                                   "fpa": fpa, "template_gain": gains})
+                                   "fpa": fpa, "template_gain": gains,
+                                   "gain_tau_prime_10": intervals})
         lines += [f"## {name}-template, fold {fold}: {len(tasks)} test tasks, K = "
                   f"{config['k']} ranked actions (`{study}`)", ""]
-        lines += _sweep_table(sweeps) + [""] + _fpa_table(fpa) + [""] + _stage_table(log) + [""]
-        figures += plot_study(name, fold, sweeps, fpa, gains, rows.get("OPTIMAL(1000)"), out)
+        lines += _sweep_table(sweeps) + [""] + _gain_table(intervals) + [""] + _fpa_table(fpa) + [""]
+        lines += _stage_table(log) + [""]
+        cap = f"OPTIMAL({config['k']})"
+        figures += plot_study(name, fold, sweeps, fpa, gains, (cap, rows[cap][0]), out)
     lines[2:2] = _table1(table1) + [""]
     lines += ["## Figures", ""] + [f"![{f.stem}]({f.name})" for f in figures]
     (out / "results.md").write_text("\n".join(lines) + "\n")
@@ -169,6 +175,28 @@ def _fpa_table(fpa: dict) -> list[str]:
     return lines
 
 
+def gain_interval(before: dict, after: dict, resamples: int = 2000, seed: int = 0
+                  ) -> tuple[float, float, float]:
+    """AUCCESS gain (×100) of the attempts ``after`` over ``before`` on the same tasks, and its 95 %
+    paired bootstrap interval: AUCCESS is a mean over tasks, so tasks are resampled with their pair
+    of attempt lists."""
+    ids = sorted(before)
+    diff = 100 * np.array([auccess([after[t]]) - auccess([before[t]]) for t in ids])
+    rng = np.random.default_rng(seed)
+    means = diff[rng.integers(0, len(ids), (resamples, len(ids)))].mean(axis=1)
+    low, high = np.percentile(means, [2.5, 97.5])
+    return float(diff.mean()), float(low), float(high)
+
+
+def _gain_table(intervals: dict) -> list[str]:
+    if not intervals:
+        return []
+    lines = ["AUCCESS gain of τ′ = 10 over τ′ = 0 (95 % paired bootstrap interval over the test "
+             "tasks):", "", "| agent | gain | 95 % interval |", "|---|---|---|"]
+    return lines + [f"| {LABELS.get(agent, agent)} | {gain:+.1f} | [{low:+.1f}, {high:+.1f}] |"
+                    for agent, (gain, low, high) in intervals.items()]
+
+
 def template_gains(runs: dict) -> dict:
     """agent → template → (objects per task, AUCCESS gain of τ′=10 over τ′=0)."""
     tasks = load_tasks()
@@ -186,8 +214,9 @@ def template_gains(runs: dict) -> dict:
     return out
 
 
-def plot_study(name: str, fold: int, sweeps: dict, fpa: dict, gains: dict, optimal, out: Path
+def plot_study(name: str, fold: int, sweeps: dict, fpa: dict, gains: dict, cap: tuple, out: Path
                ) -> list[Path]:
+    """The figures of one study; ``cap``: (label, AUCCESS) of OPTIMAL for the K actions ranked."""
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
@@ -210,8 +239,7 @@ def plot_study(name: str, fold: int, sweeps: dict, fpa: dict, gains: dict, optim
         for agent in shown:
             taus = sorted(sweeps[agent])
             ax.plot(taus, [sweeps[agent][t] for t in taus], marker="o", label=LABELS.get(agent, agent))
-        if optimal:
-            ax.axhline(optimal[0], color="gray", ls="--", lw=1, label="OPTIMAL(1000)")
+        ax.axhline(cap[1], color="gray", ls="--", lw=1, label=cap[0])
         ax.set(xlabel="τ′ (predicted seconds)", ylabel="AUCCESS", title=f"{title} ({name})")
         ax.legend(fontsize=7)
         save(fig, stem)

@@ -48,6 +48,10 @@ def test_the_report_reproduces_the_runs_numbers(study, tmp_path):
     # the cap of ranking the study's K actions, as the search node computes it
     assert entry["table1"]["OPTIMAL(10)"][0] == pytest.approx(100 * oracle10["optimal_auccess"])
     assert entry["fpa"]["oracle"]["mean"] == pytest.approx(100.0)  # the simulator is exact
+    gain, low, high = entry["gain_tau_prime_10"]["oracle"]
+    oracle0 = json.loads((out / "evals" / "oracle" / "tau_prime_0" / "report.json").read_text())
+    assert gain == pytest.approx(100 * (oracle10["auccess"] - oracle0["auccess"]))
+    assert low <= gain <= high
     text = (tmp_path / "results.md").read_text()
     assert "Table 1" in text and "| DQN (K=20) |" in text
     minutes = _study_minutes(out)
@@ -110,3 +114,15 @@ def test_an_evaluation_of_other_tasks_or_k_is_run_again(tmp_path):
     report.write_text(json.dumps({"config": {"tasks_per_template": 4, "k": 100}}))
     assert _evaluated(report, 4, 100)
     assert not _evaluated(report, 20, 100) and not _evaluated(report, 4, 1000)
+
+
+def test_the_gain_interval_is_paired_over_tasks():
+    from phyre_ros.report import gain_interval
+    solved_first, unsolved = [1], [-1] * 100  # attempt lists: SOLVED at once / never (NOT_SOLVED)
+    before = {f"t{i}": unsolved for i in range(20)}
+    after_all = {t: solved_first for t in before}
+    assert gain_interval(before, after_all) == pytest.approx((100.0, 100.0, 100.0))
+    after_half = {t: solved_first if i % 2 else unsolved for i, t in enumerate(sorted(before))}
+    gain, low, high = gain_interval(before, after_half)
+    assert gain == pytest.approx(50.0) and 20 < low < 50 < high < 80
+    assert gain_interval(before, before) == (0.0, 0.0, 0.0)
