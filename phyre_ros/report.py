@@ -214,6 +214,10 @@ def template_gains(runs: dict) -> dict:
     return out
 
 
+# Legends right of the axes: the lines of a sweep lie close together and a legend inside hides them.
+OUTSIDE = dict(fontsize=7, loc="upper left", bbox_to_anchor=(1.02, 1))
+
+
 def plot_study(name: str, fold: int, sweeps: dict, fpa: dict, gains: dict, cap: tuple, out: Path
                ) -> list[Path]:
     """The figures of one study; ``cap``: (label, AUCCESS) of OPTIMAL for the K actions ranked."""
@@ -235,16 +239,16 @@ def plot_study(name: str, fold: int, sweeps: dict, fpa: dict, gains: dict, cap: 
         shown = [a for a in agents_shown if a in sweeps]
         if not shown:
             continue
-        fig, ax = plt.subplots(figsize=(5, 3.4))
+        fig, ax = plt.subplots(figsize=(7, 3.4))
         for agent in shown:
             taus = sorted(sweeps[agent])
             ax.plot(taus, [sweeps[agent][t] for t in taus], marker="o", label=LABELS.get(agent, agent))
         ax.axhline(cap[1], color="gray", ls="--", lw=1, label=cap[0])
         ax.set(xlabel="τ′ (predicted seconds)", ylabel="AUCCESS", title=f"{title} ({name})")
-        ax.legend(fontsize=7)
+        ax.legend(**OUTSIDE)
         save(fig, stem)
     if fpa:
-        fig, (left, right) = plt.subplots(1, 2, figsize=(9, 3.4))
+        fig, (left, right) = plt.subplots(1, 2, figsize=(9, 4.6))
         for agent, table in fpa.items():
             left.plot(range(1, len(table["per_second"]) + 1), table["per_second"], marker=".",
                       label=LABELS.get(agent, agent))
@@ -253,17 +257,17 @@ def plot_study(name: str, fold: int, sweeps: dict, fpa: dict, gains: dict, cap: 
                 right.annotate(LABELS.get(agent, agent), (table["mean"], max(sweeps[agent].values())),
                                fontsize=7)
         left.set(xlabel="predicted second", ylabel="FPA (%)", title=f"FPA ({name})")
-        left.legend(fontsize=7)
+        left.legend(fontsize=7, loc="upper center", bbox_to_anchor=(0.5, -0.18), ncol=2)
         right.set(xlabel="mean FPA (%)", ylabel="best AUCCESS over τ′", title="AUCCESS vs FPA")
         save(fig, "fig4_fpa")
     if gains:
-        fig, ax = plt.subplots(figsize=(5, 3.4))
+        fig, ax = plt.subplots(figsize=(7, 3.4))
         for agent, by_template in gains.items():
             xs, ys = zip(*by_template.values())
             ax.scatter(xs, ys, label=LABELS.get(agent, agent), s=14)
         ax.axhline(0, color="gray", lw=0.8)
         ax.set(xscale="log", xlabel="objects per task (log)", ylabel="AUCCESS gain τ′=10 over 0",
                title=f"per-template gain ({name})")
-        ax.legend(fontsize=7)
+        ax.legend(**OUTSIDE)
         save(fig, "fig5_template_gain")
     return paths
