@@ -243,3 +243,20 @@ def test_the_pixel_classifier_scores_prefixes_like_separate_calls(data):
     latents = np.arange(6 * 10, dtype=np.float32).reshape(6, 10, 1)  # 2 history entries + 8
     generic = score_prefixes(LastLatent(), frames, latents, None, lengths)
     np.testing.assert_array_equal(generic, latents[:, [2, 5, 9], 0].T)
+
+
+def test_every_shipped_checkpoint_is_served_by_the_node_backend_of_its_model():
+    from classifier_node.learned import CHECKPOINT_MODEL
+    from fwd_model_node.learned import FORWARD_MODELS
+    from phyre_ros.checkpoints import CHECKPOINT_DIR
+    classifier_of = {model: name for name, model in CHECKPOINT_MODEL.items()}
+    manifest = json.loads((CHECKPOINT_DIR / "manifest.json").read_text())
+    assert "dec_joint_within_f0" in manifest  # what `make demo` uses
+    for name, entry in manifest.items():
+        path = CHECKPOINT_DIR / entry["file"]
+        assert path.stat().st_size == entry["bytes"], name
+        if entry["model"] in FORWARD_MODELS:
+            backend = make_model(f"{entry['model']}:{path}")
+        else:
+            backend = make_classifier(f"{classifier_of[entry['model']]}:{path}")
+        assert backend.version.endswith(f"step{entry['steps']}"), name
