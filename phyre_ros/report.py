@@ -28,10 +28,10 @@ from search_node.metrics import auccess, success_at
 
 from .offline import fpa_table
 
-LABELS = {"dqn": "DQN", "dqn_k1000": "DQN", "dec_joint": "Dec[Joint] 1f (one model)",
-          "dec_joint_per_tau": "Dec[Joint] 1f (a model per τ′)",
-          "oracle": "simulator + Conv3D-Pixel",
-          "dec": "Dec + Conv3D-Pixel", "stn": "STN + Conv3D-Pixel", "in": "IN + Conv3D-Pixel",
+# Agents' names in tables and figures, in the order they are shown.
+LABELS = {"dqn": "DQN", "dqn_k1000": "DQN", "oracle": "simulator + Conv3D-Pixel",
+          "dec_joint_per_tau": "Dec[Joint] 1f, a model per τ′",
+          "dec_joint": "Dec[Joint] 1f, one model", "dec": "Dec + Conv3D-Pixel", "stn": "STN + Conv3D-Pixel", "in": "IN + Conv3D-Pixel",
           "tx": "Tx + Conv3D-Pixel", "in_tx_cls": "IN + Tx-Cls"}
 SETUP_NAMES = {"ball_within_template": "within", "ball_cross_template": "cross"}
 # Models trained one per τ′ (as the paper trains its Table 1 Dec[Joint]), shown as one agent over τ′.
@@ -55,7 +55,14 @@ def merge_per_tau(runs: dict) -> dict:
         found = [runs.pop(part) for part in parts if part in runs]
         if found:
             runs[merged] = {t: report for part in found for t, report in part.items()}
-    return runs
+    order = list(LABELS)
+    return dict(sorted(runs.items(), key=lambda kv: order.index(kv[0]) if kv[0] in order else 99))
+
+
+def table_names(runs: dict) -> dict:
+    """agent → its name in tables, with the context seconds τ it sees."""
+    return {agent: f"{LABELS.get(agent, agent)} (τ = {next(iter(by_tau.values()))['config']['tau']})"
+            for agent, by_tau in runs.items()}
 
 
 def baselines(setup: str, fold: int, task_ids: list[str], cache: ActionCache, k: int) -> dict:
@@ -117,7 +124,9 @@ def build_report(studies: list[Path], out: Path, cache_path: str | None = None) 
                                    "gain_tau_prime_10": intervals})
         lines += [f"## {name}-template, fold {fold}: {len(tasks)} test tasks, K = "
                   f"{config['k']} ranked actions (`{study}`)", ""]
-        lines += _sweep_table(sweeps) + [""] + _gain_table(intervals) + [""] + _fpa_table(fpa) + [""]
+        names = table_names(runs)
+        lines += _sweep_table(sweeps, names) + [""] + _gain_table(intervals, names) + [""]
+        lines += _fpa_table(fpa, names) + [""]
         lines += _stage_table(log) + [""]
         cap = f"OPTIMAL({config['k']})"
         figures += plot_study(name, fold, sweeps, fpa, gains, (cap, rows[cap][0]), out)
@@ -140,14 +149,14 @@ def _table1(table1: dict) -> list[str]:
     return lines
 
 
-def _sweep_table(sweeps: dict) -> list[str]:
+def _sweep_table(sweeps: dict, names: dict) -> list[str]:
     if not sweeps:
         return []
     taus = sorted({t for v in sweeps.values() for t in v})
     lines = ["AUCCESS vs τ′:", "", "| agent | " + " | ".join(f"τ′={t}" for t in taus) + " |",
              "|---" * (1 + len(taus)) + "|"]
     for agent, values in sweeps.items():
-        lines.append(f"| {LABELS.get(agent, agent)} | " +
+        lines.append(f"| {names[agent]} | " +
                      " | ".join(f"{values[t]:.1f}" if t in values else "–" for t in taus) + " |")
     return lines
 
@@ -160,7 +169,7 @@ def _stage_table(log: dict) -> list[str]:
     return lines + [f"| **all stages** | **{total / 60:.1f}** ({total / 3600:.2f} h) |"]
 
 
-def _fpa_table(fpa: dict) -> list[str]:
+def _fpa_table(fpa: dict, names: dict) -> list[str]:
     if not fpa:
         return []
     seconds = max(len(v["per_second"]) for v in fpa.values())
@@ -169,7 +178,7 @@ def _fpa_table(fpa: dict) -> list[str]:
              "| model | mean | no motion | " + " | ".join(str(s + 1) for s in range(seconds)) + " |",
              "|---" * (3 + seconds) + "|"]
     for agent, table in fpa.items():
-        lines.append(f"| {LABELS.get(agent, agent)} | {table['mean']:.2f} | "
+        lines.append(f"| {names[agent]} | {table['mean']:.2f} | "
                      f"{table['no_motion_mean']:.2f} | " +
                      " | ".join(f"{v:.2f}" for v in table["per_second"]) + " |")
     return lines
@@ -188,12 +197,12 @@ def gain_interval(before: dict, after: dict, resamples: int = 2000, seed: int = 
     return float(diff.mean()), float(low), float(high)
 
 
-def _gain_table(intervals: dict) -> list[str]:
+def _gain_table(intervals: dict, names: dict) -> list[str]:
     if not intervals:
         return []
     lines = ["AUCCESS gain of τ′ = 10 over τ′ = 0 (95 % paired bootstrap interval over the test "
              "tasks):", "", "| agent | gain | 95 % interval |", "|---|---|---|"]
-    return lines + [f"| {LABELS.get(agent, agent)} | {gain:+.1f} | [{low:+.1f}, {high:+.1f}] |"
+    return lines + [f"| {names[agent]} | {gain:+.1f} | [{low:+.1f}, {high:+.1f}] |"
                     for agent, (gain, low, high) in intervals.items()]
 
 
