@@ -31,7 +31,8 @@ from .offline import fpa_table
 # Agents' names in tables and figures, in the order they are shown.
 LABELS = {"dqn": "DQN", "dqn_k1000": "DQN", "oracle": "simulator + Conv3D-Pixel",
           "dec_joint_per_tau": "Dec[Joint] 1f, a model per τ′",
-          "dec_joint": "Dec[Joint] 1f, one model", "dec": "Dec + Conv3D-Pixel", "stn": "STN + Conv3D-Pixel", "in": "IN + Conv3D-Pixel",
+          "dec_joint": "Dec[Joint] 1f, one model", "dec": "Dec + Conv3D-Pixel",
+          "stn": "STN + Conv3D-Pixel", "in": "IN + Conv3D-Pixel",
           "tx": "Tx + Conv3D-Pixel", "in_tx_cls": "IN + Tx-Cls"}
 SETUP_NAMES = {"ball_within_template": "within", "ball_cross_template": "cross"}
 # Models trained one per τ′ (as the paper trains its Table 1 Dec[Joint]), shown as one agent over τ′.
