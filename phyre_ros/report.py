@@ -278,6 +278,13 @@ def plot_study(name: str, fold: int, sweeps: dict, fpa: dict, gains: dict, cap: 
         ax.axhline(0, color="gray", lw=0.8)
         ax.set(xscale="log", xlabel="objects per task (log)", ylabel="AUCCESS gain τ′=10 over 0",
                title=f"per-template gain ({name})")
+        # Plain numbers (2, 3, …, 10, 20) on the log ticks instead of powers of ten; 9, 90 … stay
+        # blank so that they do not run into 10, 100.
+        plain = matplotlib.ticker.FuncFormatter(
+            lambda value, _: "" if f"{value:g}".startswith("9") else f"{value:g}")
+        ax.xaxis.set_major_formatter(plain)
+        ax.xaxis.set_minor_formatter(plain)
+        ax.tick_params(axis="x", which="both", labelsize=9)
         ax.legend(**OUTSIDE)
         save(fig, "fig5_template_gain")
     return paths
