@@ -1,14 +1,24 @@
-"""CPU speed of every learned model: training samples/s (cpu preset, real training data) and actions
-ranked/s (simulate context → rollout → score, in-process, K actions of one task at a time).
+"""Speed of every learned model: training samples/s and actions ranked/s.
 
   python bench/model_speed.py --study runs/study_within_f0 [--steps 20] [--tasks 4] [--k 100]
+  python bench/model_speed.py --paper --device cuda [--steps 20] [--k 100]
 
-Uses the study's trained checkpoints (agents whose models are not trained yet are left out) and its
-training data; writes bench/results/model_speed.json.
+With ``--study`` (the CPU numbers of the README): the study's trained checkpoints (agents whose
+models are not trained yet are left out) and its training data (cpu presets); actions ranked/s is
+the whole agent, in-process: simulate the context, roll out, score. Writes
+bench/results/model_speed.json.
+
+With ``--paper``: every model at its paper preset (256×256 frames, the paper's widths), untrained,
+on ``--device``, with a small 256×256 training set built for the purpose (speed does not depend on
+the weights or on how many tasks the set holds). Actions ranked/s is then the model alone: K
+actions' validation items through the model's own rollout and / or scoring, simulation excluded.
+Writes bench/results/model_speed_paper_DEVICE.json, naming the card.
+
 Run it on an otherwise idle machine: it measures wall time.
 """
 import argparse
 import json
+import sys
 import time
 from pathlib import Path
 
@@ -16,7 +26,9 @@ import numpy as np
 import torch
 
 from fwd_model_node.dataset import TRAIN, build
-from fwd_model_node.training import TrainConfig, learner_class, load_checkpoint, training_batch
+from fwd_model_node.devices import resolve_device, to_device
+from fwd_model_node.training import (LEARNERS, TrainConfig, batch_tensors, learner_class,
+                                     load_checkpoint, make_config, training_batch)
 from phyre_ros.study import AGENTS, MODELS, _spec, needed_models
 from phyre_sim_node.cache import SHIPPED_CACHE, ActionCache
 from search_node.evaluate import git_revision
@@ -25,24 +37,46 @@ from search_node.search import SearchConfig, run_search, select_tasks
 from phyre_sim_node.taskset import load_tasks
 
 
-def training_speed(run: Path, steps: int) -> float:
-    config = TrainConfig(**load_checkpoint(run)["config"])
+def training_speed(config: TrainConfig, steps: int, device: torch.device) -> float:
     data = build(config.data_config(), progress=False)
     torch.manual_seed(0)
     learner = learner_class(config.model)(config.model_args, config.data_config())
+    learner.modules().to(device)
     optimizer = torch.optim.Adam(learner.modules().parameters(), lr=config.lr)
     items = data.items(TRAIN)
     rng = np.random.default_rng(0)
     for i in range(steps + 2):  # drawing the batch counts, as in training
         if i == 2:  # the first steps warm up allocators and caches
-            start = time.perf_counter()
-        batch = training_batch(learner, data, rng, config.batch, items)
+            start = _now(device)
+        batch = to_device(training_batch(learner, data, rng, config.batch, items), device)
         batch["progress"] = 0.5  # halfway through any noise schedule
         loss, _ = learner.loss(batch)
         optimizer.zero_grad()
         loss.backward()
         optimizer.step()
-    return steps * config.batch / (time.perf_counter() - start)
+    return steps * config.batch / (_now(device) - start)
+
+
+def _now(device: torch.device) -> float:
+    if device.type == "cuda":
+        torch.cuda.synchronize(device)  # GPU work is asynchronous: wait for it before timing
+    return time.perf_counter()
+
+
+@torch.no_grad()
+def model_ranking_speed(config: TrainConfig, k: int, device: torch.device) -> float:
+    """Actions per second through the model alone: K training items' context through the rollout
+    (forward models) and / or the score (classifiers), as ``validate`` runs them."""
+    data = build(config.data_config(), progress=False)
+    torch.manual_seed(0)
+    learner = learner_class(config.model)(config.model_args, config.data_config())
+    learner.modules().to(device).eval()
+    batch = to_device(batch_tensors(data, data.items(TRAIN)[:k]), device)
+    run = learner.val_scores if learner.kind in ("classifier", "joint") else learner.val_rollout
+    run(batch)  # warm-up
+    start = _now(device)
+    run(batch)
+    return len(batch["labels"]) / (_now(device) - start)
 
 
 def ranking_speed(agent, models: Path, setup: str, fold: int, tasks: int, k: int) -> float:
@@ -55,24 +89,18 @@ def ranking_speed(agent, models: Path, setup: str, fold: int, tasks: int, k: int
     return report["actions_scored_per_s"]
 
 
-def main():
-    ap = argparse.ArgumentParser()
-    ap.add_argument("--study", required=True)
-    ap.add_argument("--steps", type=int, default=20)
-    ap.add_argument("--tasks", type=int, default=4)
-    ap.add_argument("--k", type=int, default=100)
-    ap.add_argument("--out", default="bench/results/model_speed.json")
-    args = ap.parse_args()
+# The paper-scale speed set: the paper presets' 256×256 frames, few tasks (speed only).
+PAPER_BENCH_DATA = {"positives": 8, "negatives": 8, "train_tasks": 32, "val_tasks": 2, "val_k": 10}
+
+
+def cpu_study(args, results: dict) -> None:
     study = Path(args.study)
     config = json.loads((study / "study.json").read_text())["config"]
-    results = {"command": f"python bench/model_speed.py --study {args.study} --steps {args.steps} "
-                          f"--tasks {args.tasks} --k {args.k}",
-               "git_revision": git_revision(), "torch_threads": torch.get_num_threads(),
-               "train_samples_per_s": {}, "ranked_actions_per_s": {}}
+    device = torch.device("cpu")
     for model in MODELS:
         if (study / "models" / model / "checkpoint.pt").exists():
-            results["train_samples_per_s"][model] = training_speed(study / "models" / model,
-                                                                   args.steps)
+            run_config = TrainConfig(**load_checkpoint(study / "models" / model)["config"])
+            results["train_samples_per_s"][model] = training_speed(run_config, args.steps, device)
             print(f"train {model}: {results['train_samples_per_s'][model]:.0f} samples/s")
     for agent in AGENTS:
         if not all((study / "models" / m / "checkpoint.pt").exists() for m in needed_models([agent])):
@@ -81,8 +109,47 @@ def main():
             agent, study / "models", config["setup"], config["fold"], args.tasks, args.k)
         print(f"rank {agent.name} (tau'={max(agent.tau_primes)}): "
               f"{results['ranked_actions_per_s'][agent.name]:.0f} actions/s")
-    Path(args.out).parent.mkdir(parents=True, exist_ok=True)
-    Path(args.out).write_text(json.dumps(results, indent=1))
+
+
+def paper_scale(args, results: dict) -> None:
+    device = resolve_device(args.device)
+    results["device"] = torch.cuda.get_device_name(device) if device.type == "cuda" else "cpu"
+    results["data"] = PAPER_BENCH_DATA
+    for model in LEARNERS:
+        config = make_config(model, "ball_within_template", 0, "paper", data=PAPER_BENCH_DATA,
+                             **({"batch": args.batch} if args.batch else {}))
+        results["train_samples_per_s"][model] = training_speed(config, args.steps, device)
+        results["ranked_actions_per_s"][model] = model_ranking_speed(config, args.k, device)
+        print(f"{model} (paper preset, {results['device']}): train "
+              f"{results['train_samples_per_s'][model]:.1f} samples/s, model alone "
+              f"{results['ranked_actions_per_s'][model]:.1f} actions/s")
+
+
+def main():
+    ap = argparse.ArgumentParser()
+    mode = ap.add_mutually_exclusive_group(required=True)
+    mode.add_argument("--study", help="a CPU study directory: its trained models")
+    mode.add_argument("--paper", action="store_true", help="the paper presets, untrained")
+    ap.add_argument("--device", default="auto", help="--paper only: auto, cpu, cuda, cuda:N")
+    ap.add_argument("--batch", type=int, help="--paper only: override the presets' batch size")
+    ap.add_argument("--steps", type=int, default=20)
+    ap.add_argument("--tasks", type=int, default=4)
+    ap.add_argument("--k", type=int, default=100)
+    ap.add_argument("--out", help="default: bench/results/model_speed[_paper_DEVICE].json")
+    args = ap.parse_args()
+    results = {"command": "python " + " ".join(sys.argv), "git_revision": git_revision(),
+               "torch_threads": torch.get_num_threads(),
+               "train_samples_per_s": {}, "ranked_actions_per_s": {}}
+    if args.paper:
+        paper_scale(args, results)
+        default = f"bench/results/model_speed_paper_{resolve_device(args.device).type}.json"
+    else:
+        cpu_study(args, results)
+        default = "bench/results/model_speed.json"
+    out = Path(args.out or default)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    out.write_text(json.dumps(results, indent=1))
+    print(f"→ {out}")
 
 
 if __name__ == "__main__":

@@ -18,6 +18,7 @@ import torch.nn.functional as F
 from torch import nn
 
 from fwd_model_node.dataset import DataConfig
+from fwd_model_node.devices import model_input, to_numpy
 from fwd_model_node.encoder import EncoderConfig, FrameEncoder
 from fwd_model_node.frames import HISTORY, downsample, history_and_future, one_hot
 
@@ -120,6 +121,6 @@ class Conv3DPixelLearner:
         the whole clip's; encode once and run only the head per prefix."""
         clip = classifier_clip(downsample(frames, self.data.resolution), self.context)
         blanks = clip.shape[1] - frames.shape[1]
-        features = self.net.encoder.encode_video(one_hot(torch.from_numpy(np.ascontiguousarray(clip))))
-        return np.stack([torch.sigmoid(self.net.head(features[:, :blanks + n])).numpy()
+        features = self.net.encoder.encode_video(one_hot(model_input(self.net, clip)))
+        return np.stack([to_numpy(torch.sigmoid(self.net.head(features[:, :blanks + n])))
                          for n in lengths])

@@ -20,6 +20,7 @@ import torch.nn.functional as F
 from torch import nn
 
 from fwd_model_node.dataset import TRAIN, DataConfig, TrainingData
+from fwd_model_node.devices import model_input, to_numpy
 from fwd_model_node.encoder import BasicBlock
 from fwd_model_node.frames import downsample, one_hot
 from phyre_sim_node.cache import ActionCache
@@ -109,6 +110,6 @@ class DQNLearner:
         if actions is None or len(actions) != len(frames):
             raise ValueError("dqn scores (frame, action) pairs: the request must carry the actions")
         first = downsample(np.ascontiguousarray(frames[:, 0]), self.data.resolution)
-        logits = self.net(torch.from_numpy(np.ascontiguousarray(first)),
-                          torch.as_tensor(np.asarray(actions, np.float32)))
-        return torch.sigmoid(logits).numpy()
+        logits = self.net(model_input(self.net, first),
+                          model_input(self.net, np.asarray(actions, np.float32)))
+        return to_numpy(torch.sigmoid(logits))

@@ -24,6 +24,7 @@ import torch.nn.functional as F
 from torch import nn
 
 from fwd_model_node.dataset import DataConfig
+from fwd_model_node.devices import model_input, to_numpy
 from fwd_model_node.object_states import (MODEL_FEATURES, ObjectTimeTokens, in_token_groups, mlp,
                                           model_inputs, sinusoidal_encoding,
                                           state_history_and_future, trim_objects)
@@ -118,4 +119,4 @@ class TxClsLearner:
     def score(self, frames: np.ndarray, latents=None, actions=None) -> np.ndarray:
         """K rollouts → K scores, from the object states in ``latents`` (the frames are unused)."""
         states = check_state_latents(latents, len(frames))
-        return torch.sigmoid(self.net(torch.from_numpy(states))).numpy()
+        return to_numpy(torch.sigmoid(self.net(model_input(self.net, states))))

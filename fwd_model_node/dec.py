@@ -26,6 +26,7 @@ from torch import nn
 from classifier_node.conv3d import VAL_TAU_PRIME, Conv3DHead, classifier_clip, rollout_length
 from phyre_sim_node.constants import NUM_COLORS
 
+from .devices import model_input, to_numpy
 from .encoder import EncoderConfig, FrameEncoder
 from .frames import (HISTORY, downsample, history_and_future, history_from_context, one_hot,
                      upsample)
@@ -155,12 +156,12 @@ class DecLearner:
     def predict(self, context: np.ndarray, tau_prime: int):
         """K×τ×256×256 simulator frames → (K×τ′×256×256 predicted frames, K×(3+τ′)×C×h×w
         features of the history and the rollout)."""
-        small = torch.from_numpy(downsample(context, self.data.resolution))
+        small = model_input(self.net, downsample(context, self.data.resolution))
         features = self.net.encode(history_from_context(small, self.context))
         rolled = self.net.roll(features, tau_prime)
-        frames = self.net.decode(rolled).argmax(dim=2).to(torch.uint8).numpy() if tau_prime else \
+        frames = to_numpy(self.net.decode(rolled).argmax(dim=2).to(torch.uint8)) if tau_prime else \
             np.zeros((len(context), 0) + small.shape[2:], np.uint8)
-        return upsample(frames, context.shape[-1]), torch.cat([features, rolled], 1).numpy()
+        return upsample(frames, context.shape[-1]), to_numpy(torch.cat([features, rolled], 1))
 
     def rollout(self, context: np.ndarray, tau_prime: int):
         return self.predict(context, tau_prime)
@@ -222,7 +223,7 @@ class DecJointLearner(DecLearner):
         ce = F.binary_cross_entropy_with_logits(logits, batch["labels"])
         steps = min(self.args["pixel_steps"], tau_prime)
         pix = pixel_loss(self.net.decode(rolled[:, :steps]), future[:, :steps]) if steps else \
-            torch.zeros(())
+            ce.new_zeros(())
         return ce + pix, {"ce": ce.item(), "pix": pix.item()}
 
     def val_scores(self, batch):
@@ -235,5 +236,5 @@ class DecJointLearner(DecLearner):
         encoded frames themselves (e.g. the simulator's rollouts)."""
         if latents is None:
             clip = classifier_clip(downsample(frames, self.data.resolution), self.context)
-            latents = self.net.encode(torch.from_numpy(np.ascontiguousarray(clip)))
-        return torch.sigmoid(self.head(torch.as_tensor(latents))).numpy()
+            latents = self.net.encode(model_input(self.net, clip))
+        return to_numpy(torch.sigmoid(self.head(model_input(self.head, latents))))

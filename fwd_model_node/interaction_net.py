@@ -47,7 +47,7 @@ class InteractionNetwork(nn.Module):
         pairs = torch.cat([receiving[:, :, None].expand(-1, -1, n, -1),
                            objects[:, None].expand(-1, receivers.shape[1], -1, -1)], -1)  # B×D×N×2o
         effects = self.relation(pairs)  # B×D×N×E
-        counts = senders[:, None, :] & (receivers[:, :, None] != torch.arange(n))  # not itself
+        counts = senders[:, None, :] & (receivers[:, :, None] != torch.arange(n, device=objects.device))  # not itself
         summed = (effects * counts[..., None]).sum(2)  # B×D×E
         return self.object(torch.cat([receiving, summed], -1))  # B×D×3
 
@@ -70,7 +70,7 @@ class TemporalInteractionNet(nn.Module):
         last_inputs = torch.gather(model_inputs(last), 1,
                                    receivers[..., None].expand(-1, -1, MODEL_FEATURES))
         moved = self.combine(torch.cat([v_short, v_long, last_inputs], -1)) * real[..., None]
-        delta = torch.zeros(last.shape[:2] + (POSE,), dtype=last.dtype)
+        delta = last.new_zeros(last.shape[:2] + (POSE,))
         delta = delta.scatter_add(1, receivers[..., None].expand(-1, -1, POSE), moved)  # B×N×3
         return apply_delta(last, delta, dynamic)
 

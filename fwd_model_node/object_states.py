@@ -43,6 +43,7 @@ from phyre_sim_node.batch import padded
 from phyre_sim_node.constants import BLACK, DEFAULT_STRIDE, FEATURE_SIZE, PURPLE
 from phyre_sim_node.world import simulate
 
+from .devices import model_input, to_numpy
 from .frames import HISTORY, downsample, history_and_future
 from .object_render import feature_objects, red_ball_radius, render_states, task_objects
 
@@ -98,8 +99,10 @@ def training_windows(states: torch.Tensor, context: str) -> tuple[torch.Tensor, 
     elif context != "3f":
         raise ValueError(f"context must be '1f' or '3f', got {context!r}")
     batch = len(states)
-    starts = torch.randint(states.shape[1] - HISTORY, (batch,))  # from torch's per-step seed
-    window = states[torch.arange(batch)[:, None], starts[:, None] + torch.arange(HISTORY + 1)]
+    # drawn from the CPU's generator (seeded per step), so every device trains on the same windows
+    starts = torch.randint(states.shape[1] - HISTORY, (batch,))
+    steps = (starts[:, None] + torch.arange(HISTORY + 1)).to(states.device)
+    window = states[torch.arange(batch, device=states.device)[:, None], steps]
     return window[:, :HISTORY], window[:, HISTORY]
 
 
@@ -139,7 +142,7 @@ def compact(mask: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
     largest count in the batch. Lets a model compute only on real (or dynamic) entries."""
     order = torch.argsort((~mask).to(torch.int8), dim=1, stable=True)
     length = int(mask.sum(1).max()) if mask.numel() else 0
-    return order[:, :length], torch.arange(length) < mask.sum(1, keepdim=True)
+    return order[:, :length], torch.arange(length, device=mask.device) < mask.sum(1, keepdim=True)
 
 
 def mlp(sizes: list[int]) -> nn.Sequential:
@@ -171,7 +174,7 @@ class ObjectTimeTokens:
     def __init__(self, states: torch.Tensor):
         batch, steps, objects = states.shape[:3]
         valid, dynamic = object_masks(states[:, -1])  # B×N: static and padding never change
-        last = torch.arange(steps) == steps - 1
+        last = torch.arange(steps, device=states.device) == steps - 1
         keep = valid[:, None] & (dynamic[:, None] | last[None, :, None])  # B×T×N
         self.index, real = compact(keep.flatten(1))  # B×L into the T·N (time, object) slots
         self.padding = ~real
@@ -184,10 +187,12 @@ class ObjectTimeTokens:
     def last_step_positions(self) -> torch.Tensor:
         """B×N: where each object's token at the last time step sits in the packed list (clamped
         to a valid position for objects without one: padding rows, which callers mask)."""
+        device = self.index.device
         inverse = torch.full((len(self.index), self.slots), self.index.shape[1] - 1,
-                             dtype=torch.long)
-        inverse.scatter_(1, self.index, torch.arange(self.index.shape[1]).expand_as(self.index))
-        slots = self.last_step * self.objects + torch.arange(self.objects)
+                             dtype=torch.long, device=device)
+        inverse.scatter_(1, self.index,
+                         torch.arange(self.index.shape[1], device=device).expand_as(self.index))
+        slots = self.last_step * self.objects + torch.arange(self.objects, device=device)
         return inverse[:, slots]
 
 
@@ -238,8 +243,9 @@ def add_state_noise(history: torch.Tensor, progress: float) -> torch.Tensor:
     if share == 0.0:
         return history
     _, dynamic = object_masks(history[:, -1])  # B×N
-    noisy = torch.rand(len(history)) < share  # B
-    noise = torch.randn(history[..., :3].shape) * NOISE_STD
+    # drawn on the CPU's generator, like the training windows, then moved
+    noisy = (torch.rand(len(history)) < share).to(history.device)  # B
+    noise = (torch.randn(history[..., :3].shape) * NOISE_STD).to(history.device)
     pose = history[..., :3] + noise * (noisy[:, None, None, None] & dynamic[:, None, :, None])
     pose = torch.cat([pose[..., :2], torch.remainder(pose[..., 2:3], 1.0)], -1)
     return torch.cat([pose, history[..., 3:]], -1)
@@ -307,16 +313,16 @@ class ObjectForwardLearner:
         tau_prime = self.args["tau_prime"]
         states = trim_objects(batch["states"], batch["num_objects"])
         history, future = state_history_and_future(states, self.context, tau_prime)
-        predicted = roll(self.net, history, future.shape[1]).numpy()
+        predicted = to_numpy(roll(self.net, history, future.shape[1]))
         _, true_frames = history_and_future(batch["frames"], self.context, tau_prime)
         frames = [downsample(render_states(feature_objects(h[-1]), p), self.data.resolution)
-                  for h, p in zip(history.numpy(), predicted)]
-        return torch.from_numpy(np.stack(frames)), true_frames
+                  for h, p in zip(to_numpy(history), predicted)]
+        return torch.from_numpy(np.stack(frames)).to(true_frames.device), true_frames
 
     @torch.no_grad()
     def predict_states(self, history: np.ndarray, tau_prime: int) -> np.ndarray:
         """K×3×N×14 history → K×τ′×N×14 predicted states."""
-        return roll(self.net, torch.as_tensor(history, dtype=torch.float32), tau_prime).numpy()
+        return to_numpy(roll(self.net, model_input(self.net, history, torch.float32), tau_prime))
 
     def rollout_batch(self, batch):
         """A ``RolloutBatch`` → (K×τ′×256×256 rendered predictions, K×(3+τ′)×N×14 float32 states

@@ -44,6 +44,7 @@ from torch import nn
 
 from phyre_sim_node.constants import BLACK, BLUE, GRAY, GREEN, NUM_COLORS, PURPLE, RED, WHITE
 
+from .devices import model_input, to_numpy
 from .encoder import EncoderConfig, FrameEncoder
 from .frames import (HISTORY, downsample, history_and_future, history_from_context, one_hot,
                      upsample)
@@ -66,14 +67,14 @@ def label_components(masks: torch.Tensor) -> torch.Tensor:
     images drop out of the sweeps once settled (empty ones never enter)."""
     n, h, w = masks.shape
     size = h * w
-    out = torch.full((n, h, w), size, dtype=torch.long)
+    out = torch.full((n, h, w), size, dtype=torch.long, device=masks.device)
     active = masks.flatten(1).any(1).nonzero()[:, 0]  # images still changing
     foreground = masks[active].reshape(-1, size)
     # invariant: a pixel's label is a pixel of the same component, never after the pixel itself
-    labels = torch.where(foreground, torch.arange(size), size)
+    labels = torch.where(foreground, torch.arange(size, device=masks.device), size)
     # background pixels point at an extra last entry that holds the background value, so pointer
     # jumping needs neither clamping nor masking
-    sentinel = torch.full((len(active), 1), size)
+    sentinel = torch.full((len(active), 1), size, device=masks.device)
     while len(active):
         # 3×3 minimum, separably (rows, then columns), with the background value as padding
         grid = F.pad(labels.view(-1, h, w), (1, 1, 1, 1), value=size)
@@ -101,10 +102,11 @@ def split_objects(masks: torch.Tensor, slots: int) -> torch.Tensor:
     n, h, w = masks.shape
     size = h * w
     labels = label_components(masks).view(n, size)
-    counts = torch.zeros(n, size + 1, dtype=torch.long).scatter_add_(
+    counts = torch.zeros(n, size + 1, dtype=torch.long, device=masks.device).scatter_add_(
         1, labels, torch.ones_like(labels))[:, :size]  # N×HW: pixels per component label
     # one sortable key per component: size first, then the earlier first pixel
-    key = torch.where(counts > 0, counts * size + (size - 1 - torch.arange(size)), -1)
+    first = size - 1 - torch.arange(size, device=masks.device)
+    key = torch.where(counts > 0, counts * size + first, -1)
     top = key.topk(min(slots, size), dim=1)  # N×slots
     chosen = top.indices.masked_fill(top.values < 0, -1)  # −1: empty slot
     objects = labels[:, None, :] == chosen[:, :, None]  # N×slots×HW
@@ -155,8 +157,8 @@ def warp_objects(objects: torch.Tensor, params: torch.Tensor) -> torch.Tensor:
     pivots on the object's centroid. → B×n×H×W."""
     b, n, h, w = objects.shape
     # pixel centres in grid_sample's coordinates (align_corners=False)
-    xs = (2 * torch.arange(w, dtype=objects.dtype) + 1) / w - 1
-    ys = (2 * torch.arange(h, dtype=objects.dtype) + 1) / h - 1
+    xs = (2 * torch.arange(w, dtype=objects.dtype, device=objects.device) + 1) / w - 1
+    ys = (2 * torch.arange(h, dtype=objects.dtype, device=objects.device) + 1) / h - 1
     with torch.no_grad():  # the pivot is a choice of parametrisation, not something to learn
         mass = objects.sum((2, 3))  # B×n
         centroid = torch.stack([(objects.sum(2) * xs).sum(-1), (objects.sum(3) * ys).sum(-1)],
@@ -327,9 +329,9 @@ class STNLearner:
     def predict(self, context: np.ndarray, tau_prime: int):
         """K×τ×256×256 simulator frames → (K×τ′×256×256 predicted frames, None: see the module
         docstring for why STN hands on no latents)."""
-        small = torch.from_numpy(downsample(context, self.data.resolution))
+        small = model_input(self.net, downsample(context, self.data.resolution))
         predicted = self.net.roll(history_from_context(small, self.context), tau_prime)
-        frames = predicted.argmax(dim=2).to(torch.uint8).numpy() if tau_prime else \
+        frames = to_numpy(predicted.argmax(dim=2).to(torch.uint8)) if tau_prime else \
             np.zeros((len(context), 0) + small.shape[2:], np.uint8)
         return upsample(frames, context.shape[-1]), None
 

@@ -35,6 +35,7 @@ from search_node.fpa import fpa
 from search_node.metrics import NOT_SOLVED, SOLVED, auccess
 
 from .dataset import TRAIN, DataConfig, TrainingData, build
+from .devices import module_device, resolve_device, to_device, to_numpy
 
 CHECKPOINT_FORMAT = 1
 
@@ -154,12 +155,14 @@ def validate(learner, data: TrainingData, batch: int = 100) -> dict:
     """Validation AUCCESS (classifiers) and FPA over the rollout (forward models)."""
     module = learner.modules()
     module.eval()
+    device = module_device(module)
     metrics = {}
     if learner.kind in ("classifier", "joint"):
-        metrics["val_auccess"] = validation_auccess(learner, data, batch)
+        metrics["val_auccess"] = validation_auccess(learner, data, batch, device)
     if learner.kind in ("forward", "joint"):
         items = np.concatenate([g[:FPA_ITEMS_PER_TASK] for g in data.val_groups()])
-        per_frame = [fpa(*(t.numpy() for t in learner.val_rollout(batch_tensors(data, chunk))))
+        per_frame = [fpa(*(to_numpy(t) for t in
+                           learner.val_rollout(to_device(batch_tensors(data, chunk), device))))
                      for chunk in np.array_split(items, max(1, len(items) // batch))]
         scores = np.concatenate(per_frame) if per_frame else np.zeros(0)
         if scores.size:  # a joint model trained at τ′ = 0 predicts nothing to compare
@@ -168,12 +171,14 @@ def validate(learner, data: TrainingData, batch: int = 100) -> dict:
     return metrics
 
 
-def validation_auccess(learner, data: TrainingData, batch: int = 100) -> float:
+def validation_auccess(learner, data: TrainingData, batch: int = 100,
+                       device: torch.device = torch.device("cpu")) -> float:
     """AUCCESS over the validation tasks, ranking each task's valid cached actions by score."""
     lists = []
     for group in data.val_groups():
-        scores = torch.cat([learner.val_scores(batch_tensors(data, group[i:i + batch]))
-                            for i in range(0, len(group), batch)]).numpy()
+        scores = to_numpy(torch.cat([
+            learner.val_scores(to_device(batch_tensors(data, group[i:i + batch]), device))
+            for i in range(0, len(group), batch)]))
         statuses = np.where(data.labels[group] == 1, SOLVED, NOT_SOLVED)
         lists.append(agents.attempts_in_order(statuses, agents.ranked(scores)))
     return auccess(lists)
@@ -221,13 +226,13 @@ def load_checkpoint(path: Path | str) -> dict:
     return payload
 
 
-def load_learner(path: Path | str):
-    """A trained learner, in eval mode, from a checkpoint file or run directory."""
+def load_learner(path: Path | str, device: str = "cpu"):
+    """A trained learner, in eval mode on ``device``, from a checkpoint file or run directory."""
     payload = load_checkpoint(path)
     config = TrainConfig(**payload["config"])
     learner = learner_class(config.model)(config.model_args, config.data_config())
     learner.modules().load_state_dict(payload["state_dict"])
-    learner.modules().eval()
+    learner.modules().to(resolve_device(device)).eval()
     learner.checkpoint = payload
     return learner
 
@@ -247,20 +252,25 @@ def load_backend(name: str, checkpoint: str | None, model: str):
 
 
 def train(config: TrainConfig, out: Path | str, data_root: Path | None = None,
-          progress: bool = True, workers: int | None = None, stop_at: int | None = None) -> Path:
+          progress: bool = True, workers: int | None = None, stop_at: int | None = None,
+          device: str = "auto") -> Path:
     """Train (or resume) ``config`` into ``out``; returns the checkpoint path.
 
-    ``stop_at``: checkpoint and return after that step, to go on later (chunked training)."""
+    ``stop_at``: checkpoint and return after that step, to go on later (chunked training).
+    ``device``: where to train ("auto": a GPU if there is one); not part of the config, so a run
+    can resume on another device."""
     from tqdm import tqdm
 
+    device = resolve_device(device)
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     (out / "config.json").write_text(json.dumps(
-        {"config": asdict(config), "git_revision": git_revision()}, indent=1))
+        {"config": asdict(config), "git_revision": git_revision(), "device": str(device)},
+        indent=1))
     data = build(config.data_config(), data_root, workers=workers, progress=progress)
     torch.manual_seed(config.seed)
     learner = learner_class(config.model)(config.model_args, config.data_config())
-    module = learner.modules()
+    module = learner.modules().to(device)
     optimizer = _optimizer(config, module.parameters())
     schedule = torch.optim.lr_scheduler.LambdaLR(optimizer, lambda s: _cosine(config, s))
     start, metrics = 0, {}
@@ -296,7 +306,7 @@ def train(config: TrainConfig, out: Path | str, data_root: Path | None = None,
     for step in bar:
         rng = np.random.default_rng([config.seed, step])  # a step's batch depends only on the step
         torch.manual_seed(config.seed * 1_000_003 + step)
-        batch = training_batch(learner, data, rng, config.batch, train_items)
+        batch = to_device(training_batch(learner, data, rng, config.batch, train_items), device)
         batch["progress"] = step / config.steps  # for schedules inside a loss (object-model noise)
         loss, parts = learner.loss(batch)
         optimizer.zero_grad()

@@ -8,6 +8,8 @@ from pathlib import Path
 
 
 PAPER_TAU_PRIMES = [0, 1, 2, 3, 5, 7, 10]
+DEVICE_HELP = ("where to train: auto (a GPU if torch sees one, else the CPU; the default), cpu, "
+               "cuda or cuda:N")
 
 
 class UsageError(Exception):
@@ -242,7 +244,7 @@ def cmd_train(args):
     if args.steps is not None:
         overrides["steps"] = args.steps
     config = make_config(args.model, args.setup, args.fold, args.config, **overrides)
-    path = train(config, args.out, workers=args.workers)
+    path = train(config, args.out, workers=args.workers, device=args.device)
     print(f"checkpoint: {path}")
 
 
@@ -258,7 +260,7 @@ def cmd_study(args):
     from .study import StudyConfig, pick_agents, run_study
     config = StudyConfig(setup=args.setup, fold=args.fold, preset=args.config,
                          test_tasks=args.test_tasks, k=args.k)
-    log = run_study(config, Path(args.out), pick_agents(args.agents))
+    log = run_study(config, Path(args.out), pick_agents(args.agents), device=args.device)
     print(f"study done in {log['total_s'] / 3600:.2f} h of stages; `phyre-ros report {args.out} "
           f"--out DIR` makes the tables and figures")
 
@@ -358,7 +360,7 @@ def build_parser() -> argparse.ArgumentParser:
     s.set_defaults(func=cmd_replay)
 
     s = sub.add_parser("train", help="train a learned model (checkpoints, resumable)")
-    s.add_argument("model", help="dec, dec_joint, conv3d_pixel, dqn")
+    s.add_argument("model", help="dec, dec_joint, stn, in, tx, conv3d_pixel, dqn or tx_cls")
     s.add_argument("--setup", default="ball_within_template",
                    choices=("ball_within_template", "ball_cross_template"))
     s.add_argument("--fold", type=int, default=0)
@@ -368,6 +370,7 @@ def build_parser() -> argparse.ArgumentParser:
                    help="override a setting, e.g. lr=0.01, model_args.context=3f, "
                         "data.resolution=32 (repeatable)")
     s.add_argument("--workers", type=int, default=None, help="for building the training data")
+    s.add_argument("--device", default="auto", help=DEVICE_HELP)
     s.add_argument("--out", required=True, metavar="DIR")
     s.set_defaults(func=cmd_train)
 
@@ -390,6 +393,7 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--k", type=int, default=100, help="actions ranked per task")
     s.add_argument("--agents", metavar="A,B", help="only these agents (and the models they need), "
                    "e.g. dqn,dec_joint; default: all")
+    s.add_argument("--device", default="auto", help=DEVICE_HELP + " (training only)")
     s.add_argument("--out", required=True, metavar="DIR")
     s.set_defaults(func=cmd_study)
 

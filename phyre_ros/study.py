@@ -132,8 +132,10 @@ def _trained(run: Path) -> bool:
     return payload["step"] >= payload["config"]["steps"]
 
 
-def run_study(config: StudyConfig, out: Path, agents=AGENTS, models=None) -> dict:
-    """Train ``models`` (default: what ``agents`` need), then evaluate ``agents``."""
+def run_study(config: StudyConfig, out: Path, agents=AGENTS, models=None,
+              device: str = "auto") -> dict:
+    """Train ``models`` (default: what ``agents`` need) on ``device``, then evaluate ``agents``
+    (the graph's nodes run on the CPU)."""
     from fwd_model_node.dataset import build
     from fwd_model_node.training import train
     from search_node.evaluate import git_revision
@@ -159,7 +161,8 @@ def run_study(config: StudyConfig, out: Path, agents=AGENTS, models=None) -> dic
     for data_config in {c.data_config() for c in untrained.values()}:
         stage(f"training data {data_config.name}", lambda: build(data_config))  # once per set
     for model, run_config in untrained.items():
-        stage(f"train {model}", lambda: train(run_config, out / "models" / model))
+        stage(f"train {model}", lambda: train(run_config, out / "models" / model,
+                                                          device=device))
     per_template = config.tasks_per_template()
     for agent in agents:
         run = out / "evals" / agent.name

@@ -9,6 +9,7 @@ import torch
 from classifier_node import make_classifier
 from fwd_model_node import RolloutBatch, make_model
 from fwd_model_node.dataset import TRAIN, VAL, DataConfig, build
+from fwd_model_node.devices import resolve_device, to_device
 from fwd_model_node.frames import downsample
 from fwd_model_node.learned import learner_rollout
 from fwd_model_node.training import (batch_tensors, learner_class, load_learner,
@@ -260,3 +261,58 @@ def test_every_shipped_checkpoint_is_served_by_the_node_backend_of_its_model():
         else:
             backend = make_classifier(f"{classifier_of[entry['model']]}:{path}")
         assert backend.version.endswith(f"step{entry['steps']}"), name
+
+
+def test_the_training_device_is_chosen_and_refused_clearly(monkeypatch):
+    monkeypatch.setattr(torch.cuda, "is_available", lambda: False)
+    assert resolve_device("auto") == torch.device("cpu") == resolve_device("cpu")
+    with pytest.raises(ValueError, match="no GPU"):
+        resolve_device("cuda")
+    with pytest.raises(ValueError, match="device 'tpu'"):
+        resolve_device("tpu")
+    monkeypatch.setattr(torch.cuda, "is_available", lambda: True)
+    assert resolve_device("auto") == torch.device("cuda")
+    assert resolve_device("cuda:1") == torch.device("cuda:1")
+
+
+ALL_TINY = {**TINY_MODELS, **TINY_OBJECT_MODELS}
+
+
+@pytest.mark.skipif(not torch.cuda.is_available(), reason="needs a GPU (the device machine)")
+@pytest.mark.parametrize("name", sorted(ALL_TINY))
+def test_every_learner_computes_the_same_on_the_gpu_as_on_the_cpu(name, data):
+    """What `--device cuda` relies on: every tensor a model makes lives on its input's device."""
+    torch.manual_seed(0)
+    cpu = learner_class(name)(ALL_TINY[name], data.config)
+    gpu = learner_class(name)(ALL_TINY[name], data.config)
+    gpu.modules().load_state_dict(cpu.modules().state_dict())
+    gpu.modules().to("cuda")
+    batch = batch_tensors(data, data.items(TRAIN)[:8])
+    batch["progress"] = 0.0  # object models: with input noise
+    losses = []
+    for learner, device in ((cpu, "cpu"), (gpu, "cuda")):
+        torch.manual_seed(1)  # the same τ′, windows and noise on both
+        loss, _ = learner.loss(to_device(batch, torch.device(device)))
+        loss.backward()
+        losses.append(loss.item())
+    assert losses[1] == pytest.approx(losses[0], rel=1e-3, abs=1e-5)
+    for learner in (cpu, gpu):
+        learner.modules().eval()
+    with torch.no_grad():
+        if cpu.kind in ("classifier", "joint"):
+            torch.testing.assert_close(
+                gpu.val_scores(to_device(batch, torch.device("cuda"))).cpu(), cpu.val_scores(batch),
+                rtol=1e-3, atol=1e-4)
+        if cpu.kind in ("forward", "joint"):
+            predicted, truth = gpu.val_rollout(to_device(batch, torch.device("cuda")))
+            assert predicted.shape == truth.shape and predicted.device.type == "cuda"
+    if name in PREDICTORS:  # serving: numpy in, numpy out, whatever the model's device
+        tasks = load_tasks()
+        task = tasks[sorted(tasks)[0]]
+        actions = np.array([[0.5, 0.9, 0.3], [0.2, 0.8, 0.6]], np.float32)
+        tau = 3 if cpu.args["context"] == "3f" else 1
+        context = np.stack([padded(simulate(task, a, frames=True).frames, tau) for a in actions])
+        on_cpu, on_gpu = (learner_rollout(learner, RolloutBatch(task, actions, context, 3))
+                          for learner in (cpu, gpu))
+        assert isinstance(on_gpu.frames, np.ndarray) and on_gpu.frames.shape == on_cpu.frames.shape
+        assert (on_gpu.frames == on_cpu.frames).mean() > 0.99

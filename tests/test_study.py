@@ -93,11 +93,13 @@ def test_the_study_builds_data_once_and_trains_each_missing_model(tmp_path, monk
     built, trained = [], []
     monkeypatch.setattr(fwd_model_node.dataset, "build", built.append)
     monkeypatch.setattr(fwd_model_node.training, "train",
-                        lambda config, out: trained.append((config, out.name)))
-    log = run_study(StudyConfig(), tmp_path, agents=(), models=("dec_joint", "dec_joint_tau10"))
+                        lambda config, out, device: trained.append((config, out.name, device)))
+    log = run_study(StudyConfig(), tmp_path, agents=(), models=("dec_joint", "dec_joint_tau10"),
+                    device="cpu")
     assert len(built) == 1  # both read the same training data
-    assert [(c.model, c.model_args["tau_prime"], name) for c, name in trained] == [
-        ("dec_joint", -1, "dec_joint"), ("dec_joint", 10, "dec_joint_tau10")]
+    assert [(c.model, c.model_args["tau_prime"], name, device)
+            for c, name, device in trained] == [("dec_joint", -1, "dec_joint", "cpu"),
+                                                ("dec_joint", 10, "dec_joint_tau10", "cpu")]
     assert {"train dec_joint", "train dec_joint_tau10"} <= set(log["stages"])
 
 
