@@ -71,7 +71,7 @@ def model_ranking_speed(config: TrainConfig, k: int, device: torch.device) -> fl
     torch.manual_seed(0)
     learner = learner_class(config.model)(config.model_args, config.data_config())
     learner.modules().to(device).eval()
-    batch = to_device(batch_tensors(data, data.items(TRAIN)[:k]), device)
+    batch = batch_tensors(data, data.items(TRAIN)[:k], device)
     run = learner.val_scores if learner.kind in ("classifier", "joint") else learner.val_rollout
     run(batch)  # warm-up
     start = _now(device)

@@ -47,7 +47,8 @@ class InteractionNetwork(nn.Module):
         pairs = torch.cat([receiving[:, :, None].expand(-1, -1, n, -1),
                            objects[:, None].expand(-1, receivers.shape[1], -1, -1)], -1)  # B×D×N×2o
         effects = self.relation(pairs)  # B×D×N×E
-        counts = senders[:, None, :] & (receivers[:, :, None] != torch.arange(n, device=objects.device))  # not itself
+        itself = receivers[:, :, None] == torch.arange(n, device=objects.device)  # B×D×N
+        counts = senders[:, None, :] & ~itself
         summed = (effects * counts[..., None]).sum(2)  # B×D×E
         return self.object(torch.cat([receiving, summed], -1))  # B×D×3
 

@@ -138,13 +138,15 @@ def training_batch(learner, data: TrainingData, rng, size: int, items: np.ndarra
     return batch_tensors(data, rng.choice(items, size, replace=False))
 
 
-def batch_tensors(data: TrainingData, items: np.ndarray) -> dict:
+def batch_tensors(data: TrainingData, items: np.ndarray,
+                  device: torch.device = torch.device("cpu")) -> dict:
     items = np.sort(items)  # memory-mapped reads in file order
-    return {"frames": torch.from_numpy(np.asarray(data.frames[items])),
-            "states": torch.from_numpy(np.asarray(data.states[items])),
-            "num_objects": torch.from_numpy(data.num_objects[data.job_of_item[items]].astype(np.int64)),
-            "actions": torch.from_numpy(data.actions[items]),
-            "labels": torch.from_numpy(data.labels[items].astype(np.float32))}
+    return to_device({
+        "frames": torch.from_numpy(np.asarray(data.frames[items])),
+        "states": torch.from_numpy(np.asarray(data.states[items])),
+        "num_objects": torch.from_numpy(data.num_objects[data.job_of_item[items]].astype(np.int64)),
+        "actions": torch.from_numpy(data.actions[items]),
+        "labels": torch.from_numpy(data.labels[items].astype(np.float32))}, device)
 
 
 FPA_ITEMS_PER_TASK = 4
@@ -162,7 +164,7 @@ def validate(learner, data: TrainingData, batch: int = 100) -> dict:
     if learner.kind in ("forward", "joint"):
         items = np.concatenate([g[:FPA_ITEMS_PER_TASK] for g in data.val_groups()])
         per_frame = [fpa(*(to_numpy(t) for t in
-                           learner.val_rollout(to_device(batch_tensors(data, chunk), device))))
+                           learner.val_rollout(batch_tensors(data, chunk, device))))
                      for chunk in np.array_split(items, max(1, len(items) // batch))]
         scores = np.concatenate(per_frame) if per_frame else np.zeros(0)
         if scores.size:  # a joint model trained at τ′ = 0 predicts nothing to compare
@@ -177,7 +179,7 @@ def validation_auccess(learner, data: TrainingData, batch: int = 100,
     lists = []
     for group in data.val_groups():
         scores = to_numpy(torch.cat([
-            learner.val_scores(to_device(batch_tensors(data, group[i:i + batch]), device))
+            learner.val_scores(batch_tensors(data, group[i:i + batch], device))
             for i in range(0, len(group), batch)]))
         statuses = np.where(data.labels[group] == 1, SOLVED, NOT_SOLVED)
         lists.append(agents.attempts_in_order(statuses, agents.ranked(scores)))
