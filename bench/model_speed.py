@@ -37,11 +37,17 @@ from search_node.search import SearchConfig, run_search, select_tasks
 from phyre_sim_node.taskset import load_tasks
 
 
-def training_speed(config: TrainConfig, steps: int, device: torch.device) -> float:
+def fresh_learner(config: TrainConfig, device: torch.device):
+    """(a seeded, untrained learner of ``config`` on ``device``, its training data)."""
     data = build(config.data_config(), progress=False)
     torch.manual_seed(0)
     learner = learner_class(config.model)(config.model_args, config.data_config())
     learner.modules().to(device)
+    return learner, data
+
+
+def training_speed(config: TrainConfig, steps: int, device: torch.device) -> float:
+    learner, data = fresh_learner(config, device)
     optimizer = torch.optim.Adam(learner.modules().parameters(), lr=config.lr)
     items = data.items(TRAIN)
     rng = np.random.default_rng(0)
@@ -67,10 +73,8 @@ def _now(device: torch.device) -> float:
 def model_ranking_speed(config: TrainConfig, k: int, device: torch.device) -> float:
     """Actions per second through the model alone: K training items' context through the rollout
     (forward models) and / or the score (classifiers), as ``validate`` runs them."""
-    data = build(config.data_config(), progress=False)
-    torch.manual_seed(0)
-    learner = learner_class(config.model)(config.model_args, config.data_config())
-    learner.modules().to(device).eval()
+    learner, data = fresh_learner(config, device)
+    learner.modules().eval()
     batch = batch_tensors(data, data.items(TRAIN)[:k], device)
     run = learner.val_scores if learner.kind in ("classifier", "joint") else learner.val_rollout
     run(batch)  # warm-up
@@ -111,7 +115,7 @@ def cpu_study(args, results: dict) -> None:
               f"{results['ranked_actions_per_s'][agent.name]:.0f} actions/s")
 
 
-def paper_scale(args, results: dict) -> None:
+def paper_scale(args, results: dict) -> torch.device:
     device = resolve_device(args.device)
     results["device"] = torch.cuda.get_device_name(device) if device.type == "cuda" else "cpu"
     results["data"] = PAPER_BENCH_DATA
@@ -123,6 +127,7 @@ def paper_scale(args, results: dict) -> None:
         print(f"{model} (paper preset, {results['device']}): train "
               f"{results['train_samples_per_s'][model]:.1f} samples/s, model alone "
               f"{results['ranked_actions_per_s'][model]:.1f} actions/s")
+    return device
 
 
 def main():
@@ -141,8 +146,7 @@ def main():
                "torch_threads": torch.get_num_threads(),
                "train_samples_per_s": {}, "ranked_actions_per_s": {}}
     if args.paper:
-        paper_scale(args, results)
-        default = f"bench/results/model_speed_paper_{resolve_device(args.device).type}.json"
+        default = f"bench/results/model_speed_paper_{paper_scale(args, results).type}.json"
     else:
         cpu_study(args, results)
         default = "bench/results/model_speed.json"
