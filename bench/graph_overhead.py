@@ -9,11 +9,11 @@ import json
 import time
 from pathlib import Path
 
-from phyre_sim_node.batch import make_pool
-from phyre_sim_node.cache import SHIPPED_CACHE, ActionCache
+from phyre_bench.batch import make_pool
+from phyre_bench.cache import SHIPPED_CACHE, ActionCache
 from phyre_ros.graph import DEFAULT_CONFIG, Graph
 from phyre_ros.launch import load_graph_config
-from search_node.evaluate import git_revision
+from phyre_bench.revision import git_revision
 from search_node.pipeline import InProcessPipeline
 from search_node.search import SearchConfig, run_search
 

@@ -25,16 +25,18 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from fwd_model_node.dataset import TRAIN, build
-from fwd_model_node.devices import resolve_device, to_device
-from fwd_model_node.training import (LEARNERS, TrainConfig, batch_tensors, learner_class,
-                                     load_checkpoint, make_config, training_batch)
-from phyre_ros.study import AGENTS, MODELS, _spec, needed_models
-from phyre_sim_node.cache import SHIPPED_CACHE, ActionCache
-from search_node.evaluate import git_revision
+from phyre_learning.dataset import TRAIN, build
+from phyre_learning.devices import resolve_device, to_device
+from phyre_learning.checkpoints import load_checkpoint
+from phyre_learning.training import TrainConfig, batch_tensors, make_config
+from phyre_models import registry
+from phyre_models.registry import learner_class
+from phyre_ros.study import AGENTS, _spec, needed_models, trained_runs
+from phyre_bench.cache import SHIPPED_CACHE, ActionCache
+from phyre_bench.revision import git_revision
 from search_node.pipeline import InProcessPipeline
 from search_node.search import SearchConfig, run_search, select_tasks
-from phyre_sim_node.taskset import load_tasks
+from phyre_bench.taskset import load_tasks
 
 
 def fresh_learner(config: TrainConfig, device: torch.device):
@@ -54,7 +56,7 @@ def training_speed(config: TrainConfig, steps: int, device: torch.device) -> flo
     for i in range(steps + 2):  # drawing the batch counts, as in training
         if i == 2:  # the first steps warm up allocators and caches
             start = _now(device)
-        batch = to_device(training_batch(learner, data, rng, config.batch, items), device)
+        batch = to_device(learner.train_batch(data, rng, config.batch, items), device)
         batch["progress"] = 0.5  # halfway through any noise schedule
         loss, _ = learner.loss(batch)
         optimizer.zero_grad()
@@ -101,7 +103,7 @@ def cpu_study(args, results: dict) -> None:
     study = Path(args.study)
     config = json.loads((study / "study.json").read_text())["config"]
     device = torch.device("cpu")
-    for model in MODELS:
+    for model in trained_runs():
         if (study / "models" / model / "checkpoint.pt").exists():
             run_config = TrainConfig(**load_checkpoint(study / "models" / model)["config"])
             results["train_samples_per_s"][model] = training_speed(run_config, args.steps, device)
@@ -119,8 +121,9 @@ def paper_scale(args, results: dict) -> torch.device:
     device = resolve_device(args.device)
     results["device"] = torch.cuda.get_device_name(device) if device.type == "cuda" else "cpu"
     results["data"] = PAPER_BENCH_DATA
-    for model in LEARNERS:
-        config = make_config(model, "ball_within_template", 0, "paper", data=PAPER_BENCH_DATA,
+    for model in registry.names("train"):
+        config = make_config(learner_class(model), "ball_within_template", 0, "paper",
+                             data=PAPER_BENCH_DATA,
                              **({"batch": args.batch} if args.batch else {}))
         results["train_samples_per_s"][model] = training_speed(config, args.steps, device)
         results["ranked_actions_per_s"][model] = model_ranking_speed(config, args.k, device)

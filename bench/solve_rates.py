@@ -12,7 +12,7 @@ from pathlib import Path
 
 import numpy as np
 
-from phyre_sim_node.cache import SHIPPED_CACHE, ActionCache
+from phyre_bench.cache import SHIPPED_CACHE, ActionCache
 
 # PHYRE's per-template medians over its 100 selected tasks (solve rate, invalid share), spec §4.3.
 PHYRE_MEDIANS = {

@@ -6,9 +6,9 @@ import argparse
 import numpy as np
 from PIL import Image
 
-from phyre_sim_node.render import to_rgb
-from phyre_sim_node.taskset import load_tasks
-from phyre_sim_node.world import initial_frame
+from phyre_bench.render import to_rgb
+from phyre_bench.taskset import load_tasks
+from phyre_bench.world import initial_frame
 
 TILE, PAD = 256, 6
 

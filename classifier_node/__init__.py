@@ -1,7 +1,2 @@
-"""Classifiers behind one interface (``score(frames) -> probabilities``): the hand-written pixel
-``touch`` classifier now, the paper's learned classifiers next. A plain library; ``node.py`` adapts it
-to ROS."""
-from . import learned, touch  # noqa: F401  (register the backends)
-from .base import CLASSIFIERS, Classifier, make_classifier, score_prefixes
-
-__all__ = ["CLASSIFIERS", "Classifier", "make_classifier", "score_prefixes"]
+"""The classifier node: ``node.py`` serves any classifier of the registry (``phyre_models``) on
+``~/score`` and swaps it on ``~/load``."""

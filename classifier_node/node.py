@@ -8,17 +8,14 @@ Parameters
 """
 from __future__ import annotations
 
-import threading
-
 import numpy as np
 from rclpy.callback_groups import MutuallyExclusiveCallbackGroup
 from rclpy.node import Node
 
-from phyre_msgs.srv import Load, Score
-from phyre_ros import convert
-from phyre_ros.ros import run_node
-
-from .base import make_classifier, score_prefixes
+from phyre_models import ModelSpec, make_classifier
+from phyre_msgs.srv import Score
+from ros_glue import convert
+from ros_glue.services import SwappableBackend, run_node
 
 
 class ClassifierNode(Node):
@@ -27,16 +24,12 @@ class ClassifierNode(Node):
         self.declare_parameter("classifier", "touch")
         self.declare_parameter("checkpoint", "")
         self.declare_parameter("max_batch", 1000)
-        spec = self.get_parameter("classifier").value
-        if self.get_parameter("checkpoint").value:
-            spec += ":" + self.get_parameter("checkpoint").value
-        self.classifier = make_classifier(spec)
-        self._lock = threading.Lock()
+        spec = ModelSpec(self.get_parameter("classifier").value,
+                         self.get_parameter("checkpoint").value)
+        self.classifier = SwappableBackend(self, make_classifier, spec, "classifier")
         self.create_service(Score, "~/score", self.on_score,
                             callback_group=MutuallyExclusiveCallbackGroup())
-        self.create_service(Load, "~/load", self.on_load,
-                            callback_group=MutuallyExclusiveCallbackGroup())
-        self.get_logger().info(f"classifier {self.classifier.name} ready")
+        self.get_logger().info(f"classifier {self.classifier.backend.name} ready")
 
     def on_score(self, request, response):
         try:
@@ -55,26 +48,13 @@ class ClassifierNode(Node):
             lengths = list(request.prefixes) or [frames.shape[1]]
             if not all(1 <= n <= frames.shape[1] for n in lengths):
                 raise ValueError(f"prefixes {lengths} must lie in 1..{frames.shape[1]} frames")
-            with self._lock:
-                classifier = self.classifier
-                scores = score_prefixes(classifier, frames, latents, actions, lengths)
+            with self.classifier.use() as classifier:
+                scores = classifier.score_prefixes(frames, latents, actions, lengths)
         except (ValueError, RuntimeError) as err:  # RuntimeError: torch refused the input
             response.success, response.message = False, str(err)
             return response
         response.success, response.classifier = True, classifier.name
         response.scores = np.asarray(scores, np.float32).ravel().tolist()
-        return response
-
-    def on_load(self, request, response):
-        try:
-            classifier = make_classifier(request.spec)
-        except (ValueError, OSError) as err:
-            response.success, response.message = False, str(err)
-            return response
-        with self._lock:
-            self.classifier = classifier
-        response.success, response.name, response.version = True, classifier.name, \
-            classifier.version
         return response
 
 

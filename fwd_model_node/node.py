@@ -9,17 +9,14 @@ Parameters
 """
 from __future__ import annotations
 
-import threading
-
 from rclpy.callback_groups import MutuallyExclusiveCallbackGroup
 from rclpy.node import Node
 
-from phyre_msgs.srv import Load, Rollout
-from phyre_ros import convert
-from phyre_ros.ros import run_node
-from phyre_sim_node.taskset import load_tasks
-
-from .base import RolloutBatch, make_model
+from phyre_bench.taskset import load_tasks
+from phyre_models import ModelSpec, RolloutBatch, make_forward_model
+from phyre_msgs.srv import Rollout
+from ros_glue import convert
+from ros_glue.services import SwappableBackend, run_node
 
 
 class ForwardModelNode(Node):
@@ -31,17 +28,13 @@ class ForwardModelNode(Node):
         self.declare_parameter("tau_prime", 20)
         self.declare_parameter("max_batch", 1000)
         self.tasks = load_tasks()
-        self._lock = threading.Lock()
-        spec = self.get_parameter("model").value
-        if self.get_parameter("checkpoint").value:
-            spec += ":" + self.get_parameter("checkpoint").value
-        self.model = make_model(spec)
-        # One group each: a rollout and a load never run at the same time (the lock also guards).
+        spec = ModelSpec(self.get_parameter("model").value, self.get_parameter("checkpoint").value)
+        self.model = SwappableBackend(self, make_forward_model, spec, "forward model")
+        # A group of its own: a rollout and a load never run at the same time (a lock also guards).
         self.create_service(Rollout, "~/rollout", self.on_rollout,
                             callback_group=MutuallyExclusiveCallbackGroup())
-        self.create_service(Load, "~/load", self.on_load,
-                            callback_group=MutuallyExclusiveCallbackGroup())
-        self.get_logger().info(f"forward model {self.model.name} ({self.model.version}) ready")
+        model = self.model.backend
+        self.get_logger().info(f"forward model {model.name} ({model.version}) ready")
 
     def _batch(self, request) -> RolloutBatch:
         if request.task_id not in self.tasks:
@@ -64,8 +57,7 @@ class ForwardModelNode(Node):
     def on_rollout(self, request, response):
         try:
             batch = self._batch(request)
-            with self._lock:
-                model = self.model
+            with self.model.use() as model:
                 result = model.rollout(batch)
         except (ValueError, KeyError, RuntimeError) as err:  # RuntimeError: torch refused the input
             response.success, response.message = False, str(err)
@@ -74,18 +66,6 @@ class ForwardModelNode(Node):
         response.model, response.model_version = model.name, model.version
         response.predicted = convert.frames_to_msg(result.frames)
         response.latents, response.latent_shape = convert.latents_to_msg(result.latents)
-        return response
-
-    def on_load(self, request, response):
-        try:
-            model = make_model(request.spec)
-        except (ValueError, OSError) as err:
-            response.success, response.message = False, str(err)
-            return response
-        with self._lock:
-            self.model = model
-        response.success, response.name, response.version = True, model.name, model.version
-        self.get_logger().info(f"loaded {model.name} ({model.version})")
         return response
 
 

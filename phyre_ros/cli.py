@@ -3,11 +3,29 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import sys
 from pathlib import Path
 
+import numpy as np
 
-PAPER_TAU_PRIMES = [0, 1, 2, 3, 5, 7, 10]
+from phyre_bench.baselines import EvalConfig, evaluate, write_report
+from phyre_bench.cache import SHIPPED_CACHE, ActionCache, build_cache
+from phyre_bench.constants import COLOR_NAMES, STATUS_NAMES, TAU_PRIME_SWEEP
+from phyre_bench.folds import SETUPS, parse_folds
+from phyre_bench.render import save_gif, save_png
+from phyre_bench.selection import assemble_taskset, select_template
+from phyre_bench.taskset import load_tasks
+from phyre_bench.templates import TEMPLATES
+from phyre_bench.world import check_action, initial_frame, simulate
+from phyre_models import ModelSpec, registry
+
+from .graph import LaunchConfig, ReplayConfig, launch_summary, replay, run_launch
+from .offline import fpa_table, plot_fpa
+from .report import build_report
+
+# Training (torch) is imported by the commands that train: the others start in a fraction of the
+# time and memory.
 DEVICE_HELP = ("where to train: auto (a GPU if torch sees one, else the CPU; the default), cpu, "
                "cuda or cuda:N")
 
@@ -16,8 +34,19 @@ class UsageError(Exception):
     """Bad input from the user: printed as one line, exit code 2."""
 
 
+class RegistryHelp(argparse.HelpFormatter):
+    """Fills {forward}, {classifier} and {train} in help texts with the registry's model names when
+    help is shown: finding the learned models imports torch, which other commands need not."""
+
+    def _get_help_string(self, action):
+        text = super()._get_help_string(action)
+        if "{" not in text:
+            return text
+        return text.format(**{role: ", ".join(registry.names(role))
+                              for role in ("forward", "classifier", "train")})
+
+
 def _tasks():
-    from phyre_sim_node.taskset import load_tasks
     return load_tasks()
 
 
@@ -45,7 +74,6 @@ def parse_task_spec(spec: str | None, all_ids: list[str]) -> list[str]:
 
 
 def _action(values):
-    import numpy as np
     a = np.array(values, dtype=np.float64)
     if a.shape != (3,) or not np.isfinite(a).all():
         raise UsageError("an action is three finite numbers X Y R")
@@ -56,11 +84,10 @@ def cmd_tasks(args):
     tasks = _tasks()
     if args.describe:
         task = _task(args.describe)
-        from phyre_sim_node.constants import COLOR_NAMES
         info = {"id": task.task_id, "goal": task.description,
                 "objects": [{"index": i, "shape": o.shape, "dynamic": o.dynamic,
                              "color": COLOR_NAMES[o.color], "x": round(o.x, 2), "y": round(o.y, 2),
-                             "angle_deg": round(__import__("math").degrees(o.angle), 2),
+                             "angle_deg": round(math.degrees(o.angle), 2),
                              "scale": o.scale} for i, o in enumerate(task.objects)]}
         if args.json:
             print(json.dumps(info, indent=1))
@@ -78,9 +105,6 @@ def cmd_tasks(args):
 
 
 def cmd_simulate(args):
-    from phyre_sim_node.constants import STATUS_NAMES
-    from phyre_sim_node.render import save_gif
-    from phyre_sim_node.world import simulate
     task = _task(args.task)
     result = simulate(task, _action(args.action), frames=bool(args.gif), features=args.json)
     status = STATUS_NAMES[result.status]
@@ -97,8 +121,6 @@ def cmd_simulate(args):
 
 
 def cmd_render(args):
-    from phyre_sim_node.render import save_png
-    from phyre_sim_node.world import check_action, initial_frame
     task = _task(args.task)
     action = None
     if args.action:
@@ -111,7 +133,6 @@ def cmd_render(args):
 
 
 def cmd_cache_build(args):
-    from phyre_sim_node.cache import SHIPPED_CACHE, ActionCache, build_cache
     if args.n_actions < 1:
         raise UsageError("--n-actions must be positive")
     ids = parse_task_spec(args.tasks, list(_tasks()))
@@ -124,13 +145,10 @@ def cmd_cache_build(args):
 
 
 def _load_cache(path):
-    from phyre_sim_node.cache import SHIPPED_CACHE, ActionCache
     return ActionCache.load(path or SHIPPED_CACHE)
 
 
 def cmd_eval(args):
-    from search_node.evaluate import EvalConfig, evaluate, write_report
-    from search_node.folds import parse_folds
     seeds = parse_folds(args.folds)
     cache = _load_cache(args.cache)
     config = EvalConfig(args.agent, args.setup, seeds, optimal_n=args.optimal_n,
@@ -144,8 +162,6 @@ def cmd_eval(args):
 
 def cmd_baselines(args):
     """RAND / MEM / OPTIMAL(N) table (×100, mean ± std over folds) for the given setups."""
-    from search_node.evaluate import EvalConfig, evaluate, write_report
-    from search_node.folds import parse_folds
     seeds = parse_folds(args.folds)
     cache = _load_cache(args.cache)
     rows = []
@@ -166,8 +182,6 @@ def cmd_baselines(args):
 
 
 def cmd_select(args):
-    from phyre_sim_node.selection import assemble_taskset, select_template
-    from phyre_sim_node.templates import TEMPLATES
     ids = sorted(TEMPLATES) if not args.templates else args.templates.split(",")
     for template_id in ids:
         if template_id not in TEMPLATES:
@@ -178,22 +192,30 @@ def cmd_select(args):
     print(f"task set: {len(data['tasks'])} tasks")
 
 
+def _spec(text: str | None) -> ModelSpec | None:
+    return ModelSpec.parse(text) if text else None
+
+
 def cmd_launch(args):
-    from .graph import run_launch
     try:
-        args.tau_primes = PAPER_TAU_PRIMES if args.tau_prime == "sweep" else \
-            [int(v) for v in args.tau_prime.split(",")]
+        tau_primes = TAU_PRIME_SWEEP if args.tau_prime == "sweep" else \
+            tuple(int(v) for v in args.tau_prime.split(","))
     except ValueError:
         raise UsageError("--tau-prime takes N, a list N,M,… or 'sweep'") from None
-    if args.k < 1 or args.tau < 1 or min(args.tau_primes) < 0:
+    if args.k < 1 or args.tau < 1 or min(tau_primes) < 0:
         raise UsageError("--k and --tau must be positive and --tau-prime >= 0")
-    args.sweep = len(args.tau_primes) > 1
-    args.task_ids = parse_task_spec(args.tasks, list(_tasks())) if args.tasks else []
-    run_launch(args)
+    task_ids = tuple(parse_task_spec(args.tasks, list(_tasks()))) if args.tasks else ()
+    config = LaunchConfig(
+        out=Path(args.out), setup=args.setup, fold=args.fold,
+        tasks_per_template=args.tasks_per_template, task_ids=task_ids, k=args.k, tau=args.tau,
+        tau_primes=tau_primes, sweep=len(set(tau_primes)) > 1, fwd=_spec(args.fwd),
+        classifier=_spec(args.classifier),
+        **({"graph_config": Path(args.config)} if args.config else {}),
+        cache=Path(args.cache) if args.cache else None)
+    print(launch_summary(config, run_launch(config)))
 
 
 def cmd_fpa(args):
-    from .offline import fpa_table, plot_fpa
     table = fpa_table(args.log)
     png = Path(args.png) if args.png else Path(args.log).with_name("fpa.png")
     plot_fpa(table, png)
@@ -212,8 +234,9 @@ def cmd_fpa(args):
 
 
 def cmd_replay(args):
-    from .graph import replay
-    report = replay(args)
+    report = replay(ReplayConfig(log=Path(args.log), out=Path(args.out),
+                                 classifier=ModelSpec.parse(args.classifier),
+                                 cache=Path(args.cache) if args.cache else None))
     print(f"replayed {report['num_tasks']} tasks through {report['config']['classifier']}: "
           f"AUCCESS {100 * report['auccess']:.2f} (OPTIMAL {100 * report['optimal_auccess']:.2f}, "
           f"RAND {100 * report['rand_auccess']:.2f}) → {Path(args.out) / 'report.json'}")
@@ -239,17 +262,18 @@ def _settings(pairs: list[str]) -> dict:
 
 
 def cmd_train(args):
-    from fwd_model_node.training import make_config, train
+    from phyre_learning.training import make_config, train
     overrides = _settings(args.set)
     if args.steps is not None:
         overrides["steps"] = args.steps
-    config = make_config(args.model, args.setup, args.fold, args.config, **overrides)
-    path = train(config, args.out, workers=args.workers, device=args.device)
+    learner = registry.learner_class(args.model)
+    config = make_config(learner, args.setup, args.fold, args.config, **overrides)
+    path = train(learner, config, args.out, workers=args.workers, device=args.device)
     print(f"checkpoint: {path}")
 
 
 def cmd_data(args):
-    from fwd_model_node.dataset import DataConfig, build
+    from phyre_learning.dataset import DataConfig, build
     config = DataConfig(setup=args.setup, fold=args.fold, resolution=args.resolution,
                         train_tasks=args.train_tasks)
     data = build(config, workers=args.workers)
@@ -257,7 +281,7 @@ def cmd_data(args):
 
 
 def cmd_study(args):
-    from .study import StudyConfig, pick_agents, run_study
+    from phyre_ros.study import StudyConfig, pick_agents, run_study
     config = StudyConfig(setup=args.setup, fold=args.fold, preset=args.config,
                          test_tasks=args.test_tasks, k=args.k)
     log = run_study(config, Path(args.out), pick_agents(args.agents), device=args.device)
@@ -266,7 +290,6 @@ def cmd_study(args):
 
 
 def cmd_report(args):
-    from .report import build_report
     out = Path(args.out)
     summary = build_report([Path(d) for d in args.studies], out, args.cache)
     print((out / "results.md").read_text())
@@ -274,95 +297,99 @@ def cmd_report(args):
 
 
 def cmd_checkpoints_ship(args):
-    from .checkpoints import ship
+    from phyre_learning.checkpoints import ship
     entry = ship(Path(args.run), args.name)
     print(f"checkpoints/{entry['file']}: {entry['model']} {entry['setup']} fold {entry['fold']}, "
           f"{entry['steps']} steps, {entry['bytes'] / 1e6:.1f} MB, metrics {entry['metrics']}")
 
 
 def build_parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(prog="phyre-ros", description=__doc__)
+    p = argparse.ArgumentParser(prog="phyre-ros", description=__doc__, formatter_class=RegistryHelp)
     sub = p.add_subparsers(dest="command", required=True)
 
-    s = sub.add_parser("tasks", help="list task ids, or describe one")
+    s = sub.add_parser("tasks", formatter_class=RegistryHelp, help="list task ids, or describe one")
     s.add_argument("--json", action="store_true")
     s.add_argument("--describe", metavar="ID")
     s.set_defaults(func=cmd_tasks)
 
-    s = sub.add_parser("simulate", help="simulate one action on one task")
+    s = sub.add_parser("simulate", formatter_class=RegistryHelp, help="simulate one action on one task")
     s.add_argument("--task", required=True)
     s.add_argument("--action", nargs=3, type=float, required=True, metavar=("X", "Y", "R"))
     s.add_argument("--json", action="store_true", help="print status and T×N×14 features")
     s.add_argument("--gif", metavar="FILE", help="write an animated GIF of the rollout (1 fps)")
     s.set_defaults(func=cmd_simulate)
 
-    s = sub.add_parser("render", help="draw a task's initial scene to a PNG")
+    s = sub.add_parser("render", formatter_class=RegistryHelp, help="draw a task's initial scene to a PNG")
     s.add_argument("--task", required=True)
     s.add_argument("--action", nargs=3, type=float, metavar=("X", "Y", "R"))
     s.add_argument("--png", required=True)
     s.set_defaults(func=cmd_render)
 
-    s = sub.add_parser("cache", help="the action cache")
+    s = sub.add_parser("cache", formatter_class=RegistryHelp, help="the action cache")
     cache_sub = s.add_subparsers(dest="cache_command", required=True)
-    b = cache_sub.add_parser("build", help="compute (or extend, or resume) an action cache")
+    b = cache_sub.add_parser("build", formatter_class=RegistryHelp, help="compute (or extend, or resume) an action cache")
     b.add_argument("--tasks", metavar="SPEC", help="e.g. 00003:012,00007 (default: all tasks)")
     b.add_argument("--n-actions", type=int, default=1000)
     b.add_argument("--out", metavar="FILE", help="default: data/action_cache_1000.npz")
     b.add_argument("--workers", type=int, default=None)
     b.set_defaults(func=cmd_cache_build)
 
-    s = sub.add_parser("eval", help="evaluate one baseline agent over folds")
+    s = sub.add_parser("eval", formatter_class=RegistryHelp, help="evaluate one baseline agent over folds")
     s.add_argument("--agent", required=True, choices=("rand", "mem", "optimal"))
-    s.add_argument("--setup", required=True, choices=("ball_within_template", "ball_cross_template"))
+    s.add_argument("--setup", required=True, choices=SETUPS)
     s.add_argument("--folds", default="0-9")
     s.add_argument("--out", required=True, metavar="DIR")
     s.add_argument("--optimal-n", type=int, default=1000)
     s.add_argument("--cache", metavar="FILE")
     s.set_defaults(func=cmd_eval)
 
-    s = sub.add_parser("baselines", help="print the RAND / MEM / OPTIMAL table")
-    s.add_argument("--setups", default="ball_within_template,ball_cross_template")
+    s = sub.add_parser("baselines", formatter_class=RegistryHelp, help="print the RAND / MEM / OPTIMAL table")
+    s.add_argument("--setups", default=",".join(SETUPS))
     s.add_argument("--folds", default="0-9")
     s.add_argument("--optimal-n", type=int, default=1000)
     s.add_argument("--cache", metavar="FILE")
     s.add_argument("--out", metavar="DIR", help="also write one report.json per row")
     s.set_defaults(func=cmd_baselines)
 
-    s = sub.add_parser("launch", help="run the node graph on one evaluation")
+    s = sub.add_parser("launch", formatter_class=RegistryHelp, help="run the node graph on one evaluation")
     s.add_argument("--setup", default="ball_within_template",
-                   choices=("ball_within_template", "ball_cross_template"))
+                   choices=SETUPS)
     s.add_argument("--fold", type=int, default=0)
     s.add_argument("--tasks-per-template", type=int, default=2, help="0: all test tasks")
     s.add_argument("--tasks", metavar="SPEC", help="an explicit task subset instead, e.g. 00003,00007:012")
     s.add_argument("--k", type=int, default=100, help="actions ranked per task")
-    s.add_argument("--fwd", metavar="NAME[:CHECKPOINT]", help="forward model (default: oracle)")
-    s.add_argument("--classifier", metavar="NAME[:CHECKPOINT]", help="default: touch")
+    s.add_argument("--fwd", metavar="NAME[:CHECKPOINT]",
+                   help="forward model: {forward} (default: oracle)")
+    s.add_argument("--classifier", metavar="NAME[:CHECKPOINT]",
+                   help="classifier: {classifier} (default: touch)")
     s.add_argument("--tau", type=int, default=3, help="context frames (s)")
     s.add_argument("--tau-prime", default="10",
-                   help="predicted seconds: N, a list N,M,… or 'sweep' (0,1,2,3,5,7,10), one "
+                   help=f"predicted seconds: N, a list N,M,… or 'sweep' "
+                        f"({','.join(map(str, TAU_PRIME_SWEEP))}), one "
                         "evaluation each in DIR/tau_prime_N/")
     s.add_argument("--config", metavar="YAML", help="graph config (default: configs/graph.yaml)")
     s.add_argument("--cache", metavar="FILE", help="action cache for the search node")
     s.add_argument("--out", required=True, metavar="DIR")
     s.set_defaults(func=cmd_launch)
 
-    s = sub.add_parser("fpa", help="forward-prediction accuracy of a run's recorded rollouts")
+    s = sub.add_parser("fpa", formatter_class=RegistryHelp, help="forward-prediction accuracy of a run's recorded rollouts")
     s.add_argument("log", metavar="LOG.mcap")
     s.add_argument("--json", action="store_true", help="print per-second FPA (percent) as JSON")
     s.add_argument("--png", metavar="FILE", help="plot (default: fpa.png beside the log)")
     s.set_defaults(func=cmd_fpa)
 
-    s = sub.add_parser("replay", help="re-score a run's recorded rollouts through a classifier node")
+    s = sub.add_parser("replay", formatter_class=RegistryHelp, help="re-score a run's recorded rollouts through a classifier node")
     s.add_argument("log", metavar="LOG.mcap")
-    s.add_argument("--classifier", metavar="NAME[:CHECKPOINT]", default="touch")
+    s.add_argument("--classifier", metavar="NAME[:CHECKPOINT]", default="touch",
+                   help="{classifier} (default: touch)")
     s.add_argument("--cache", metavar="FILE")
     s.add_argument("--out", required=True, metavar="DIR")
     s.set_defaults(func=cmd_replay)
 
-    s = sub.add_parser("train", help="train a learned model (checkpoints, resumable)")
-    s.add_argument("model", help="dec, dec_joint, stn, in, tx, conv3d_pixel, dqn or tx_cls")
+    s = sub.add_parser("train", formatter_class=RegistryHelp, help="train a learned model (checkpoints, resumable)")
+    s.add_argument("model", help="one of {train}")
     s.add_argument("--setup", default="ball_within_template",
-                   choices=("ball_within_template", "ball_cross_template"))
+                   choices=SETUPS)
     s.add_argument("--fold", type=int, default=0)
     s.add_argument("--config", default="cpu", help="preset: cpu (default) or paper")
     s.add_argument("--steps", type=int, help="override the preset's step count")
@@ -374,18 +401,18 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--out", required=True, metavar="DIR")
     s.set_defaults(func=cmd_train)
 
-    s = sub.add_parser("data", help="build the shared training data of a setup and fold")
+    s = sub.add_parser("data", formatter_class=RegistryHelp, help="build the shared training data of a setup and fold")
     s.add_argument("--setup", default="ball_within_template",
-                   choices=("ball_within_template", "ball_cross_template"))
+                   choices=SETUPS)
     s.add_argument("--fold", type=int, default=0)
     s.add_argument("--resolution", type=int, default=64)
     s.add_argument("--train-tasks", type=int, default=0, help="0: every training task")
     s.add_argument("--workers", type=int, default=None)
     s.set_defaults(func=cmd_data)
 
-    s = sub.add_parser("study", help="train every model and evaluate every agent for one fold")
+    s = sub.add_parser("study", formatter_class=RegistryHelp, help="train every model and evaluate every agent for one fold")
     s.add_argument("--setup", default="ball_within_template",
-                   choices=("ball_within_template", "ball_cross_template"))
+                   choices=SETUPS)
     s.add_argument("--fold", type=int, default=0)
     s.add_argument("--config", default="cpu", help="training preset: cpu (default) or paper")
     s.add_argument("--test-tasks", type=int, default=100,
@@ -397,20 +424,21 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--out", required=True, metavar="DIR")
     s.set_defaults(func=cmd_study)
 
-    s = sub.add_parser("report", help="the paper's tables and figures from study directories")
+    s = sub.add_parser("report", formatter_class=RegistryHelp,
+                       help="the paper's tables and figures from study directories")
     s.add_argument("studies", nargs="+", metavar="STUDY_DIR")
     s.add_argument("--cache", metavar="FILE")
     s.add_argument("--out", required=True, metavar="DIR")
     s.set_defaults(func=cmd_report)
 
-    s = sub.add_parser("checkpoints", help="the shipped checkpoints")
+    s = sub.add_parser("checkpoints", formatter_class=RegistryHelp, help="the shipped checkpoints")
     ck_sub = s.add_subparsers(dest="checkpoints_command", required=True)
-    b = ck_sub.add_parser("ship", help="copy a finished run's checkpoint into checkpoints/")
+    b = ck_sub.add_parser("ship", formatter_class=RegistryHelp, help="copy a finished run's checkpoint into checkpoints/")
     b.add_argument("run", metavar="RUN_DIR")
     b.add_argument("--name", required=True, help="e.g. dec_joint_within_f0")
     b.set_defaults(func=cmd_checkpoints_ship)
 
-    s = sub.add_parser("select", help="(re)run task selection and rebuild data/tasks.json.gz")
+    s = sub.add_parser("select", formatter_class=RegistryHelp, help="(re)run task selection and rebuild data/tasks.json.gz")
     s.add_argument("--templates", help="comma-separated template ids (default: all)")
     s.add_argument("--workers", type=int, default=None)
     s.add_argument("--fresh", action="store_true",

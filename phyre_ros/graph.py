@@ -1,34 +1,83 @@
-"""``phyre-ros launch``: start the node graph, run one evaluation through it, shut it down."""
+"""``phyre-ros launch`` and ``phyre-ros replay`` as library calls: start the node graph, run one
+evaluation (or re-score a log) through it, shut it down. Both take a typed config; the CLI only
+parses into it and prints what comes back."""
 from __future__ import annotations
 
+import json
 import os
 import threading
 import time
+from dataclasses import dataclass
 from pathlib import Path
 
+import numpy as np
 import rclpy
+from domain_coordinator import domain_id
+from rcl_interfaces.msg import Parameter, ParameterType, ParameterValue
+from rcl_interfaces.srv import SetParameters
+from rclpy.action import ActionClient
 from rclpy.executors import MultiThreadedExecutor
+from tqdm import tqdm
 
-from .launch import Launcher, load_graph_config, wait_until_ready
+from phyre_bench.cache import SHIPPED_CACHE, ActionCache
+from phyre_models import ModelSpec
+from phyre_msgs.action import Evaluate
+from phyre_msgs.srv import Score
+from ros_glue import convert
+from ros_glue.services import call, wait_for
+from search_node.recording import read_metadata
+from search_node.search import run_dir
+
+from .launch import Launcher, NodeSpec, load_graph_config, wait_until_ready
+from .offline import read_records, replay_report, write_json
 
 DEFAULT_CONFIG = Path(__file__).resolve().parent.parent / "configs" / "graph.yaml"
 
 
-def split_spec(spec: str | None) -> dict:
-    if not spec:
-        return {}
-    name, _, checkpoint = spec.partition(":")
-    return {"name": name, "checkpoint": checkpoint}
+@dataclass(frozen=True)
+class LaunchConfig:
+    """One evaluation through the graph."""
+
+    out: Path
+    setup: str = "ball_within_template"
+    fold: int = 0
+    tasks_per_template: int = 2  # 0: every test task
+    task_ids: tuple = ()  # an explicit subset instead of the fold's test tasks
+    k: int = 100
+    tau: int = 3
+    tau_primes: tuple = (10,)
+    sweep: bool = False  # one DIR/tau_prime_N/ per τ′ (also when only some of a sweep's τ′ run)
+    fwd: ModelSpec | None = None  # None: the graph config's (the oracle)
+    classifier: ModelSpec | None = None  # None: the graph config's (touch)
+    graph_config: Path = DEFAULT_CONFIG
+    cache: Path | None = None  # the search node's action cache; None: the shipped one
 
 
-def graph_overrides(fwd: str | None, classifier: str | None) -> dict[str, dict]:
+@dataclass(frozen=True)
+class ReplayConfig:
+    """Re-scoring a run's recorded rollouts through a classifier node."""
+
+    log: Path
+    out: Path
+    classifier: ModelSpec = ModelSpec("touch")
+    cache: Path | None = None
+
+
+@dataclass
+class LaunchResult:
+    reports: dict  # τ′ → report.json's content
+    seconds: float
+    report_path: str
+    mcap_path: str
+
+
+def graph_overrides(fwd: ModelSpec | None, classifier: ModelSpec | None) -> dict[str, dict]:
+    """Node parameters for ``--fwd`` / ``--classifier``, over the graph config's."""
     out: dict[str, dict] = {}
     if fwd:
-        f = split_spec(fwd)
-        out["fwd"] = {"model": f["name"], "checkpoint": f["checkpoint"]}
+        out["fwd"] = {"model": fwd.name, "checkpoint": fwd.checkpoint}
     if classifier:
-        c = split_spec(classifier)
-        out["classifier"] = {"classifier": c["name"], "checkpoint": c["checkpoint"]}
+        out["classifier"] = {"classifier": classifier.name, "checkpoint": classifier.checkpoint}
     return out
 
 
@@ -73,10 +122,6 @@ class Graph:
 
     def set_parameter(self, node_name: str, name: str, value: str) -> None:
         """Set a string parameter of a running node through its set_parameters service."""
-        from rcl_interfaces.msg import Parameter, ParameterType, ParameterValue
-        from rcl_interfaces.srv import SetParameters
-
-        from phyre_ros.ros import call
         # One client per node, kept: a swap in the middle of a run is then one quick round trip,
         # with discovery done by the first call.
         clients = self._parameter_clients
@@ -91,10 +136,6 @@ class Graph:
 
     def send_goal(self, goal, on_feedback=None):
         """Start an evaluation; returns the goal handle (``result()`` waits for it)."""
-        from rclpy.action import ActionClient
-
-        from phyre_msgs.action import Evaluate
-        from phyre_ros.ros import wait_for
         client = ActionClient(self.node, Evaluate, "/search/evaluate")
         if not client.wait_for_server(timeout_sec=60):
             raise RuntimeError("the search node's evaluate action is not available")
@@ -106,7 +147,6 @@ class Graph:
         return handle
 
     def evaluate(self, goal, on_feedback=None, timeout: float = 3600.0):
-        from phyre_ros.ros import wait_for
         handle = self.send_goal(goal, on_feedback)
         result = wait_for(handle.get_result_async(), timeout).result
         if not result.success:
@@ -114,27 +154,19 @@ class Graph:
         return result
 
 
-def run_launch(args) -> dict:
-    """One evaluation of ``args.tau_primes`` through a running graph: a single τ′ writes DIR/,
-    a sweep (``args.sweep``) one goal that writes DIR/tau_prime_N/ for each. Returns the report of
-    the largest τ′."""
-    import json
-
-    from domain_coordinator import domain_id
-    from tqdm import tqdm
-
-    from phyre_msgs.action import Evaluate
-    from search_node.search import run_dir
-    overrides = graph_overrides(args.fwd, args.classifier)
-    if args.cache:
-        overrides.setdefault("search", {})["cache"] = str(Path(args.cache).resolve())
-    specs = load_graph_config(args.config or DEFAULT_CONFIG, overrides)
-    out = Path(args.out).resolve()
-    tau_primes = sorted(set(args.tau_primes))
-    goal = Evaluate.Goal(setup=args.setup, fold=args.fold, tasks_per_template=args.tasks_per_template,
-                         tasks=list(args.task_ids), k=args.k, tau=args.tau,
-                         tau_prime=tau_primes[-1], tau_primes=tau_primes if args.sweep else [],
-                         out_dir=str(out))
+def run_launch(config: LaunchConfig) -> LaunchResult:
+    """One evaluation of ``config.tau_primes`` through a running graph: a single τ′ writes DIR/,
+    a sweep one goal that writes DIR/tau_prime_N/ for each."""
+    overrides = graph_overrides(config.fwd, config.classifier)
+    if config.cache:
+        overrides.setdefault("search", {})["cache"] = str(Path(config.cache).resolve())
+    specs = load_graph_config(config.graph_config, overrides)
+    out = Path(config.out).resolve()
+    tau_primes = sorted(set(config.tau_primes))
+    goal = Evaluate.Goal(setup=config.setup, fold=config.fold,
+                         tasks_per_template=config.tasks_per_template, tasks=list(config.task_ids),
+                         k=config.k, tau=config.tau, tau_prime=tau_primes[-1],
+                         tau_primes=tau_primes if config.sweep else [], out_dir=str(out))
     with domain_id() as domain:
         start = time.perf_counter()
         with Graph(out, specs, domain) as graph:
@@ -148,47 +180,39 @@ def run_launch(args) -> dict:
             result = graph.evaluate(goal, feedback)
             bar.close()
         seconds = time.perf_counter() - start
-    reports = {t: json.loads((run_dir(out, t, args.sweep) / "report.json").read_text())
+    reports = {t: json.loads((run_dir(out, t, config.sweep) / "report.json").read_text())
                for t in tau_primes}
-    report = reports[tau_primes[-1]]
-    where = "the given tasks" if args.task_ids else f"{args.setup} fold {args.fold}"
-    agent = f"{args.fwd or 'oracle'} + {args.classifier or 'touch'}"
-    print(f"{report['num_tasks']} tasks of {where}, K={args.k}, tau={args.tau} ({seconds:.0f} s)")
-    print(f"| tau' | {agent} AUCCESS | OPTIMAL({args.k}) | RAND |\n|---|---|---|---|")
-    for tau_prime, rep in reports.items():
-        print(f"| {tau_prime} | {100 * rep['auccess']:.1f} | {100 * rep['optimal_auccess']:.1f} "
-              f"| {100 * rep['rand_auccess']:.1f} |")
-    if args.sweep:
-        print(f"one run per tau' in {out}/tau_prime_N/, all from one rollout per action")
-    print(f"report: {result.report_path}\nrollouts: {result.mcap_path} "
-          f"(look at it with `phyre-ros fpa {result.mcap_path}`, the `mcap` CLI, or Foxglove)")
-    return report
+    return LaunchResult(reports, seconds, result.report_path, result.mcap_path)
 
 
-def replay(args) -> dict:
+def launch_summary(config: LaunchConfig, result: LaunchResult) -> str:
+    """What ``phyre-ros launch`` prints: AUCCESS per τ′ next to OPTIMAL(K) and RAND."""
+    last = result.reports[max(result.reports)]
+    where = "the given tasks" if config.task_ids else f"{config.setup} fold {config.fold}"
+    agent = f"{config.fwd or 'oracle'} + {config.classifier or 'touch'}"
+    lines = [f"{last['num_tasks']} tasks of {where}, K={config.k}, tau={config.tau} "
+             f"({result.seconds:.0f} s)",
+             f"| tau' | {agent} AUCCESS | OPTIMAL({config.k}) | RAND |\n|---|---|---|---|"]
+    lines += [f"| {tau_prime} | {100 * rep['auccess']:.1f} | {100 * rep['optimal_auccess']:.1f} "
+              f"| {100 * rep['rand_auccess']:.1f} |" for tau_prime, rep in result.reports.items()]
+    if config.sweep:
+        lines.append(f"one run per tau' in {Path(config.out).resolve()}/tau_prime_N/, all from one "
+                     f"rollout per action")
+    lines.append(f"report: {result.report_path}\nrollouts: {result.mcap_path} (look at it with "
+                 f"`phyre-ros fpa {result.mcap_path}`, the `mcap` CLI, or Foxglove)")
+    return "\n".join(lines)
+
+
+def replay(config: ReplayConfig) -> dict:
     """Score every recorded rollout with a classifier node (nothing else runs) → report.json."""
-    import json
-
-    import numpy as np
-    from domain_coordinator import domain_id
-
-    from phyre_msgs.srv import Score
-    from phyre_sim_node.cache import SHIPPED_CACHE, ActionCache
-    from search_node.recording import read_metadata
-
-    from . import convert
-    from .launch import NodeSpec
-    from .offline import read_records, replay_report, write_json
-    from .ros import call
-    records = list(read_records(args.log))
+    records = list(read_records(config.log))
     if not records:
-        raise ValueError(f"{args.log} holds no rollouts")
-    search_config = json.loads(read_metadata(args.log, "search_config")["json"])
-    cache = ActionCache.load(args.cache or SHIPPED_CACHE)
-    c = split_spec(args.classifier)
-    spec = NodeSpec("classifier", "classifier", {"classifier": c["name"],
-                                                 "checkpoint": c["checkpoint"]})
-    out = Path(args.out).resolve()
+        raise ValueError(f"{config.log} holds no rollouts")
+    search_config = json.loads(read_metadata(config.log, "search_config")["json"])
+    cache = ActionCache.load(config.cache or SHIPPED_CACHE)
+    overrides = graph_overrides(None, config.classifier)["classifier"]
+    spec = NodeSpec("classifier", "classifier", overrides)
+    out = Path(config.out).resolve()
     scores = np.zeros(len(records), np.float32)
     with domain_id() as domain, Graph(out, [spec], domain) as graph:
         client = graph.node.create_client(Score, "/classifier/score")
@@ -198,14 +222,13 @@ def replay(args) -> dict:
             frames = np.stack([np.concatenate([convert.frames_from_msg(r.context),
                                                convert.frames_from_msg(r.predicted)]) for r in chunk])
             latents = [convert.latents_from_msg(r.latents, r.latent_shape) for r in chunk]
-            lat, shape = convert.latents_to_msg(None if latents[0] is None else np.stack(latents))
             actions = np.stack([np.asarray(r.action, np.float32) for r in chunk])
-            res = call(client, Score.Request(rollouts=len(chunk), frames=convert.frames_to_msg(frames),
-                                             latents=lat, latent_shape=shape,
-                                             actions=actions.ravel().tolist()), 120)
+            res = call(client, convert.score_request(
+                frames, None if latents[0] is None else np.stack(latents), actions), 120)
             if not res.success:
                 raise RuntimeError(f"classifier: {res.message}")
             scores[start:start + len(chunk)] = res.scores
-    report = replay_report(records, scores, cache, search_config, args.log, args.classifier)
+    report = replay_report(records, scores, cache, search_config, config.log,
+                           str(config.classifier))
     write_json(report, out / "report.json")
     return report

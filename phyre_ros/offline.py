@@ -9,12 +9,12 @@ from pathlib import Path
 import numpy as np
 from rclpy.serialization import deserialize_message
 
+from phyre_bench import agents
+from phyre_bench.fpa import fpa
 from phyre_msgs.msg import RolloutRecord
-from search_node.fpa import fpa
-from search_node.node import ROLLOUT_TOPIC
-from search_node.recording import read_messages
-
-from . import convert
+from ros_glue import convert
+from search_node.recording import ROLLOUT_TOPIC, read_messages
+from search_node.search import ranking_report
 
 
 def read_records(path: Path | str):
@@ -75,7 +75,6 @@ def plot_fpa(table: dict, png: Path) -> None:
 
 def replay_attempts(records, scores: np.ndarray) -> dict[str, list[int]]:
     """Rank each task's recorded rollouts by the new scores (ties: recorded order) → attempts."""
-    from search_node import agents
     by_task: dict[str, list[int]] = defaultdict(list)
     for i, rec in enumerate(records):
         by_task[rec.task_id].append(i)
@@ -87,21 +86,11 @@ def replay_attempts(records, scores: np.ndarray) -> dict[str, list[int]]:
     return out
 
 
-def replay_report(records, scores, cache, search_config: dict, source: str, classifier: str) -> dict:
+def replay_report(records, scores, cache, search_config: dict, source: Path | str,
+                  classifier: str) -> dict:
     """The run's report again, from recorded rollouts and new scores; OPTIMAL/RAND from the cache."""
-    from search_node import agents
-    from search_node.evaluate import git_revision, per_template
-    from search_node.metrics import auccess, success_at
-    attempts = replay_attempts(records, scores)
-    k = search_config["k"]
-    optimal = [agents.optimal_attempts(cache.statuses_for(t), k) for t in attempts]
-    rand = [agents.rand_attempts(cache.statuses_for(t)) for t in attempts]
-    lists = list(attempts.values())
     config = dict(search_config, classifier=classifier, replayed_from=str(source))
-    return {"config": config, "git_revision": git_revision(), "num_tasks": len(lists),
-            "auccess": auccess(lists), "success_at_10": success_at(lists, 10),
-            "optimal_auccess": auccess(optimal), "rand_auccess": auccess(rand),
-            "per_template_auccess": per_template(attempts), "attempts": attempts}
+    return ranking_report(config, replay_attempts(records, scores), cache, search_config["k"])
 
 
 def write_json(obj: dict, path: Path) -> Path:

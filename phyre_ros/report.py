@@ -19,12 +19,12 @@ from pathlib import Path
 
 import numpy as np
 
-from phyre_sim_node.cache import SHIPPED_CACHE, ActionCache
-from phyre_sim_node.taskset import load_tasks
-from search_node import agents
-from search_node.evaluate import EvalConfig, mem_rankings, per_template
-from search_node.folds import get_fold
-from search_node.metrics import auccess, success_at
+from phyre_bench.cache import SHIPPED_CACHE, ActionCache
+from phyre_bench.taskset import load_tasks
+from phyre_bench import agents
+from phyre_bench.baselines import EvalConfig, mem_rankings, per_template
+from phyre_bench.folds import get_fold
+from phyre_bench.metrics import auccess, success_at
 
 from .offline import fpa_table
 

@@ -12,24 +12,36 @@ paper's tables and figures:
 """
 from __future__ import annotations
 
-import argparse
 import json
+import re
 import time
 from dataclasses import asdict, dataclass
 from pathlib import Path
 
-SWEEP = (0, 1, 2, 3, 5, 7, 10)
+from phyre_bench.constants import TAU_PRIME_SWEEP
+from phyre_bench.folds import get_fold
+from phyre_bench.revision import git_revision
+from phyre_bench.taskset import load_tasks
+from phyre_learning import dataset, training
+from phyre_learning.checkpoints import chosen_checkpoint, load_checkpoint
+from phyre_models import ModelSpec, registry
+from search_node.search import run_dir
 
-# run name → (trained model, model arguments that differ from its preset)
-MODELS = {
-    "dqn": ("dqn", {}), "dec_joint": ("dec_joint", {}), "conv3d_pixel": ("conv3d_pixel", {}),
-    "dec": ("dec", {}), "stn": ("stn", {}), "in": ("in", {}), "tx": ("tx", {}),
-    "tx_cls": ("tx_cls", {}),
-    # The paper trains one Dec[Joint] per τ′ and evaluates it at that τ′ (Table 1: τ′ = 0 and 10);
-    # the preset's one model for every τ′ (drawn per batch) is the cheap sweep of Fig. 3.
+from .graph import LaunchConfig, launch_summary, run_launch
+
+# The study trains every model of the registry once, as its preset says, and these variants:
+# run name → (trained model, model arguments that differ from its preset). The paper trains one
+# Dec[Joint] per τ′ and evaluates it at that τ′ (Table 1: τ′ = 0 and 10); the preset's one model
+# for every τ′ (drawn per batch) is the cheap sweep of Fig. 3.
+VARIANTS = {
     "dec_joint_tau0": ("dec_joint", {"tau_prime": 0}),
     "dec_joint_tau10": ("dec_joint", {"tau_prime": 10}),
 }
+
+
+def trained_runs() -> dict[str, tuple[str, dict]]:
+    """run name → (trained model, model arguments that differ from its preset)."""
+    return {**{name: (name, {}) for name in registry.names("train")}, **VARIANTS}
 
 
 @dataclass(frozen=True)
@@ -38,7 +50,7 @@ class Agent:
     fwd: str  # NAME[:CHECKPOINT]; {model} stands for DIR/models/model
     classifier: str
     tau: int  # context frames the forward model reads
-    tau_primes: tuple = SWEEP
+    tau_primes: tuple = TAU_PRIME_SWEEP
     k: int | None = None  # actions ranked per task; None: the study's K
 
 
@@ -79,16 +91,16 @@ class StudyConfig:
         so the same ``test_tasks`` is 4 per template within and 20 cross."""
         if self.test_tasks <= 0:
             return 0
-        from phyre_sim_node.taskset import load_tasks
-        from search_node.folds import get_fold
         test = get_fold(self.setup, self.fold, list(load_tasks())).test
         return max(1, self.test_tasks // len({t.split(":")[0] for t in test}))
 
 
+RUN = re.compile(r"\{(\w+)\}")  # {run} in an agent's spec: the study's trained run of that name
+
+
 def needed_models(agents) -> tuple:
-    """The trained models the agents' specs refer to, in MODELS order."""
-    text = " ".join(a.fwd + " " + a.classifier for a in agents)
-    return tuple(m for m in MODELS if "{" + m + "}" in text)
+    """The trained runs the agents' specs refer to, in order of appearance."""
+    return tuple(dict.fromkeys(RUN.findall(" ".join(a.fwd + " " + a.classifier for a in agents))))
 
 
 def pick_agents(names: str | None) -> tuple:
@@ -101,18 +113,17 @@ def pick_agents(names: str | None) -> tuple:
     return tuple(known[n] for n in names.split(","))
 
 
-def _spec(template: str, models: Path) -> str:
-    """'dec:{dec}' → 'dec:DIR/models/dec/best.pt': the step chosen on validation (dev tasks)."""
-    def chosen(m):
-        return models / m / "best.pt" if (models / m / "best.pt").exists() else models / m
-    return template.format(**{m: chosen(m) for m in MODELS})
+def _spec(template: str, models: Path) -> ModelSpec:
+    """'dec:{dec}' → dec with DIR/models/dec/best.pt: the step chosen on validation (dev tasks)."""
+    return ModelSpec.parse(template.format(**{m: chosen_checkpoint(models / m)
+                                              for m in RUN.findall(template)}))
 
 
-def train_config(run: str, config: StudyConfig):
-    """The training config of the study's model ``run`` (a MODELS name)."""
-    from fwd_model_node.training import make_config
-    model, model_args = MODELS[run]
-    return make_config(model, config.setup, config.fold, config.preset, model_args=model_args)
+def train_config(run: str, config: StudyConfig) -> training.TrainConfig:
+    """The training config of the study's run ``run`` (a ``trained_runs`` name)."""
+    model, model_args = trained_runs()[run]
+    return training.make_config(registry.learner_class(model), config.setup, config.fold,
+                                config.preset, model_args=model_args)
 
 
 def _evaluated(report: Path, tasks_per_template: int, k: int) -> bool:
@@ -124,11 +135,9 @@ def _evaluated(report: Path, tasks_per_template: int, k: int) -> bool:
 
 
 def _trained(run: Path) -> bool:
-    import torch
-    path = run / "checkpoint.pt"
-    if not path.exists():
+    if not (run / "checkpoint.pt").exists():
         return False
-    payload = torch.load(path, map_location="cpu", weights_only=True)
+    payload = load_checkpoint(run)
     return payload["step"] >= payload["config"]["steps"]
 
 
@@ -136,12 +145,6 @@ def run_study(config: StudyConfig, out: Path, agents=AGENTS, models=None,
               device: str = "auto") -> dict:
     """Train ``models`` (default: what ``agents`` need) on ``device``, then evaluate ``agents``
     (the graph's nodes run on the CPU)."""
-    from fwd_model_node.dataset import build
-    from fwd_model_node.training import train
-    from search_node.evaluate import git_revision
-    from search_node.search import run_dir
-
-    from .graph import run_launch
     out = Path(out).resolve()
     out.mkdir(parents=True, exist_ok=True)
     models = needed_models(agents) if models is None else models
@@ -159,10 +162,12 @@ def run_study(config: StudyConfig, out: Path, agents=AGENTS, models=None,
 
     untrained = {m: train_config(m, config) for m in models if not _trained(out / "models" / m)}
     for data_config in {c.data_config() for c in untrained.values()}:
-        stage(f"training data {data_config.name}", lambda: build(data_config))  # once per set
-    for model, run_config in untrained.items():
-        stage(f"train {model}", lambda: train(run_config, out / "models" / model,
-                                                          device=device))
+        stage(f"training data {data_config.name}",
+              lambda: dataset.build(data_config))  # once per set
+    for run, run_config in untrained.items():
+        learner = registry.learner_class(run_config.model)
+        stage(f"train {run}", lambda: training.train(learner, run_config, out / "models" / run,
+                                                     device=device))
     per_template = config.tasks_per_template()
     for agent in agents:
         run = out / "evals" / agent.name
@@ -171,12 +176,12 @@ def run_study(config: StudyConfig, out: Path, agents=AGENTS, models=None,
                    if not _evaluated(run_dir(run, t, sweep) / "report.json", per_template, k)]
         if not missing:
             continue
-        args = argparse.Namespace(
-            setup=config.setup, fold=config.fold, tasks_per_template=per_template,
-            task_ids=[], k=k, tau=agent.tau, tau_primes=missing, sweep=sweep,
-            fwd=_spec(agent.fwd, out / "models"), classifier=_spec(agent.classifier, out / "models"),
-            config=None, cache=None, out=run)
-        stage(f"evaluate {agent.name}", lambda: run_launch(args))
+        launch = LaunchConfig(out=run, setup=config.setup, fold=config.fold,
+                              tasks_per_template=per_template, k=k, tau=agent.tau,
+                              tau_primes=tuple(missing), sweep=sweep,
+                              fwd=_spec(agent.fwd, out / "models"),
+                              classifier=_spec(agent.classifier, out / "models"))
+        stage(f"evaluate {agent.name}", lambda: print(launch_summary(launch, run_launch(launch))))
     log["total_s"] = sum(log["stages"].values())
     log_path.write_text(json.dumps(log, indent=1))
     return log

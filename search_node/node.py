@@ -27,23 +27,17 @@ from rclpy.serialization import serialize_message
 from phyre_msgs.action import Evaluate
 from phyre_msgs.msg import RolloutRecord
 from phyre_msgs.srv import Rollout, Score, Simulate
-from phyre_ros import convert
-from phyre_ros.ros import call, run_node
-from phyre_sim_node.cache import SHIPPED_CACHE, ActionCache
+from ros_glue import convert
+from ros_glue.services import call, run_node
+from phyre_bench.cache import SHIPPED_CACHE, ActionCache
 
-from .recording import McapRecorder
+from .recording import RECORD_TYPE, ROLLOUT_TOPIC, McapRecorder
 from .search import SearchConfig, run_dir, run_sweep
 
-ROLLOUT_TOPIC = "/search/rollouts"
-RECORD_TYPE = "phyre_msgs/msg/RolloutRecord"
 
 
 class Cancelled(Exception):
     pass
-
-
-def _flat(actions) -> list[float]:
-    return np.asarray(actions, np.float32).ravel().tolist()
 
 
 class GraphPipeline:
@@ -67,7 +61,7 @@ class GraphPipeline:
     def simulate(self, task_id, actions, frames):
         name = f"/{self.node.get_parameter('simulator').value}/simulate"
         # Statuses come from the action cache: the frames are all the search needs.
-        req = Simulate.Request(task_id=task_id, actions=_flat(actions), frames=frames,
+        req = Simulate.Request(task_id=task_id, actions=convert.actions_to_msg(actions), frames=frames,
                                frames_only=True)
         res = self._call(Simulate, name, req)
         return (np.array(res.statuses, np.int8),
@@ -75,7 +69,7 @@ class GraphPipeline:
 
     def rollout(self, task_id, actions, context, tau_prime):
         name = f"/{self.node.get_parameter('forward_model').value}/rollout"
-        req = Rollout.Request(task_id=task_id, actions=_flat(actions),
+        req = Rollout.Request(task_id=task_id, actions=convert.actions_to_msg(actions),
                               context=convert.frames_to_msg(context), tau_prime=tau_prime)
         res = self._call(Rollout, name, req)
         predicted = convert.frames_from_msg(res.predicted, (len(actions), tau_prime))
@@ -84,10 +78,7 @@ class GraphPipeline:
 
     def score(self, frames, latents, actions, lengths):
         name = f"/{self.node.get_parameter('classifier').value}/score"
-        lat, shape = convert.latents_to_msg(latents)
-        req = Score.Request(rollouts=len(frames), frames=convert.frames_to_msg(frames), latents=lat,
-                            latent_shape=shape, actions=_flat(actions), prefixes=list(lengths))
-        res = self._call(Score, name, req)
+        res = self._call(Score, name, convert.score_request(frames, latents, actions, lengths))
         self.classifier_name = res.classifier
         return np.array(res.scores, np.float32).reshape(len(lengths), len(frames))
 

@@ -5,18 +5,18 @@ It is the reference the ROS graph is measured against (same batches, same code p
 """
 from __future__ import annotations
 
-from classifier_node import make_classifier, score_prefixes
-from fwd_model_node import RolloutBatch, make_model
-from phyre_sim_node.batch import simulate_many
-from phyre_sim_node.taskset import load_tasks
+from phyre_bench.batch import simulate_many
+from phyre_bench.taskset import load_tasks
+from phyre_models import ModelSpec, RolloutBatch, make_classifier, make_forward_model
 
 
 class InProcessPipeline:
     """``pool``: a process pool for simulation, as the simulator node uses one."""
 
-    def __init__(self, fwd: str = "oracle", classifier: str = "touch", pool=None):
+    def __init__(self, fwd: ModelSpec | str = "oracle", classifier: ModelSpec | str = "touch",
+                 pool=None):
         self.tasks = load_tasks()
-        self.model = make_model(fwd)
+        self.model = make_forward_model(fwd)
         self.classifier = make_classifier(classifier)
         self.pool = pool
 
@@ -29,4 +29,4 @@ class InProcessPipeline:
         return result.frames, result.latents, self.model.name, self.model.version
 
     def score(self, frames, latents, actions, lengths):
-        return score_prefixes(self.classifier, frames, latents, actions, lengths)
+        return self.classifier.score_prefixes(frames, latents, actions, lengths)

@@ -18,6 +18,8 @@ from mcap.writer import CompressionType, Writer
 PRIMITIVES = {"bool", "byte", "char", "float32", "float64", "int8", "uint8", "int16", "uint16",
               "int32", "uint32", "int64", "uint64", "string", "wstring"}
 RULE = "=" * 80
+ROLLOUT_TOPIC = "/search/rollouts"  # the one channel of a run's rollouts.mcap
+RECORD_TYPE = "phyre_msgs/msg/RolloutRecord"
 
 
 def _share_dirs() -> list[Path]:

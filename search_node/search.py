@@ -15,14 +15,15 @@ from typing import Callable, Protocol
 
 import numpy as np
 
-from classifier_node.base import trim_latents
-from phyre_sim_node.constants import INVALID
-from phyre_sim_node.taskset import load_tasks
+from phyre_models.interfaces import trim_latents
+from phyre_bench.constants import INVALID
+from phyre_bench.taskset import load_tasks
 
-from . import agents
-from .evaluate import git_revision, per_template
-from .folds import get_fold
-from .metrics import auccess, success_at
+from phyre_bench import agents
+from phyre_bench.baselines import per_template
+from phyre_bench.revision import git_revision
+from phyre_bench.folds import get_fold
+from phyre_bench.metrics import auccess, success_at
 
 
 @dataclass
@@ -166,7 +167,6 @@ def run_sweep(config: SearchConfig, cache, pipeline: Pipeline, tau_primes: tuple
     tasks = task_ids if task_ids is not None else select_tasks(config, list(load_tasks()))
     actions = cache.actions[:config.k]
     ranked = {tau_prime: {} for tau_prime in tau_primes}
-    optimal, rand = {}, {}
     start = time.perf_counter()
     for n, task_id in enumerate(tasks):
         statuses = cache.statuses_for(task_id)
@@ -175,24 +175,25 @@ def run_sweep(config: SearchConfig, cache, pipeline: Pipeline, tau_primes: tuple
         for tau_prime, task_scores in scores.items():
             ranked[tau_prime][task_id] = agents.attempts_in_order(statuses[:config.k],
                                                                   agents.ranked(task_scores))
-        optimal[task_id] = agents.optimal_attempts(statuses, config.k)
-        rand[task_id] = agents.rand_attempts(statuses)
         if progress:
             progress(n + 1, len(tasks), task_id)
     elapsed = time.perf_counter() - start
     valid_actions = sum(int((cache.statuses_for(t)[:config.k] != INVALID).sum()) for t in tasks)
-    reports = {}
-    for tau_prime, attempts in ranked.items():
-        lists = list(attempts.values())
-        reports[tau_prime] = {
-            "config": asdict(replace(config, tau_prime=tau_prime)), "git_revision": git_revision(),
-            "num_tasks": len(tasks), "auccess": auccess(lists), "success_at_10": success_at(lists, 10),
-            "optimal_auccess": auccess(list(optimal.values())),
-            "rand_auccess": auccess(list(rand.values())),
-            "per_template_auccess": per_template(attempts),
-            # a sweep's time is shared by its τ′ values: the rollout is made once, for the largest
-            "seconds": elapsed, "actions_scored_per_s": valid_actions / elapsed if elapsed else None,
-            "sweep": sorted(tau_primes),
-            "attempts": attempts,
-        }
-    return reports
+    return {tau_prime: {
+        **ranking_report(asdict(replace(config, tau_prime=tau_prime)), attempts, cache, config.k),
+        # a sweep's time is shared by its τ′ values: the rollout is made once, for the largest
+        "seconds": elapsed, "actions_scored_per_s": valid_actions / elapsed if elapsed else None,
+        "sweep": sorted(tau_primes)} for tau_prime, attempts in ranked.items()}
+
+
+def ranking_report(config: dict, attempts: dict[str, list[int]], cache, k: int) -> dict:
+    """The report of an agent that ranks each task's first K cached actions: AUCCESS and
+    success@10 of its ``attempts`` (task id → statuses in order), next to OPTIMAL(K) and RAND on
+    the same tasks, and every attempt list, so anyone can recompute the metrics."""
+    lists = list(attempts.values())
+    statuses = [cache.statuses_for(task_id) for task_id in attempts]
+    return {"config": config, "git_revision": git_revision(), "num_tasks": len(lists),
+            "auccess": auccess(lists), "success_at_10": success_at(lists, 10),
+            "optimal_auccess": auccess([agents.optimal_attempts(s, k) for s in statuses]),
+            "rand_auccess": auccess([agents.rand_attempts(s) for s in statuses]),
+            "per_template_auccess": per_template(attempts), "attempts": attempts}

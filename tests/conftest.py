@@ -1,6 +1,6 @@
 import pytest
 
-from phyre_sim_node.creator import Task, TaskBuilder
+from phyre_bench.creator import Task, TaskBuilder
 
 
 def build_task(build, task_id="test:000") -> Task:
@@ -33,7 +33,7 @@ def tiny_data_root(tmp_path_factory):
 
 @pytest.fixture(scope="session")
 def tiny_data(tiny_data_root):
-    from fwd_model_node.dataset import DataConfig, build
+    from phyre_learning.dataset import DataConfig, build
     config = DataConfig(**TINY_DATA)
     return build(config, tiny_data_root / config.name, workers=1, progress=False)
 
@@ -50,8 +50,9 @@ def data_root(tiny_data_root):
 
 @pytest.fixture(scope="session")
 def joint_checkpoint(tmp_path_factory, tiny_data, tiny_data_root):
-    from fwd_model_node.training import make_config, train
-    config = make_config("dec_joint", "ball_within_template", 0, steps=2, batch=8, val_every=2,
+    from phyre_learning.training import make_config, train
+    from phyre_models.registry import learner_class
+    config = make_config(learner_class("dec_joint"), "ball_within_template", 0, steps=2, batch=8, val_every=2,
                          checkpoint_every=2, data=TINY_DATA, model_args=TINY_JOINT)
-    return train(config, tmp_path_factory.mktemp("joint"), tiny_data_root / tiny_data.config.name,
+    return train(learner_class(config.model), config, tmp_path_factory.mktemp("joint"), tiny_data_root / tiny_data.config.name,
                  progress=False, workers=1)

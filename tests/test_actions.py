@@ -2,9 +2,9 @@
 import numpy as np
 import pytest
 
-from phyre_sim_node import actions as act
-from phyre_sim_node.constants import INVALID
-from phyre_sim_node.world import check_action, simulate, valid_mask
+from phyre_bench import actions as act
+from phyre_bench.constants import INVALID
+from phyre_bench.world import check_action, simulate, valid_mask
 
 
 def empty_scene(C):

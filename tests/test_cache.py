@@ -1,11 +1,11 @@
 """The action cache: the fixed action list, statuses, resuming and extending."""
 import numpy as np
 
-from phyre_sim_node import cache as cache_mod
-from phyre_sim_node.actions import mapping_reasons
-from phyre_sim_node.cache import ActionCache, build_cache, cache_actions, task_statuses
-from phyre_sim_node.taskset import load_tasks
-from phyre_sim_node.world import simulate
+from phyre_bench import cache as cache_mod
+from phyre_bench.actions import mapping_reasons
+from phyre_bench.cache import ActionCache, build_cache, cache_actions, task_statuses
+from phyre_bench.taskset import load_tasks
+from phyre_bench.world import simulate
 
 
 def test_actions_are_seeded_in_scene_and_prefix_stable():

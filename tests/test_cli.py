@@ -5,7 +5,7 @@ import sys
 
 import pytest
 
-from phyre_sim_node.taskset import load_tasks
+from phyre_bench.taskset import load_tasks
 
 TASK = sorted(load_tasks())[0]
 

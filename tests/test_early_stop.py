@@ -1,9 +1,9 @@
 """Status-only early stopping never changes an outcome (checked against full 1000-step runs)."""
 import numpy as np
 
-from phyre_sim_node.cache import cache_actions
-from phyre_sim_node.taskset import load_tasks
-from phyre_sim_node.world import simulate, valid_mask
+from phyre_bench.cache import cache_actions
+from phyre_bench.taskset import load_tasks
+from phyre_bench.world import simulate, valid_mask
 
 PAIRS = 2000
 

@@ -4,8 +4,8 @@ import math
 import numpy as np
 import pytest
 
-from phyre_sim_node import shapes
-from phyre_sim_node.world import initial_frame, simulate
+from phyre_bench import shapes
+from phyre_bench.world import initial_frame, simulate
 
 
 def jar_scene(C):
@@ -54,7 +54,7 @@ def test_render_codes_and_orientation(make_task):
 
 
 def test_circle_rasterisation_rule():
-    from phyre_sim_node.render import Canvas
+    from phyre_bench.render import Canvas
     canvas = Canvas()
     canvas.draw([("circle", np.array([10.0, 10.0]), 2.5)], 3)
     ys, xs = np.nonzero(canvas.image)

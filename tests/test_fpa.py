@@ -1,7 +1,7 @@
 import numpy as np
 import pytest
 
-from search_node.fpa import fpa
+from phyre_bench.fpa import fpa
 
 
 def test_identical_frames_score_one_and_static_colours_are_ignored():

@@ -9,8 +9,8 @@ import threading
 import numpy as np
 import pytest
 
-from phyre_sim_node.cache import build_cache
-from phyre_sim_node.taskset import load_tasks
+from phyre_bench.cache import build_cache
+from phyre_bench.taskset import load_tasks
 from phyre_ros.graph import DEFAULT_CONFIG, Graph
 from phyre_ros.launch import NodeSpec, load_graph_config
 from search_node.search import SearchConfig, select_tasks
@@ -39,7 +39,7 @@ def _goal(graph, out_dir):
 
 
 def _call(graph, srv_type, name, request, timeout=60):
-    from phyre_ros.ros import call
+    from ros_glue.services import call
     client = graph.node.create_client(srv_type, name)
     try:
         return call(client, request, timeout)
@@ -53,7 +53,7 @@ def _records(path):
 
 
 def _expected_rollouts(graph, task_ids):
-    from phyre_sim_node.cache import ActionCache
+    from phyre_bench.cache import ActionCache
     cache = ActionCache.load(graph.cache_path)
     return sum(int((cache.statuses_for(t)[:K] != 0).sum()) for t in task_ids)
 
@@ -140,7 +140,7 @@ def test_live_swap_of_forward_model_loses_and_duplicates_nothing(graph, tmp_path
             threading.Thread(target=graph.set_parameter,
                              args=("search", "forward_model", "fwd_b")).start()
 
-    from phyre_ros.ros import wait_for
+    from ros_glue.services import wait_for
     try:
         handle = graph.send_goal(_goal(graph, tmp_path / "swap"), on_feedback)
         result = wait_for(handle.get_result_async(), 600).result
@@ -181,8 +181,8 @@ def test_launcher_restarts_a_crashed_node(graph):
 
 def test_load_swaps_the_model_in_place(graph):
     from phyre_msgs.srv import Load, Rollout
-    from phyre_ros import convert
-    from phyre_sim_node.batch import simulate_many
+    from ros_glue import convert
+    from phyre_bench.batch import simulate_many
     task = graph.task_ids[0]
     actions = np.array([[0.5, 0.9, 0.3]], np.float32)
     _, frames, _ = simulate_many(task, actions, 2)
@@ -226,7 +226,7 @@ def test_play_publishes_viewer_images(graph):
 
 def test_an_evaluation_can_be_cancelled(graph, tmp_path):
     from action_msgs.msg import GoalStatus
-    from phyre_ros.ros import wait_for
+    from ros_glue.services import wait_for
     first = threading.Event()
     handle = graph.send_goal(_goal(graph, tmp_path / "cancel"), lambda fb: first.set())
     assert first.wait(120)
@@ -239,7 +239,7 @@ def test_an_evaluation_can_be_cancelled(graph, tmp_path):
 def test_learned_checkpoints_serve_the_graph_like_in_process(graph, tmp_path, joint_checkpoint):
     """A τ′ sweep of a learned model (one rollout per action, scored on its prefixes, latents
     included) through the graph gives, at every τ′, what an in-process run of that τ′ alone gives."""
-    from phyre_sim_node.cache import ActionCache
+    from phyre_bench.cache import ActionCache
     from search_node.pipeline import InProcessPipeline
     from search_node.search import run_search
     graph.add_node(NodeSpec("fwd_joint", "fwd", {"model": "dec_joint", "tau": 1,

@@ -6,17 +6,15 @@ import numpy as np
 import pytest
 import torch
 
-from classifier_node import make_classifier
-from fwd_model_node import RolloutBatch, make_model
-from fwd_model_node.dataset import TRAIN, VAL, DataConfig, build
-from fwd_model_node.devices import resolve_device, to_device
-from fwd_model_node.frames import downsample
-from fwd_model_node.learned import learner_rollout
-from fwd_model_node.training import (batch_tensors, learner_class, load_learner,
-                                     make_config, train)
-from phyre_sim_node.batch import padded
-from phyre_sim_node.taskset import load_tasks
-from phyre_sim_node.world import simulate
+from phyre_models import RolloutBatch, make_classifier, make_forward_model
+from phyre_learning.dataset import TRAIN, VAL, DataConfig, build
+from phyre_learning.devices import resolve_device, to_device
+from phyre_learning.frames import downsample
+from phyre_learning.training import batch_tensors, make_config, train
+from phyre_models.registry import learner_class, load_learner
+from phyre_bench.batch import padded
+from phyre_bench.taskset import load_tasks
+from phyre_bench.world import simulate
 
 from .conftest import TINY_DATA, TINY_JOINT, TINY_OBJECT_MODELS
 
@@ -30,9 +28,9 @@ TINY_MODELS = {
 
 
 def test_training_data_is_balanced_and_matches_the_simulator(data):
-    from phyre_sim_node.cache import ActionCache
-    from search_node.folds import get_fold
-    from fwd_model_node.dataset import spread
+    from phyre_bench.cache import ActionCache
+    from phyre_bench.folds import get_fold
+    from phyre_learning.dataset import spread
     train_items = data.items(TRAIN)
     cache = ActionCache.load()
     wanted = spread(list(get_fold("ball_within_template", 0, cache.task_ids).train), 6)
@@ -68,8 +66,8 @@ def test_an_interrupted_build_resumes_to_the_same_data(data, data_root):
 
 
 def test_data_of_another_plan_is_never_reused(data, data_root):
-    from fwd_model_node.dataset import plan, plan_digest
-    from phyre_sim_node.cache import ActionCache
+    from phyre_learning.dataset import plan, plan_digest
+    from phyre_bench.cache import ActionCache
     config = DataConfig(**TINY_DATA)
     other = DataConfig(**{**TINY_DATA, "seed": 1})  # other sampled actions, as after a cache change
     cache = ActionCache.load()
@@ -115,8 +113,8 @@ def test_a_longer_rollout_starts_with_the_shorter_one(name, data):
     actions = np.array([[0.5, 0.9, 0.3], [0.2, 0.8, 0.6]], np.float32)
     tau = 3 if learner.args["context"] == "3f" else 1
     context = np.stack([padded(simulate(task, a, frames=True).frames, tau) for a in actions])
-    long = learner_rollout(learner, RolloutBatch(task, actions, context, tau_prime=5))
-    short = learner_rollout(learner, RolloutBatch(task, actions, context, tau_prime=2))
+    long = learner.rollout(RolloutBatch(task, actions, context, tau_prime=5))
+    short = learner.rollout(RolloutBatch(task, actions, context, tau_prime=2))
     assert long.frames.shape[1] == 5 and short.frames.shape[1] == 2
     np.testing.assert_array_equal(long.frames[:, :2], short.frames)
     if long.latents is not None:
@@ -125,12 +123,12 @@ def test_a_longer_rollout_starts_with_the_shorter_one(name, data):
 
 
 def test_the_dqn_trains_on_balanced_cached_actions_of_training_tasks(data):
-    from phyre_sim_node.cache import ActionCache
-    from phyre_sim_node.world import initial_frame
+    from phyre_bench.cache import ActionCache
+    from phyre_bench.world import initial_frame
     learner = learner_class("dqn")(TINY_MODELS["dqn"], data.config)
-    batch = learner.train_batch(data, np.random.default_rng(0), 10)
+    batch = learner.train_batch(data, np.random.default_rng(0), 10, data.items(TRAIN))
     assert batch["frames"].shape == (10, 1, 32, 32) and batch["labels"].tolist() == [1] * 5 + [0] * 5
-    again = learner.train_batch(data, np.random.default_rng(0), 10)
+    again = learner.train_batch(data, np.random.default_rng(0), 10, data.items(TRAIN))
     assert torch.equal(batch["frames"], again["frames"])  # a step's batch depends on its seed only
     cache, tasks = ActionCache.load(), load_tasks()
     train_tasks = {t for t, split in zip(data.task_ids, data.splits) if split == TRAIN}
@@ -146,19 +144,19 @@ def test_the_dqn_trains_on_balanced_cached_actions_of_training_tasks(data):
 
 
 def _config(name, steps, **kw):
-    return make_config(name, "ball_within_template", 0, steps=steps, batch=8, val_every=4,
+    return make_config(learner_class(name), "ball_within_template", 0, steps=steps, batch=8, val_every=4,
                        checkpoint_every=4, data=TINY_DATA, model_args=TINY_MODELS[name], **kw)
 
 
 def test_training_writes_checkpoints_and_resumes_exactly(tmp_path, data, data_root):
-    straight = train(_config("dqn", 8), tmp_path / "straight", data_root / data.config.name,
+    straight = train(learner_class("dqn"), _config("dqn", 8), tmp_path / "straight", data_root / data.config.name,
                      progress=False, workers=1)
-    train(_config("dqn", 8), tmp_path / "resumed", data_root / data.config.name, progress=False,
+    train(learner_class("dqn"), _config("dqn", 8), tmp_path / "resumed", data_root / data.config.name, progress=False,
           workers=1, stop_at=3)  # as if interrupted after step 3
-    resumed = train(_config("dqn", 8), tmp_path / "resumed", data_root / data.config.name,
+    resumed = train(learner_class("dqn"), _config("dqn", 8), tmp_path / "resumed", data_root / data.config.name,
                     progress=False, workers=1)
     with pytest.raises(ValueError, match="another config"):  # a stale run is never mixed in
-        train(_config("dqn", 9), tmp_path / "resumed", data_root / data.config.name,
+        train(learner_class("dqn"), _config("dqn", 9), tmp_path / "resumed", data_root / data.config.name,
               progress=False, workers=1)
     a = torch.load(straight, weights_only=True)
     b = torch.load(resumed, weights_only=True)
@@ -184,7 +182,7 @@ def test_a_joint_checkpoint_serves_rollouts_and_scores(joint_checkpoint):
     task = tasks[sorted(tasks)[0]]
     actions = np.array([[0.5, 0.9, 0.3], [0.2, 0.8, 0.6]], np.float32)
     context = np.stack([simulate(task, a, frames=True).frames[:1] for a in actions])
-    model = make_model(f"dec_joint:{joint_checkpoint}")
+    model = make_forward_model(f"dec_joint:{joint_checkpoint}")
     result = model.rollout(RolloutBatch(task, actions, context, tau_prime=4))
     assert result.frames.shape == (2, 4, 256, 256) and result.frames.dtype == np.uint8
     assert result.latents.shape[:2] == (2, 3 + 4)
@@ -201,23 +199,23 @@ def test_checkpoints_of_the_wrong_family_or_missing_are_refused(joint_checkpoint
     with pytest.raises(ValueError, match="holds a dec_joint model"):
         make_classifier(f"dqn:{joint_checkpoint}")
     with pytest.raises(ValueError, match="needs a checkpoint"):
-        make_model("dec_joint")
+        make_forward_model("dec_joint")
     with pytest.raises(FileNotFoundError):
-        make_model(f"dec:{tmp_path / 'nothing.pt'}")
+        make_forward_model(f"dec:{tmp_path / 'nothing.pt'}")
 
 
 def test_shipping_a_checkpoint_records_it_in_the_manifest(joint_checkpoint, tmp_path):
-    from phyre_ros.checkpoints import ship
+    from phyre_learning.checkpoints import ship
     entry = ship(joint_checkpoint.parent, "joint_tiny", tmp_path)
     manifest = json.loads((tmp_path / "manifest.json").read_text())
     assert manifest["joint_tiny"] == entry
     assert entry["model"] == "dec_joint" and entry["resolution"] == 32 and entry["steps"] == 2
-    assert make_model(f"dec_joint:{tmp_path / 'joint_tiny.pt'}").name == "dec_joint"
+    assert make_forward_model(f"dec_joint:{tmp_path / 'joint_tiny.pt'}").name == "dec_joint"
 
 
 def test_an_unfinished_run_is_not_shipped(tmp_path, data, data_root):
-    from phyre_ros.checkpoints import ship
-    train(_config("dqn", 8), tmp_path / "run", data_root / data.config.name, progress=False,
+    from phyre_learning.checkpoints import ship
+    train(learner_class("dqn"), _config("dqn", 8), tmp_path / "run", data_root / data.config.name, progress=False,
           workers=1, stop_at=2)
     with pytest.raises(ValueError, match="finish training first"):
         ship(tmp_path / "run", "dqn_half", tmp_path / "shipped")
@@ -226,7 +224,7 @@ def test_an_unfinished_run_is_not_shipped(tmp_path, data, data_root):
 def test_the_pixel_classifier_scores_prefixes_like_separate_calls(data):
     """Conv3D-Pixel shares the frame encoding between prefixes (a τ′ sweep in one call); the generic
     path scores each prefix alone, trimming latents with the frames."""
-    from classifier_node import score_prefixes
+    from phyre_models.interfaces import score_each_prefix
     torch.manual_seed(0)
     learner = learner_class("conv3d_pixel")(TINY_MODELS["conv3d_pixel"], data.config)
     learner.modules().eval()
@@ -242,25 +240,23 @@ def test_the_pixel_classifier_scores_prefixes_like_separate_calls(data):
             assert latents.shape[1] == frames.shape[1] + 2  # the trimmed latents match the frames
             return latents[:, -1, 0]
     latents = np.arange(6 * 10, dtype=np.float32).reshape(6, 10, 1)  # 2 history entries + 8
-    generic = score_prefixes(LastLatent(), frames, latents, None, lengths)
+    generic = score_each_prefix(LastLatent().score, frames, latents, None, lengths)
     np.testing.assert_array_equal(generic, latents[:, [2, 5, 9], 0].T)
 
 
 def test_every_shipped_checkpoint_is_served_by_the_node_backend_of_its_model():
-    from classifier_node.learned import CHECKPOINT_MODEL
-    from fwd_model_node.learned import FORWARD_MODELS
-    from phyre_ros.checkpoints import CHECKPOINT_DIR
-    classifier_of = {model: name for name, model in CHECKPOINT_MODEL.items()}
+    from phyre_learning.checkpoints import CHECKPOINT_DIR
+    from phyre_models.registry import entries
     manifest = json.loads((CHECKPOINT_DIR / "manifest.json").read_text())
     assert "dec_joint_within_f0" in manifest  # what `make demo` uses
     for name, entry in manifest.items():
         path = CHECKPOINT_DIR / entry["file"]
         assert path.stat().st_size == entry["bytes"], name
-        if entry["model"] in FORWARD_MODELS:
-            backend = make_model(f"{entry['model']}:{path}")
-        else:
-            backend = make_classifier(f"{classifier_of[entry['model']]}:{path}")
-        assert backend.version.endswith(f"step{entry['steps']}"), name
+        model = entries()[entry["model"]]
+        for role, make in (("forward", make_forward_model), ("classifier", make_classifier)):
+            if model.served_as(role):
+                backend = make(f"{model.served_as(role)}:{path}")
+                assert backend.version.endswith(f"step{entry['steps']}"), name
 
 
 def test_the_training_device_is_chosen_and_refused_clearly(monkeypatch):
@@ -312,7 +308,7 @@ def test_every_learner_computes_the_same_on_the_gpu_as_on_the_cpu(name, data):
         actions = np.array([[0.5, 0.9, 0.3], [0.2, 0.8, 0.6]], np.float32)
         tau = 3 if cpu.args["context"] == "3f" else 1
         context = np.stack([padded(simulate(task, a, frames=True).frames, tau) for a in actions])
-        on_cpu, on_gpu = (learner_rollout(learner, RolloutBatch(task, actions, context, 3))
+        on_cpu, on_gpu = (learner.rollout(RolloutBatch(task, actions, context, 3))
                           for learner in (cpu, gpu))
         assert isinstance(on_gpu.frames, np.ndarray) and on_gpu.frames.shape == on_cpu.frames.shape
         assert (on_gpu.frames == on_cpu.frames).mean() > 0.99

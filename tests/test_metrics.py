@@ -4,9 +4,9 @@ import math
 import numpy as np
 import pytest
 
-from search_node import agents
-from search_node.folds import get_fold, parse_folds, stable_shuffle
-from search_node.metrics import auccess, success_at, success_curve
+from phyre_bench import agents
+from phyre_bench.folds import get_fold, parse_folds, stable_shuffle
+from phyre_bench.metrics import auccess, success_at, success_curve
 
 S, F, I = 1, -1, 0
 W = [math.log(k + 1) - math.log(k) for k in range(1, 101)]

@@ -3,7 +3,7 @@ import numpy as np
 import pytest
 from rclpy.serialization import deserialize_message, serialize_message
 
-from phyre_ros import convert
+from ros_glue import convert
 
 
 def test_simulate_service_round_trip_with_frames():

@@ -4,16 +4,16 @@ import numpy as np
 import pytest
 import torch
 
-from classifier_node import make_classifier
-from classifier_node.conv3d import TAU_PRIMES
-from fwd_model_node import RolloutBatch, make_model
-from fwd_model_node.dataset import TRAIN
-from fwd_model_node.object_render import render_feature_states, render_task_states
-from fwd_model_node.object_states import (NOISE_STD, add_state_noise, noise_share, object_masks,
+from phyre_bench.constants import TAU_PRIME_SWEEP
+from phyre_models import RolloutBatch, make_classifier, make_forward_model
+from phyre_learning.dataset import TRAIN
+from phyre_models.learned.object_render import render_feature_states, render_task_states
+from phyre_models.learned.object_states import (NOISE_STD, add_state_noise, noise_share, object_masks,
                                           state_history_and_future, training_windows, trim_objects)
-from fwd_model_node.training import batch_tensors, learner_class, load_learner, make_config, train
-from phyre_sim_node.taskset import load_tasks
-from phyre_sim_node.world import simulate
+from phyre_learning.training import batch_tensors, make_config, train
+from phyre_models.registry import learner_class, load_learner
+from phyre_bench.taskset import load_tasks
+from phyre_bench.world import simulate
 
 from .conftest import TINY_DATA, TINY_OBJECT_MODELS
 
@@ -126,10 +126,10 @@ def test_rendering_the_simulators_own_states_reproduces_its_frames(task_id, acti
 def checkpoints(tmp_path_factory, tiny_data, tiny_data_root):
     out = {}
     for name in TINY_OBJECT_MODELS:
-        config = make_config(name, "ball_within_template", 0, steps=2, batch=8, val_every=2,
+        config = make_config(learner_class(name), "ball_within_template", 0, steps=2, batch=8, val_every=2,
                              checkpoint_every=2, data=TINY_DATA,
                              model_args=TINY_OBJECT_MODELS[name])
-        out[name] = train(config, tmp_path_factory.mktemp(name),
+        out[name] = train(learner_class(config.model), config, tmp_path_factory.mktemp(name),
                           tiny_data_root / tiny_data.config.name, progress=False, workers=1)
     return out
 
@@ -144,7 +144,7 @@ def test_checkpoints_record_validation_metrics(checkpoints):
 def test_object_checkpoints_serve_rendered_rollouts_that_tx_cls_scores(name, checkpoints):
     task = load_tasks()["00003:000"]
     context = np.stack([simulate(task, a, frames=True, max_steps=121).frames for a in ACTIONS])
-    model = make_model(f"{name}:{checkpoints[name]}")
+    model = make_forward_model(f"{name}:{checkpoints[name]}")
     result = model.rollout(RolloutBatch(task, ACTIONS, context, tau_prime=4))
     assert result.frames.shape == (2, 4, 256, 256) and result.frames.dtype == np.uint8
     n = len(task.objects) + 1
@@ -160,8 +160,8 @@ def test_object_checkpoints_serve_rendered_rollouts_that_tx_cls_scores(name, che
     assert scores.shape == (2,) and np.isfinite(scores).all()
     np.testing.assert_allclose(load_learner(checkpoints["tx_cls"]).score(clip, result.latents),
                                scores, rtol=1e-5)
-    with pytest.raises(ValueError, match="rollout_batch"):
-        model.learner.rollout(context, 4)
+    with pytest.raises(NotImplementedError, match="gives no scores"):
+        model.learner.score(clip)
 
 
 def test_tx_cls_refuses_frames_without_state_latents(checkpoints):
@@ -182,7 +182,7 @@ def test_tx_cls_draws_a_rollout_length_per_batch(tiny_data):
     for seed in range(12):
         torch.manual_seed(seed)
         drawn.add(learner.loss(batch)[1]["tau_prime"])
-    assert drawn <= set(TAU_PRIMES) and len(drawn) > 2
+    assert drawn <= set(TAU_PRIME_SWEEP) and len(drawn) > 2
 
 
 def test_grouping_clips_by_token_count_changes_nothing(tiny_data):

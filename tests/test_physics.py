@@ -6,8 +6,8 @@ import sys
 import numpy as np
 import pytest
 
-from phyre_sim_node.constants import GRAVITY, NOT_SOLVED, SOLVED, STEPS_FOR_SOLUTION
-from phyre_sim_node.world import run_world, simulate
+from phyre_bench.constants import GRAVITY, NOT_SOLVED, SOLVED, STEPS_FOR_SOLUTION
+from phyre_bench.world import run_world, simulate
 
 
 def falling_ball(C):
@@ -112,14 +112,14 @@ def test_solved_needs_180_consecutive_steps(holds, expected, steps):
 
 
 def _digest(task_id, action):
-    from phyre_sim_node.taskset import load_tasks
+    from phyre_bench.taskset import load_tasks
     r = simulate(load_tasks()[task_id], action, frames=True, features=True)
     return hashlib.sha256(r.frames.tobytes() + r.features.tobytes()
                           + bytes([r.status % 256])).hexdigest()
 
 
 def test_simulation_is_bit_identical_across_processes():
-    from phyre_sim_node.taskset import load_tasks
+    from phyre_bench.taskset import load_tasks
     task_id = sorted(load_tasks())[0]
     action = [0.31, 0.77, 0.4]
     here = _digest(task_id, action)

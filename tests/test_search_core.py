@@ -4,14 +4,13 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from classifier_node import make_classifier
-from classifier_node.touch import longest_run, touching
-from fwd_model_node import RolloutBatch, make_model
-from phyre_sim_node.cache import build_cache
-from phyre_sim_node.constants import GREEN, PURPLE
-from phyre_sim_node.taskset import load_tasks
-from search_node.fpa import fpa
-from phyre_sim_node.batch import simulate_many
+from phyre_models.touch import longest_run, touching
+from phyre_models import RolloutBatch, make_classifier, make_forward_model
+from phyre_bench.cache import build_cache
+from phyre_bench.constants import GREEN, PURPLE
+from phyre_bench.taskset import load_tasks
+from phyre_bench.fpa import fpa
+from phyre_bench.batch import simulate_many
 from search_node.pipeline import InProcessPipeline
 from search_node.search import SearchConfig, run_search, run_sweep, select_tasks
 
@@ -29,7 +28,7 @@ def test_touch_detects_adjacent_pixels_and_runs():
 
 def test_unknown_backends_are_errors():
     with pytest.raises(ValueError):
-        make_model("nonsense")
+        make_forward_model("nonsense")
     with pytest.raises(ValueError):
         make_classifier("touch:some.ckpt")
 
@@ -40,17 +39,17 @@ def test_oracle_predicts_the_true_future_and_static_repeats():
     actions = np.array([[0.5, 0.9, 0.3], [0.2, 0.8, 0.6]], np.float32)
     _, frames, _ = simulate_many(task.task_id, actions, 8)
     batch = RolloutBatch(task, actions, frames[:, :3], tau_prime=5)
-    oracle = make_model("oracle").rollout(batch).frames
+    oracle = make_forward_model("oracle").rollout(batch).frames
     assert oracle.shape == (2, 5, 256, 256)
     np.testing.assert_allclose(fpa(oracle, frames[:, 3:8]), 1.0)
-    static = make_model("static").rollout(batch).frames
+    static = make_forward_model("static").rollout(batch).frames
     assert (static == frames[:, 2:3]).all()
     with pytest.raises(ValueError):
         RolloutBatch(task, actions, frames[:1, :3], tau_prime=5)
 
 
 def test_frames_only_runs_give_the_same_frames():
-    from phyre_sim_node.cache import ActionCache
+    from phyre_bench.cache import ActionCache
     cache = ActionCache.load()
     # A solved and some unsolved actions of an easy task, and an invalid one.
     task_id = cache.task_ids[0]

@@ -6,15 +6,16 @@ import math
 import numpy as np
 import torch
 
-from fwd_model_node import RolloutBatch, make_model
-from fwd_model_node.dataset import TRAIN
-from fwd_model_node.frames import HISTORY, history_and_future, one_hot
-from fwd_model_node.stn import (MOVABLE, STNLearner, label_components, spatial_cross_entropy,
+from phyre_models import RolloutBatch, make_forward_model
+from phyre_learning.dataset import TRAIN
+from phyre_learning.frames import HISTORY, history_and_future, one_hot
+from phyre_models.learned.stn import (MOVABLE, STNLearner, label_components, spatial_cross_entropy,
                                 split_frame, split_objects, warp_objects)
-from fwd_model_node.training import batch_tensors, make_config, train
-from phyre_sim_node.constants import BLACK, GRAY, GREEN, PURPLE, RED, WHITE
-from phyre_sim_node.taskset import load_tasks
-from phyre_sim_node.world import simulate
+from phyre_learning.training import batch_tensors, make_config, train
+from phyre_models.registry import learner_class
+from phyre_bench.constants import BLACK, GRAY, GREEN, PURPLE, RED, WHITE
+from phyre_bench.taskset import load_tasks
+from phyre_bench.world import simulate
 
 from .conftest import TINY_DATA
 
@@ -169,9 +170,9 @@ def test_one_frame_context_reads_two_blank_frames(data):
 
 
 def test_a_trained_checkpoint_serves_rollouts(tmp_path, data, data_root):
-    config = make_config("stn", "ball_within_template", 0, steps=2, batch=8, val_every=2,
+    config = make_config(learner_class("stn"), "ball_within_template", 0, steps=2, batch=8, val_every=2,
                          checkpoint_every=2, data=TINY_DATA, model_args=TINY_MODEL)
-    checkpoint = train(config, tmp_path / "stn", data_root / data.config.name, progress=False,
+    checkpoint = train(learner_class(config.model), config, tmp_path / "stn", data_root / data.config.name, progress=False,
                        workers=1)
     payload = torch.load(checkpoint, weights_only=True)
     assert payload["step"] == 2 and "val_fpa" in payload["metrics"]
@@ -179,7 +180,7 @@ def test_a_trained_checkpoint_serves_rollouts(tmp_path, data, data_root):
     task = tasks[sorted(tasks)[0]]
     actions = np.array([[0.5, 0.9, 0.3], [0.2, 0.8, 0.6]], np.float32)
     context = np.stack([simulate(task, a, frames=True).frames[:HISTORY] for a in actions])
-    model = make_model(f"stn:{checkpoint}")
+    model = make_forward_model(f"stn:{checkpoint}")
     result = model.rollout(RolloutBatch(task, actions, context, tau_prime=4))
     assert result.frames.shape == (2, 4, 256, 256) and result.frames.dtype == np.uint8
     assert result.latents is None

@@ -5,7 +5,7 @@ import json
 import pytest
 
 from phyre_ros.report import build_report
-from phyre_sim_node.taskset import load_tasks
+from phyre_bench.taskset import load_tasks
 from phyre_ros.study import Agent, StudyConfig, run_study
 
 
@@ -88,12 +88,13 @@ def test_models_trained_per_tau_prime_differ_from_the_preset_only_in_tau_prime()
 
 
 def test_the_study_builds_data_once_and_trains_each_missing_model(tmp_path, monkeypatch):
-    import fwd_model_node.dataset
-    import fwd_model_node.training
+    import phyre_learning.dataset
+    import phyre_learning.training
     built, trained = [], []
-    monkeypatch.setattr(fwd_model_node.dataset, "build", built.append)
-    monkeypatch.setattr(fwd_model_node.training, "train",
-                        lambda config, out, device: trained.append((config, out.name, device)))
+    monkeypatch.setattr(phyre_learning.dataset, "build", built.append)
+    monkeypatch.setattr(phyre_learning.training, "train",
+                        lambda learner, config, out, device: trained.append((config, out.name,
+                                                                            device)))
     log = run_study(StudyConfig(), tmp_path, agents=(), models=("dec_joint", "dec_joint_tau10"),
                     device="cpu")
     assert len(built) == 1  # both read the same training data

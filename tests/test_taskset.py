@@ -3,12 +3,12 @@ that the selection reproduces."""
 
 import pytest
 
-from phyre_sim_node.constants import BLUE, GREEN, PURPLE
-from phyre_sim_node.selection import (ACCEPTED, SELECTION_DIR, action_pool, evaluate_candidate,
+from phyre_bench.constants import BLUE, GREEN, PURPLE
+from phyre_bench.selection import (ACCEPTED, SELECTION_DIR, action_pool, evaluate_candidate,
                                       read_selection)
-from phyre_sim_node.taskset import build_candidate, load_tasks
-from phyre_sim_node.templates import TEMPLATES
-from phyre_sim_node.world import World, initial_frame, initial_overlaps
+from phyre_bench.taskset import build_candidate, load_tasks
+from phyre_bench.templates import TEMPLATES
+from phyre_bench.world import World, initial_frame, initial_overlaps
 
 TEMPLATE_IDS = [f"{i:05d}" for i in range(25)]
 

@@ -1,0 +1,73 @@
+"""Checkpoints: writing and reading them, which one of a run to use, and shipping one.
+
+A checkpoint is a dict saved with ``torch.save`` and always read with ``weights_only=True``: the
+weights, the full training config, the module that defines its model, the git revision, the step and
+the metrics of that step. Shipped checkpoints are ``checkpoints/NAME.pt`` plus
+``checkpoints/manifest.json``, which records for each its model, setup, fold, resolution, training
+steps, git revision and validation metrics; ``phyre-ros checkpoints ship RUN_DIR --name NAME`` copies a
+finished run's best-on-validation checkpoint (no optimiser state) there and updates the manifest.
+"""
+from __future__ import annotations
+
+import json
+import shutil
+from pathlib import Path
+
+import torch
+
+CHECKPOINT_FORMAT = 1
+CHECKPOINT_DIR = Path(__file__).resolve().parent.parent / "checkpoints"
+MAX_SHIPPED_BYTES = 8_000_000  # "a few MB each"
+
+
+def save_atomic(path: Path, payload: dict) -> None:
+    tmp = path.with_suffix(".tmp")
+    torch.save(payload, tmp)
+    tmp.replace(path)  # atomic: a crash never leaves a broken checkpoint
+
+
+def load_checkpoint(path: Path | str) -> dict:
+    """A checkpoint file, or a run directory's ``checkpoint.pt``."""
+    path = Path(path)
+    if path.is_dir():
+        path = path / "checkpoint.pt"
+    if not path.exists():
+        raise FileNotFoundError(f"no checkpoint at {path}")
+    payload = torch.load(path, map_location="cpu", weights_only=True)
+    if payload.get("format") != CHECKPOINT_FORMAT:
+        raise ValueError(f"{path} is not a phyre-ros checkpoint (format {payload.get('format')})")
+    return payload
+
+
+def chosen_checkpoint(run_dir: Path) -> Path:
+    """The checkpoint of a run to use: the step chosen on validation (dev tasks, ``best.pt``) when
+    there is one, else the last."""
+    best = Path(run_dir) / "best.pt"
+    return best if best.exists() else Path(run_dir) / "checkpoint.pt"
+
+
+def ship(run_dir: Path, name: str, directory: Path = CHECKPOINT_DIR) -> dict:
+    run_dir = Path(run_dir)
+    last = load_checkpoint(run_dir / "checkpoint.pt")
+    if last["step"] < last["config"]["steps"]:
+        raise ValueError(f"{run_dir} stopped at step {last['step']} of {last['config']['steps']}: "
+                         f"finish training first")
+    source = chosen_checkpoint(run_dir)
+    payload = load_checkpoint(source)
+    config = payload["config"]
+    size = source.stat().st_size
+    if size > MAX_SHIPPED_BYTES:
+        raise ValueError(f"{source} is {size / 1e6:.1f} MB; shipped checkpoints stay under "
+                         f"{MAX_SHIPPED_BYTES / 1e6:.0f} MB")
+    directory.mkdir(parents=True, exist_ok=True)
+    shutil.copyfile(source, directory / f"{name}.pt")
+    entry = {"file": f"{name}.pt", "model": config["model"], "setup": config["setup"],
+             "fold": config["fold"], "preset": config["preset"],
+             "resolution": config["data"].get("resolution", 64), "steps": payload["step"],
+             "model_args": config["model_args"], "git_revision": payload["git_revision"],
+             "metrics": payload["metrics"], "bytes": size}
+    manifest_path = directory / "manifest.json"
+    manifest = json.loads(manifest_path.read_text()) if manifest_path.exists() else {}
+    manifest[name] = entry
+    manifest_path.write_text(json.dumps(dict(sorted(manifest.items())), indent=1) + "\n")
+    return entry

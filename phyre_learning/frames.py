@@ -1,0 +1,63 @@
+"""Frames between the simulator's 256×256 colour codes and a model's resolution and tensors.
+
+Models see a frame as 7 one-hot channels (phyre-fwd's preprocessing). Down-sampling is nearest
+neighbour (the centre pixel of each block), so colour codes stay colour codes; predictions go back
+to 256×256 by repeating each pixel, so every node in the graph exchanges full-size frames.
+
+Clips: the pixel models always read a 3-frame history (seed paper §4.2). 3f models see seconds 0–2
+and predict from second 3; 1f models see [blank, blank, second 0] (phyre-fwd's two prepended empty
+frames) and predict from second 1.
+"""
+from __future__ import annotations
+
+import numpy as np
+import torch
+
+from phyre_bench.constants import NUM_COLORS, SCENE_SIZE
+
+HISTORY = 3  # frames every pixel model reads
+
+
+def downsample(frames: np.ndarray, resolution: int) -> np.ndarray:
+    """(…, 256, 256) → (…, R, R), keeping the centre pixel of each block."""
+    size = frames.shape[-1]
+    if size == resolution:
+        return frames
+    if size % resolution:
+        raise ValueError(f"cannot down-sample {size} px frames to {resolution}")
+    step = size // resolution
+    return np.ascontiguousarray(frames[..., step // 2::step, step // 2::step])
+
+
+def upsample(frames: np.ndarray, size: int = SCENE_SIZE) -> np.ndarray:
+    """(…, R, R) → (…, size, size) by pixel repetition."""
+    factor = size // frames.shape[-1]
+    if factor == 1:
+        return frames
+    return np.repeat(np.repeat(frames, factor, axis=-2), factor, axis=-1)
+
+
+def one_hot(frames):
+    """uint8 tensor (…, H, W) → float tensor (…, 7, H, W)."""
+    out = torch.nn.functional.one_hot(frames.long(), NUM_COLORS)  # …×H×W×7
+    return out.movedim(-1, -3).float()
+
+
+def history_and_future(frames: torch.Tensor, context: str, tau_prime: int):
+    """B×T×H×W uint8 clips → (B×3×H×W history, B×τ′×H×W future) for '1f' or '3f' models."""
+    if context == "3f":
+        return frames[:, :HISTORY], frames[:, HISTORY:HISTORY + tau_prime]
+    if context == "1f":
+        blank = torch.zeros_like(frames[:, :HISTORY - 1])
+        return torch.cat([blank, frames[:, :1]], 1), frames[:, 1:1 + tau_prime]
+    raise ValueError(f"context must be '1f' or '3f', got {context!r}")
+
+
+def history_from_context(context: torch.Tensor, mode: str) -> torch.Tensor:
+    """The τ simulator frames a node receives (B×τ×H×W) → the 3-frame history the model reads."""
+    if mode == "1f":
+        blank = torch.zeros_like(context[:, :1]).expand(-1, HISTORY - 1, -1, -1)
+        return torch.cat([blank, context[:, :1]], 1)
+    if context.shape[1] < HISTORY:
+        raise ValueError(f"a 3f model needs {HISTORY} context frames, got {context.shape[1]}")
+    return context[:, :HISTORY]

@@ -1,0 +1,32 @@
+"""The simulator as forward model (the paper's "oracle", §4): it re-simulates the action and returns
+the true future frames, so its FPA is 100 %. A rollout that ends early (solved) is padded with its
+last frame, as phyre-fwd pads clips."""
+from __future__ import annotations
+
+import numpy as np
+
+from phyre_bench.batch import padded
+from phyre_bench.constants import DEFAULT_STRIDE
+from phyre_bench.world import simulate
+
+from .interfaces import RolloutBatch, RolloutResult
+from .registry import add_backend
+
+
+class OracleModel:
+    name, version = "oracle", "simulator"
+
+    def rollout(self, batch: RolloutBatch) -> RolloutResult:
+        tau = batch.context.shape[1]
+        # Only the first τ + τ′ frames are needed: stop each run after the last of them.
+        steps = (tau + batch.tau_prime - 1) * DEFAULT_STRIDE + 1
+        out = []
+        for action in batch.actions:
+            result = simulate(batch.task, action, frames=True, max_steps=steps)
+            if result.frames is None:
+                raise ValueError(f"action {action.tolist()} is invalid: {result.reason}")
+            out.append(padded(result.frames, tau + batch.tau_prime)[tau:])
+        return RolloutResult(np.stack(out))
+
+
+add_backend("oracle", "forward", OracleModel, "the simulator itself (the paper's oracle)")

@@ -1,0 +1,184 @@
+"""The one registry of models. Each entry declares what a model is (a forward model, a classifier, or
+a joint model that is both), how it trains (its learner, for learned models) and the backend names
+it serves; the CLI's help, the study, training and the node backends all read it.
+
+A model file registers its entry when it is imported (``add_learner`` / ``add_backend``, one line
+each); nothing lists the files. The registry imports the modules of this package itself: first
+``phyre_models/*.py``, the backends that need no weights (so a node serving the simulator never
+loads torch), and ``phyre_models/learned/`` only when a name is not found there. A checkpoint records
+the module of its model, so a model defined anywhere on the Python path (a plugin, a test's toy model)
+is found wherever its checkpoint is loaded.
+"""
+from __future__ import annotations
+
+import importlib
+import pkgutil
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Callable
+
+from .interfaces import ModelSpec
+
+KINDS = ("forward", "classifier", "joint")
+# Searched in this order; the first needs no torch.
+PACKAGES = (__package__, f"{__package__}.learned")
+
+
+@dataclass(frozen=True)
+class ModelEntry:
+    name: str  # what `phyre-ros train`, checkpoints and backends call it
+    kind: str  # forward (serves rollouts), classifier (serves scores) or joint (both)
+    summary: str  # one line for the CLI's help
+    module: str  # where the entry is defined, recorded in checkpoints
+    learner: type | None = None  # learned models: trains, validates and serves (learner.py)
+    build: Callable[[], object] | None = None  # models without weights: the backend itself
+    classifier_name: str | None = None  # a joint model's classifier half is served under this name
+
+    def served_as(self, role: str) -> str | None:
+        """The backend name this entry serves as a ``forward`` model or a ``classifier``."""
+        if role == "forward":
+            return self.name if self.kind in ("forward", "joint") else None
+        if self.kind == "joint":
+            return self.classifier_name
+        return self.name if self.kind == "classifier" else None
+
+
+_ENTRIES: dict[str, ModelEntry] = {}
+_searched: list[str] = []
+
+
+def _add(entry: ModelEntry) -> ModelEntry:
+    if entry.kind not in KINDS:
+        raise ValueError(f"{entry.name}: kind must be one of {', '.join(KINDS)}, not {entry.kind!r}")
+    if (entry.kind == "joint") != bool(entry.classifier_name):
+        raise ValueError(f"{entry.name}: a joint model, and only a joint model, names the "
+                         f"classifier it serves")
+    known = _ENTRIES.get(entry.name)
+    if known is not None and known.module != entry.module:
+        raise ValueError(f"model {entry.name!r} is registered twice: {known.module} and "
+                         f"{entry.module}")
+    _ENTRIES[entry.name] = entry
+    return entry
+
+
+def add_learner(learner: type, summary: str, classifier_name: str | None = None) -> ModelEntry:
+    """Register a learned model: its learner class carries ``name``, ``kind`` and ``PRESETS``."""
+    return _add(ModelEntry(learner.name, learner.kind, summary, learner.__module__, learner=learner,
+                           classifier_name=classifier_name))
+
+
+def add_backend(name: str, kind: str, build: Callable[[], object], summary: str) -> ModelEntry:
+    """Register a model that needs no weights (the simulator, a hand-written classifier)."""
+    return _add(ModelEntry(name, kind, summary, build.__module__, build=build))
+
+
+def _search(found: Callable[[], bool] = lambda: False) -> None:
+    """Import this package's model modules, package by package, until ``found()``."""
+    for package in PACKAGES:
+        if found():
+            return
+        if package in _searched:
+            continue
+        module = importlib.import_module(package)
+        for info in sorted(pkgutil.iter_modules(module.__path__), key=lambda m: m.name):
+            if not info.ispkg:
+                importlib.import_module(f"{package}.{info.name}")
+        _searched.append(package)
+
+
+def entries() -> dict[str, ModelEntry]:
+    """Every registered model, by name."""
+    _search()
+    return dict(sorted(_ENTRIES.items()))
+
+
+def names(role: str) -> list[str]:
+    """The backend names served as ``forward`` models or as ``classifier``s, or (``train``) the
+    names of the models that can be trained."""
+    if role == "train":
+        return [n for n, e in entries().items() if e.learner is not None]
+    return sorted(filter(None, (e.served_as(role) for e in entries().values())))
+
+
+def _serving(name: str, role: str) -> ModelEntry | None:
+    def match():
+        return next((e for e in _ENTRIES.values() if e.served_as(role) == name), None)
+    _search(lambda: match() is not None)
+    return match()
+
+
+def learner_class(name: str) -> type:
+    _search(lambda: name in _ENTRIES)
+    entry = _ENTRIES.get(name)
+    if entry is None or entry.learner is None:
+        raise ValueError(f"unknown model {name!r}; trainable: {', '.join(names('train'))}")
+    return entry.learner
+
+
+def load_learner(path: Path | str, device: str = "cpu"):
+    """A trained learner, in eval mode on ``device``, from a checkpoint file or run directory."""
+    from phyre_learning.checkpoints import load_checkpoint
+    from phyre_learning.devices import resolve_device
+    from phyre_learning.training import TrainConfig
+
+    payload = load_checkpoint(path)
+    if payload.get("module") and payload["model"] not in _ENTRIES:
+        importlib.import_module(payload["module"])  # a model defined outside this package
+    config = TrainConfig(**payload["config"])
+    learner = learner_class(config.model)(config.model_args, config.data_config())
+    learner.modules().load_state_dict(payload["state_dict"])
+    learner.modules().to(resolve_device(device)).eval()
+    learner.checkpoint = payload
+    return learner
+
+
+class LearnedBackend:
+    """A trained learner served under one of its entry's names (``conv3d_latent`` is the
+    classifier half of a ``dec_joint`` checkpoint)."""
+
+    def __init__(self, name: str, learner):
+        self.name, self.learner = name, learner
+        self.version = f"{learner.version}-step{learner.checkpoint['step']}"
+
+    def rollout(self, batch):
+        return self.learner.rollout(batch)
+
+    def score(self, frames, latents=None, actions=None):
+        return self.learner.score(frames, latents, actions)
+
+    def score_prefixes(self, frames, latents, actions, lengths):
+        return self.learner.score_prefixes(frames, latents, actions, lengths)
+
+
+def make_backend(spec: ModelSpec | str, role: str):
+    """The ``forward`` model or ``classifier`` that ``spec`` names, loaded from its checkpoint if
+    it is a learned one."""
+    spec = ModelSpec.parse(spec) if isinstance(spec, str) else spec
+    entry = _serving(spec.name, role)
+    learner = None
+    if entry is None and spec.checkpoint:  # a model from outside: its checkpoint names its module
+        learner = load_learner(spec.checkpoint)
+        entry = _serving(spec.name, role)
+    if entry is None:
+        label = "forward model" if role == "forward" else "classifier"
+        raise ValueError(f"unknown {label} {spec.name!r}; known: {', '.join(names(role))}")
+    if entry.learner is None:
+        if spec.checkpoint:
+            raise ValueError(f"{spec.name} takes no checkpoint")
+        return entry.build()
+    if not spec.checkpoint:
+        raise ValueError(f"{spec.name} needs a checkpoint: {spec.name}:PATH (a file or run "
+                         f"directory written by `phyre-ros train`)")
+    learner = learner or load_learner(spec.checkpoint)
+    if learner.name != entry.name:
+        raise ValueError(f"{spec.checkpoint} holds a {learner.name} model; {spec.name} reads "
+                         f"{entry.name} checkpoints")
+    return LearnedBackend(spec.name, learner)
+
+
+def make_forward_model(spec: ModelSpec | str):
+    return make_backend(spec, "forward")
+
+
+def make_classifier(spec: ModelSpec | str):
+    return make_backend(spec, "classifier")

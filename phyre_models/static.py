@@ -1,0 +1,18 @@
+"""The no-motion forward model: it repeats the last context frame (the FPA floor)."""
+from __future__ import annotations
+
+import numpy as np
+
+from .interfaces import RolloutBatch, RolloutResult
+from .registry import add_backend
+
+
+class StaticModel:
+    name, version = "static", "last-frame"
+
+    def rollout(self, batch: RolloutBatch) -> RolloutResult:
+        last = batch.context[:, -1:]
+        return RolloutResult(np.repeat(last, batch.tau_prime, axis=1))
+
+
+add_backend("static", "forward", StaticModel, "repeats the last context frame (the FPA floor)")

@@ -1,0 +1,63 @@
+"""A hand-written pixel classifier: does green touch blue/purple for long enough?
+
+Green "touches" a goal colour in a frame when a goal pixel lies within ``REACH`` pixels of a green
+pixel (rasterised objects in contact are 0–1 px apart). At 1 fps, the 3-second rule means contact in 3
+consecutive frames (180 steps always contain 3 frame times). The score is the longest run of touching
+frames, capped at 3 and scaled to [0, 1], plus a small tie-breaker for the share of touching frames.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from phyre_bench.constants import BLUE, GREEN, PURPLE
+
+from .interfaces import score_each_prefix
+from .registry import add_backend
+
+REACH = 1
+FRAMES_NEEDED = 3
+
+
+def _dilate(mask: np.ndarray, reach: int) -> np.ndarray:
+    out = mask.copy()
+    for _ in range(reach):
+        grown = out.copy()
+        grown[..., 1:, :] |= out[..., :-1, :]
+        grown[..., :-1, :] |= out[..., 1:, :]
+        grown[..., :, 1:] |= out[..., :, :-1]
+        grown[..., :, :-1] |= out[..., :, 1:]
+        out = grown
+    return out
+
+
+def touching(frames: np.ndarray) -> np.ndarray:
+    """K×T×H×W frames → K×T booleans: green within REACH px of blue or purple."""
+    green = _dilate(frames == GREEN, REACH)
+    goal = (frames == BLUE) | (frames == PURPLE)
+    return (green & goal).any(axis=(-2, -1))
+
+
+def longest_run(flags: np.ndarray) -> np.ndarray:
+    """K×T booleans → K lengths of the longest run of True."""
+    best = np.zeros(len(flags), dtype=int)
+    run = np.zeros(len(flags), dtype=int)
+    for t in range(flags.shape[1]):
+        run = np.where(flags[:, t], run + 1, 0)
+        best = np.maximum(best, run)
+    return best
+
+
+class TouchClassifier:
+    name, version = "touch", f"reach{REACH}-frames{FRAMES_NEEDED}"
+
+    def score(self, frames, latents=None, actions=None) -> np.ndarray:
+        flags = touching(np.asarray(frames))
+        run = np.minimum(longest_run(flags), FRAMES_NEEDED) / FRAMES_NEEDED
+        return (0.9 * run + 0.1 * flags.mean(axis=1)).astype(np.float32)
+
+    def score_prefixes(self, frames, latents, actions, lengths) -> np.ndarray:
+        return score_each_prefix(self.score, frames, latents, actions, lengths)
+
+
+add_backend("touch", "classifier", TouchClassifier,
+            "hand-written: green within 1 px of blue/purple in 3 consecutive frames")

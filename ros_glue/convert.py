@@ -1,0 +1,116 @@
+"""numpy ↔ phyre_msgs, in one place. Frames are uint8 colour codes; object states float32 T×N×14;
+actions K×3 floats in [0, 1]."""
+from __future__ import annotations
+
+from array import array
+
+import numpy as np
+import zstandard
+from phyre_msgs.msg import Frames, ObjectStates
+from phyre_msgs.srv import Score
+
+# Level 1: frames are mostly white, so even the fastest level shrinks them about 400-fold; moving
+# the raw bytes through DDS and rclpy's conversions cost far more than compressing them.
+_COMPRESSOR = zstandard.ZstdCompressor(level=1)
+_DECOMPRESSOR = zstandard.ZstdDecompressor()
+FRAME_ENCODINGS = ("zstd", "raw", "")
+
+
+def frames_to_msg(frames: np.ndarray, encoding: str = "zstd") -> Frames:
+    """(…, H, W) uint8 → Frames with count = product of the leading dimensions."""
+    frames = np.ascontiguousarray(frames, dtype=np.uint8)
+    if frames.ndim < 2:
+        raise ValueError("frames need at least 2 dimensions (H, W)")
+    if encoding not in FRAME_ENCODINGS:
+        raise ValueError(f"unknown frame encoding {encoding!r}")
+    h, w = frames.shape[-2:]
+    data = _COMPRESSOR.compress(frames.data) if encoding == "zstd" else frames.tobytes()
+    return Frames(count=int(frames.size // max(h * w, 1)), height=h, width=w, encoding=encoding,
+                  data=data)
+
+
+def frames_from_msg(msg: Frames, leading: tuple[int, ...] | None = None) -> np.ndarray:
+    """Frames → count×H×W (or leading×H×W when ``leading`` multiplies to count)."""
+    expected = msg.count * msg.height * msg.width
+    if msg.encoding not in FRAME_ENCODINGS:
+        raise ValueError(f"unknown frame encoding {msg.encoding!r}; expected one of "
+                         f"{', '.join(e for e in FRAME_ENCODINGS if e)}")
+    raw = bytes(msg.data)
+    if msg.encoding == "zstd":
+        try:
+            raw = _DECOMPRESSOR.decompress(raw, max_output_size=expected)
+        except zstandard.ZstdError as err:
+            raise ValueError(f"frames are not valid zstd data: {err}") from None
+    data = np.frombuffer(raw, dtype=np.uint8)
+    if data.size != expected:
+        raise ValueError(f"frames carry {data.size} bytes, expected {msg.count}×{msg.height}×"
+                         f"{msg.width} = {expected}")
+    frames = data.reshape(msg.count, msg.height, msg.width)
+    if leading is not None:
+        if int(np.prod(leading)) != msg.count:
+            raise ValueError(f"{msg.count} frames do not split into {leading}")
+        frames = frames.reshape(*leading, msg.height, msg.width)
+    return frames
+
+
+def states_to_msg(states: np.ndarray) -> ObjectStates:
+    states = np.ascontiguousarray(states, dtype=np.float32)
+    if states.ndim != 3 or states.shape[2] != 14:
+        raise ValueError(f"object states must be T×N×14, got {states.shape}")
+    return ObjectStates(count=states.shape[0], objects=states.shape[1], data=states.ravel().tolist())
+
+
+def states_from_msg(msg: ObjectStates) -> np.ndarray:
+    data = np.asarray(msg.data, dtype=np.float32)
+    if data.size != msg.count * msg.objects * 14:
+        raise ValueError("object states do not match their shape")
+    return data.reshape(msg.count, msg.objects, 14)
+
+
+def actions_to_msg(actions: np.ndarray) -> list[float]:
+    """K×3 actions → the flat float list the services carry."""
+    return np.asarray(actions, np.float32).ravel().tolist()
+
+
+def actions_from_msg(values) -> np.ndarray:
+    """A flat float array → K×3 actions; rejects empty, ragged, non-finite or out-of-range input."""
+    a = np.asarray(values, dtype=np.float32)
+    if a.size == 0:
+        raise ValueError("the batch is empty")
+    if a.size % 3:
+        raise ValueError(f"actions must be K×3, got {a.size} numbers")
+    a = a.reshape(-1, 3)
+    if not np.isfinite(a).all():
+        raise ValueError("actions contain NaN or infinity")
+    if (a < 0).any() or (a > 1).any():
+        raise ValueError("action components must be in [0, 1]")
+    return a
+
+
+def latents_to_msg(latents: np.ndarray | None) -> tuple[array, list]:
+    """→ (flat float32 values, shape). An ``array('f')`` passes rclpy's type check in one step,
+    where a list of floats is checked value by value."""
+    if latents is None:
+        return array("f"), []
+    latents = np.ascontiguousarray(latents, dtype=np.float32)
+    return array("f", latents.tobytes()), list(latents.shape)
+
+
+def latents_from_msg(values, shape) -> np.ndarray | None:
+    if not len(shape):
+        return None
+    flat = np.frombuffer(values, dtype=np.float32) if isinstance(values, array) else \
+        np.asarray(values, dtype=np.float32)
+    if flat.size != int(np.prod(shape)):
+        raise ValueError(f"{flat.size} latent values do not fill shape {tuple(shape)}")
+    return flat.reshape(tuple(shape))
+
+
+def score_request(frames: np.ndarray, latents: np.ndarray | None, actions: np.ndarray,
+                  prefixes=()) -> Score.Request:
+    """A ``Score`` request for K rollouts: K×T×H×W frames (context + rollout), their latents, the
+    K×3 actions and, for a τ′ sweep, the prefix lengths to score each rollout on."""
+    values, shape = latents_to_msg(latents)
+    return Score.Request(rollouts=len(frames), frames=frames_to_msg(frames), latents=values,
+                         latent_shape=shape, actions=actions_to_msg(actions),
+                         prefixes=list(prefixes))
