@@ -47,7 +47,9 @@ demo: setup
 	  --out runs/demo_oracle
 	$(BIN)/phyre-ros baselines --setups ball_within_template --folds 0
 
+# Lint (ruff, configured in pyproject.toml), then every test; `pytest -m fast` runs the quick ones.
 test: setup
+	$(BIN)/ruff check .
 	$(BIN)/python -m pytest -q
 
 bench: setup

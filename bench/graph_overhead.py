@@ -11,9 +11,9 @@ from pathlib import Path
 
 from phyre_bench.batch import make_pool
 from phyre_bench.cache import SHIPPED_CACHE, ActionCache
+from phyre_bench.revision import git_revision
 from phyre_ros.graph import DEFAULT_CONFIG, Graph
 from phyre_ros.launch import load_graph_config
-from phyre_bench.revision import git_revision
 from search_node.pipeline import InProcessPipeline
 from search_node.search import SearchConfig, run_search
 
@@ -36,6 +36,7 @@ def main():
     pool.terminate()
 
     from domain_coordinator import domain_id
+
     from phyre_msgs.action import Evaluate
     out = Path("/tmp/phyre_graph_overhead")
     specs = load_graph_config(DEFAULT_CONFIG)

@@ -25,18 +25,18 @@ from pathlib import Path
 import numpy as np
 import torch
 
+from phyre_bench.cache import SHIPPED_CACHE, ActionCache
+from phyre_bench.revision import git_revision
+from phyre_bench.taskset import load_tasks
+from phyre_learning.checkpoints import load_checkpoint
 from phyre_learning.dataset import TRAIN, build
 from phyre_learning.devices import resolve_device, to_device
-from phyre_learning.checkpoints import load_checkpoint
 from phyre_learning.training import TrainConfig, batch_tensors, make_config
 from phyre_models import registry
 from phyre_models.registry import learner_class
 from phyre_ros.study import AGENTS, _spec, needed_models, trained_runs
-from phyre_bench.cache import SHIPPED_CACHE, ActionCache
-from phyre_bench.revision import git_revision
 from search_node.pipeline import InProcessPipeline
 from search_node.search import SearchConfig, run_search, select_tasks
-from phyre_bench.taskset import load_tasks
 
 
 def fresh_learner(config: TrainConfig, device: torch.device):

@@ -12,9 +12,9 @@ from pathlib import Path
 import numpy as np
 
 from phyre_bench.cache import cache_actions
+from phyre_bench.revision import git_revision
 from phyre_bench.taskset import load_tasks
 from phyre_bench.world import simulate, valid_mask
-from phyre_bench.revision import git_revision
 
 
 def main():

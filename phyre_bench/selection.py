@@ -11,8 +11,9 @@ order and stop as soon as the verdict is clear:
 * TRIVIAL when the 95 % Wilson interval of the stable-solve rate lies above 10 %; NOT TRIVIAL when it
   lies below (only decided for templates that exclude trivial tasks);
 * REJECTED when no solve at all turned up in the first half of the budget (or a template's
-  ``give_up``), or fewer than 3 (stable) solves in the whole budget: 2,000 valid actions (solve rates below about 0.0015 are out of reach,
-  PHYRE's 10,000 were not), 10,000 for templates whose grid is too small to find 100 such tasks;
+  ``give_up``), or fewer than 3 (stable) solves in the whole budget: 2,000 valid actions (solve
+  rates below about 0.0015 are out of reach, PHYRE's 10,000 were not), 10,000 for templates whose
+  grid is too small to find 100 such tasks;
 * for templates with the diversity filter, every candidate also sees at least the first 500 pool
   entries, so the diversity filter compares all candidates on the same actions.
 
@@ -36,13 +37,7 @@ from phyre_bench import actions as act
 
 from .constants import SCENE_SIZE, SOLVED
 from .creator import Template
-from .taskset import (
-    DATA_DIR,
-    TASKS_FILE,
-    TASKSET_VERSION,
-    build_candidate,
-    buildable_candidates,
-)
+from .taskset import DATA_DIR, TASKS_FILE, TASKSET_VERSION, build_candidate, buildable_candidates
 from .templates import TEMPLATES
 from .world import World, compile_scene, run_world, simulate, valid_mask
 

@@ -1,1 +1,2 @@
-"""phyre-ros: the command line, the launcher and the numpy <-> phyre_msgs conversion (one place)."""
+"""phyre-ros on top of everything: the command line (parses and prints only), the launcher, the
+graph runs (launch, replay), the study and its report."""

@@ -46,6 +46,13 @@ class RegistryHelp(argparse.HelpFormatter):
                               for role in ("forward", "classifier", "train")})
 
 
+class Parser(argparse.ArgumentParser):
+    """The CLI's parsers (sub-commands included): their help names the registry's models."""
+
+    def __init__(self, *args, **kwargs):
+        super().__init__(*args, formatter_class=RegistryHelp, **kwargs)
+
+
 def _tasks():
     return load_tasks()
 
@@ -281,7 +288,7 @@ def cmd_data(args):
 
 
 def cmd_study(args):
-    from phyre_ros.study import StudyConfig, pick_agents, run_study
+    from .study import StudyConfig, pick_agents, run_study
     config = StudyConfig(setup=args.setup, fold=args.fold, preset=args.config,
                          test_tasks=args.test_tasks, k=args.k)
     log = run_study(config, Path(args.out), pick_agents(args.agents), device=args.device)
@@ -303,38 +310,38 @@ def cmd_checkpoints_ship(args):
           f"{entry['steps']} steps, {entry['bytes'] / 1e6:.1f} MB, metrics {entry['metrics']}")
 
 
-def build_parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(prog="phyre-ros", description=__doc__, formatter_class=RegistryHelp)
+def build_parser() -> Parser:
+    p = Parser(prog="phyre-ros", description=__doc__)
     sub = p.add_subparsers(dest="command", required=True)
 
-    s = sub.add_parser("tasks", formatter_class=RegistryHelp, help="list task ids, or describe one")
+    s = sub.add_parser("tasks", help="list task ids, or describe one")
     s.add_argument("--json", action="store_true")
     s.add_argument("--describe", metavar="ID")
     s.set_defaults(func=cmd_tasks)
 
-    s = sub.add_parser("simulate", formatter_class=RegistryHelp, help="simulate one action on one task")
+    s = sub.add_parser("simulate", help="simulate one action on one task")
     s.add_argument("--task", required=True)
     s.add_argument("--action", nargs=3, type=float, required=True, metavar=("X", "Y", "R"))
     s.add_argument("--json", action="store_true", help="print status and T×N×14 features")
     s.add_argument("--gif", metavar="FILE", help="write an animated GIF of the rollout (1 fps)")
     s.set_defaults(func=cmd_simulate)
 
-    s = sub.add_parser("render", formatter_class=RegistryHelp, help="draw a task's initial scene to a PNG")
+    s = sub.add_parser("render", help="draw a task's initial scene to a PNG")
     s.add_argument("--task", required=True)
     s.add_argument("--action", nargs=3, type=float, metavar=("X", "Y", "R"))
     s.add_argument("--png", required=True)
     s.set_defaults(func=cmd_render)
 
-    s = sub.add_parser("cache", formatter_class=RegistryHelp, help="the action cache")
+    s = sub.add_parser("cache", help="the action cache")
     cache_sub = s.add_subparsers(dest="cache_command", required=True)
-    b = cache_sub.add_parser("build", formatter_class=RegistryHelp, help="compute (or extend, or resume) an action cache")
+    b = cache_sub.add_parser("build", help="compute (or extend, or resume) an action cache")
     b.add_argument("--tasks", metavar="SPEC", help="e.g. 00003:012,00007 (default: all tasks)")
     b.add_argument("--n-actions", type=int, default=1000)
     b.add_argument("--out", metavar="FILE", help="default: data/action_cache_1000.npz")
     b.add_argument("--workers", type=int, default=None)
     b.set_defaults(func=cmd_cache_build)
 
-    s = sub.add_parser("eval", formatter_class=RegistryHelp, help="evaluate one baseline agent over folds")
+    s = sub.add_parser("eval", help="evaluate one baseline agent over folds")
     s.add_argument("--agent", required=True, choices=("rand", "mem", "optimal"))
     s.add_argument("--setup", required=True, choices=SETUPS)
     s.add_argument("--folds", default="0-9")
@@ -343,7 +350,7 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--cache", metavar="FILE")
     s.set_defaults(func=cmd_eval)
 
-    s = sub.add_parser("baselines", formatter_class=RegistryHelp, help="print the RAND / MEM / OPTIMAL table")
+    s = sub.add_parser("baselines", help="print the RAND / MEM / OPTIMAL table")
     s.add_argument("--setups", default=",".join(SETUPS))
     s.add_argument("--folds", default="0-9")
     s.add_argument("--optimal-n", type=int, default=1000)
@@ -351,7 +358,7 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--out", metavar="DIR", help="also write one report.json per row")
     s.set_defaults(func=cmd_baselines)
 
-    s = sub.add_parser("launch", formatter_class=RegistryHelp, help="run the node graph on one evaluation")
+    s = sub.add_parser("launch", help="run the node graph on one evaluation")
     s.add_argument("--setup", default="ball_within_template",
                    choices=SETUPS)
     s.add_argument("--fold", type=int, default=0)
@@ -372,13 +379,13 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--out", required=True, metavar="DIR")
     s.set_defaults(func=cmd_launch)
 
-    s = sub.add_parser("fpa", formatter_class=RegistryHelp, help="forward-prediction accuracy of a run's recorded rollouts")
+    s = sub.add_parser("fpa", help="forward-prediction accuracy of a run's recorded rollouts")
     s.add_argument("log", metavar="LOG.mcap")
     s.add_argument("--json", action="store_true", help="print per-second FPA (percent) as JSON")
     s.add_argument("--png", metavar="FILE", help="plot (default: fpa.png beside the log)")
     s.set_defaults(func=cmd_fpa)
 
-    s = sub.add_parser("replay", formatter_class=RegistryHelp, help="re-score a run's recorded rollouts through a classifier node")
+    s = sub.add_parser("replay", help="re-score a run's recorded rollouts through a classifier node")
     s.add_argument("log", metavar="LOG.mcap")
     s.add_argument("--classifier", metavar="NAME[:CHECKPOINT]", default="touch",
                    help="{classifier} (default: touch)")
@@ -386,7 +393,7 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--out", required=True, metavar="DIR")
     s.set_defaults(func=cmd_replay)
 
-    s = sub.add_parser("train", formatter_class=RegistryHelp, help="train a learned model (checkpoints, resumable)")
+    s = sub.add_parser("train", help="train a learned model (checkpoints, resumable)")
     s.add_argument("model", help="one of {train}")
     s.add_argument("--setup", default="ball_within_template",
                    choices=SETUPS)
@@ -401,7 +408,7 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--out", required=True, metavar="DIR")
     s.set_defaults(func=cmd_train)
 
-    s = sub.add_parser("data", formatter_class=RegistryHelp, help="build the shared training data of a setup and fold")
+    s = sub.add_parser("data", help="build the shared training data of a setup and fold")
     s.add_argument("--setup", default="ball_within_template",
                    choices=SETUPS)
     s.add_argument("--fold", type=int, default=0)
@@ -410,7 +417,7 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--workers", type=int, default=None)
     s.set_defaults(func=cmd_data)
 
-    s = sub.add_parser("study", formatter_class=RegistryHelp, help="train every model and evaluate every agent for one fold")
+    s = sub.add_parser("study", help="train every model and evaluate every agent for one fold")
     s.add_argument("--setup", default="ball_within_template",
                    choices=SETUPS)
     s.add_argument("--fold", type=int, default=0)
@@ -424,21 +431,20 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--out", required=True, metavar="DIR")
     s.set_defaults(func=cmd_study)
 
-    s = sub.add_parser("report", formatter_class=RegistryHelp,
-                       help="the paper's tables and figures from study directories")
+    s = sub.add_parser("report", help="the paper's tables and figures from study directories")
     s.add_argument("studies", nargs="+", metavar="STUDY_DIR")
     s.add_argument("--cache", metavar="FILE")
     s.add_argument("--out", required=True, metavar="DIR")
     s.set_defaults(func=cmd_report)
 
-    s = sub.add_parser("checkpoints", formatter_class=RegistryHelp, help="the shipped checkpoints")
+    s = sub.add_parser("checkpoints", help="the shipped checkpoints")
     ck_sub = s.add_subparsers(dest="checkpoints_command", required=True)
-    b = ck_sub.add_parser("ship", formatter_class=RegistryHelp, help="copy a finished run's checkpoint into checkpoints/")
+    b = ck_sub.add_parser("ship", help="copy a finished run's checkpoint into checkpoints/")
     b.add_argument("run", metavar="RUN_DIR")
     b.add_argument("--name", required=True, help="e.g. dec_joint_within_f0")
     b.set_defaults(func=cmd_checkpoints_ship)
 
-    s = sub.add_parser("select", formatter_class=RegistryHelp, help="(re)run task selection and rebuild data/tasks.json.gz")
+    s = sub.add_parser("select", help="(re)run task selection and rebuild data/tasks.json.gz")
     s.add_argument("--templates", help="comma-separated template ids (default: all)")
     s.add_argument("--workers", type=int, default=None)
     s.add_argument("--fresh", action="store_true",

@@ -19,12 +19,12 @@ from pathlib import Path
 
 import numpy as np
 
-from phyre_bench.cache import SHIPPED_CACHE, ActionCache
-from phyre_bench.taskset import load_tasks
 from phyre_bench import agents
 from phyre_bench.baselines import EvalConfig, mem_rankings, per_template
+from phyre_bench.cache import SHIPPED_CACHE, ActionCache
 from phyre_bench.folds import get_fold
 from phyre_bench.metrics import auccess, success_at
+from phyre_bench.taskset import load_tasks
 
 from .offline import fpa_table
 

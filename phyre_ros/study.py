@@ -141,6 +141,10 @@ def _trained(run: Path) -> bool:
     return payload["step"] >= payload["config"]["steps"]
 
 
+def _evaluate(launch: LaunchConfig) -> None:
+    print(launch_summary(launch, run_launch(launch)))
+
+
 def run_study(config: StudyConfig, out: Path, agents=AGENTS, models=None,
               device: str = "auto") -> dict:
     """Train ``models`` (default: what ``agents`` need) on ``device``, then evaluate ``agents``
@@ -152,22 +156,20 @@ def run_study(config: StudyConfig, out: Path, agents=AGENTS, models=None,
     log = json.loads(log_path.read_text()) if log_path.exists() else {"stages": {}}
     log.update(config=asdict(config), git_revision=git_revision())
 
-    def stage(name, work):
+    def stage(name, work, *args, **kwargs):
         start = time.perf_counter()
         try:
-            work()
+            work(*args, **kwargs)
         finally:  # an interrupted stage (Ctrl-C) still counts the time it ran; resuming adds to it
             log["stages"][name] = log["stages"].get(name, 0.0) + time.perf_counter() - start
             log_path.write_text(json.dumps(log, indent=1))
 
     untrained = {m: train_config(m, config) for m in models if not _trained(out / "models" / m)}
     for data_config in {c.data_config() for c in untrained.values()}:
-        stage(f"training data {data_config.name}",
-              lambda: dataset.build(data_config))  # once per set
+        stage(f"training data {data_config.name}", dataset.build, data_config)  # once per set
     for run, run_config in untrained.items():
-        learner = registry.learner_class(run_config.model)
-        stage(f"train {run}", lambda: training.train(learner, run_config, out / "models" / run,
-                                                     device=device))
+        stage(f"train {run}", training.train, registry.learner_class(run_config.model),
+              run_config, out / "models" / run, device=device)
     per_template = config.tasks_per_template()
     for agent in agents:
         run = out / "evals" / agent.name
@@ -181,7 +183,7 @@ def run_study(config: StudyConfig, out: Path, agents=AGENTS, models=None,
                               tau_primes=tuple(missing), sweep=sweep,
                               fwd=_spec(agent.fwd, out / "models"),
                               classifier=_spec(agent.classifier, out / "models"))
-        stage(f"evaluate {agent.name}", lambda: print(launch_summary(launch, run_launch(launch))))
+        stage(f"evaluate {agent.name}", _evaluate, launch)
     log["total_s"] = sum(log["stages"].values())
     log_path.write_text(json.dumps(log, indent=1))
     return log

@@ -18,14 +18,13 @@ from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import Image
 
+from phyre_bench.batch import make_pool, simulate_many
+from phyre_bench.constants import FPS, MAX_STEPS
+from phyre_bench.render import to_rgb
 from phyre_msgs.msg import Frames, ObjectStates
 from phyre_msgs.srv import Simulate
 from ros_glue import convert
 from ros_glue.services import run_node
-
-from phyre_bench.batch import make_pool, simulate_many
-from phyre_bench.constants import MAX_STEPS, FPS
-from phyre_bench.render import to_rgb
 
 MAX_FRAMES = MAX_STEPS // FPS + 1  # 17 frames at 1 fps cover a whole run
 

@@ -6,6 +6,7 @@ from array import array
 
 import numpy as np
 import zstandard
+
 from phyre_msgs.msg import Frames, ObjectStates
 from phyre_msgs.srv import Score
 

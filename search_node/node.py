@@ -14,8 +14,8 @@ from __future__ import annotations
 
 import json
 import threading
-from dataclasses import asdict, replace
 import time
+from dataclasses import asdict, replace
 from pathlib import Path
 
 import numpy as np
@@ -24,16 +24,15 @@ from rclpy.callback_groups import ReentrantCallbackGroup
 from rclpy.node import Node
 from rclpy.serialization import serialize_message
 
+from phyre_bench.cache import SHIPPED_CACHE, ActionCache
 from phyre_msgs.action import Evaluate
 from phyre_msgs.msg import RolloutRecord
 from phyre_msgs.srv import Rollout, Score, Simulate
 from ros_glue import convert
 from ros_glue.services import call, run_node
-from phyre_bench.cache import SHIPPED_CACHE, ActionCache
 
 from .recording import RECORD_TYPE, ROLLOUT_TOPIC, McapRecorder
 from .search import SearchConfig, run_dir, run_sweep
-
 
 
 class Cancelled(Exception):

@@ -15,15 +15,14 @@ from typing import Callable, Protocol
 
 import numpy as np
 
-from phyre_models.interfaces import trim_latents
-from phyre_bench.constants import INVALID
-from phyre_bench.taskset import load_tasks
-
 from phyre_bench import agents
 from phyre_bench.baselines import per_template
-from phyre_bench.revision import git_revision
+from phyre_bench.constants import INVALID
 from phyre_bench.folds import get_fold
 from phyre_bench.metrics import auccess, success_at
+from phyre_bench.revision import git_revision
+from phyre_bench.taskset import load_tasks
+from phyre_models.interfaces import trim_latents
 
 
 @dataclass

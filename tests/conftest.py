@@ -52,7 +52,16 @@ def data_root(tiny_data_root):
 def joint_checkpoint(tmp_path_factory, tiny_data, tiny_data_root):
     from phyre_learning.training import make_config, train
     from phyre_models.registry import learner_class
-    config = make_config(learner_class("dec_joint"), "ball_within_template", 0, steps=2, batch=8, val_every=2,
+    learner = learner_class("dec_joint")
+    config = make_config(learner, "ball_within_template", 0, steps=2, batch=8, val_every=2,
                          checkpoint_every=2, data=TINY_DATA, model_args=TINY_JOINT)
-    return train(learner_class(config.model), config, tmp_path_factory.mktemp("joint"), tiny_data_root / tiny_data.config.name,
-                 progress=False, workers=1)
+    return train(learner, config, tmp_path_factory.mktemp("joint"),
+                 tiny_data_root / tiny_data.config.name, progress=False, workers=1)
+
+
+def pytest_collection_modifyitems(items):
+    """Every test not marked ``slow`` is ``fast``: ``pytest -m fast`` runs them in under a minute;
+    ``make test`` runs all."""
+    for item in items:
+        if "slow" not in item.keywords:
+            item.add_marker(pytest.mark.fast)

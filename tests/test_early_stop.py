@@ -1,9 +1,12 @@
 """Status-only early stopping never changes an outcome (checked against full 1000-step runs)."""
 import numpy as np
+import pytest
 
 from phyre_bench.cache import cache_actions
 from phyre_bench.taskset import load_tasks
 from phyre_bench.world import simulate, valid_mask
+
+pytestmark = pytest.mark.slow  # 2,000 full simulations
 
 PAIRS = 2000
 

@@ -15,6 +15,8 @@ from phyre_ros.graph import DEFAULT_CONFIG, Graph
 from phyre_ros.launch import NodeSpec, load_graph_config
 from search_node.search import SearchConfig, select_tasks
 
+pytestmark = pytest.mark.slow  # real node processes
+
 K = 20
 
 
@@ -161,6 +163,7 @@ def test_live_swap_of_forward_model_loses_and_duplicates_nothing(graph, tmp_path
 
 def test_launcher_restarts_a_crashed_node(graph):
     import signal
+
     from phyre_msgs.srv import Score
     old = graph.launcher.procs["classifier"]
     old.send_signal(signal.SIGKILL)
@@ -180,9 +183,9 @@ def test_launcher_restarts_a_crashed_node(graph):
 
 
 def test_load_swaps_the_model_in_place(graph):
+    from phyre_bench.batch import simulate_many
     from phyre_msgs.srv import Load, Rollout
     from ros_glue import convert
-    from phyre_bench.batch import simulate_many
     task = graph.task_ids[0]
     actions = np.array([[0.5, 0.9, 0.3]], np.float32)
     _, frames, _ = simulate_many(task, actions, 2)
@@ -202,8 +205,9 @@ def test_load_swaps_the_model_in_place(graph):
 
 
 def test_play_publishes_viewer_images(graph):
-    from phyre_msgs.srv import Simulate
     from sensor_msgs.msg import Image
+
+    from phyre_msgs.srv import Simulate
     got = []
     done = threading.Event()
 
@@ -226,6 +230,7 @@ def test_play_publishes_viewer_images(graph):
 
 def test_an_evaluation_can_be_cancelled(graph, tmp_path):
     from action_msgs.msg import GoalStatus
+
     from ros_glue.services import wait_for
     first = threading.Event()
     handle = graph.send_goal(_goal(graph, tmp_path / "cancel"), lambda fb: first.set())

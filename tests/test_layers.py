@@ -3,10 +3,6 @@ ones included, goes from a higher layer to a lower one. Node packages never impo
 import ast
 from pathlib import Path
 
-import pytest
-
-pytestmark = pytest.mark.fast
-
 ROOT = Path(__file__).resolve().parent.parent
 # The allowed direction, written once: a package may import its own modules and those of the
 # layers below its own, never those of its layer or above.

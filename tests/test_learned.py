@@ -6,15 +6,15 @@ import numpy as np
 import pytest
 import torch
 
-from phyre_models import RolloutBatch, make_classifier, make_forward_model
+from phyre_bench.batch import padded
+from phyre_bench.taskset import load_tasks
+from phyre_bench.world import simulate
 from phyre_learning.dataset import TRAIN, VAL, DataConfig, build
 from phyre_learning.devices import resolve_device, to_device
 from phyre_learning.frames import downsample
 from phyre_learning.training import batch_tensors, make_config, train
+from phyre_models import RolloutBatch, make_classifier, make_forward_model
 from phyre_models.registry import learner_class, load_learner
-from phyre_bench.batch import padded
-from phyre_bench.taskset import load_tasks
-from phyre_bench.world import simulate
 
 from .conftest import TINY_DATA, TINY_JOINT, TINY_OBJECT_MODELS
 
@@ -66,8 +66,8 @@ def test_an_interrupted_build_resumes_to_the_same_data(data, data_root):
 
 
 def test_data_of_another_plan_is_never_reused(data, data_root):
-    from phyre_learning.dataset import plan, plan_digest
     from phyre_bench.cache import ActionCache
+    from phyre_learning.dataset import plan, plan_digest
     config = DataConfig(**TINY_DATA)
     other = DataConfig(**{**TINY_DATA, "seed": 1})  # other sampled actions, as after a cache change
     cache = ActionCache.load()
@@ -144,20 +144,22 @@ def test_the_dqn_trains_on_balanced_cached_actions_of_training_tasks(data):
 
 
 def _config(name, steps, **kw):
-    return make_config(learner_class(name), "ball_within_template", 0, steps=steps, batch=8, val_every=4,
-                       checkpoint_every=4, data=TINY_DATA, model_args=TINY_MODELS[name], **kw)
+    return make_config(learner_class(name), "ball_within_template", 0, steps=steps, batch=8,
+                       val_every=4, checkpoint_every=4, data=TINY_DATA,
+                       model_args=TINY_MODELS[name], **kw)
+
+
+def _train_dqn(steps, out, data, data_root, **kw):
+    return train(learner_class("dqn"), _config("dqn", steps), out, data_root / data.config.name,
+                 progress=False, workers=1, **kw)
 
 
 def test_training_writes_checkpoints_and_resumes_exactly(tmp_path, data, data_root):
-    straight = train(learner_class("dqn"), _config("dqn", 8), tmp_path / "straight", data_root / data.config.name,
-                     progress=False, workers=1)
-    train(learner_class("dqn"), _config("dqn", 8), tmp_path / "resumed", data_root / data.config.name, progress=False,
-          workers=1, stop_at=3)  # as if interrupted after step 3
-    resumed = train(learner_class("dqn"), _config("dqn", 8), tmp_path / "resumed", data_root / data.config.name,
-                    progress=False, workers=1)
+    straight = _train_dqn(8, tmp_path / "straight", data, data_root)
+    _train_dqn(8, tmp_path / "resumed", data, data_root, stop_at=3)  # as if interrupted at step 3
+    resumed = _train_dqn(8, tmp_path / "resumed", data, data_root)
     with pytest.raises(ValueError, match="another config"):  # a stale run is never mixed in
-        train(learner_class("dqn"), _config("dqn", 9), tmp_path / "resumed", data_root / data.config.name,
-              progress=False, workers=1)
+        _train_dqn(9, tmp_path / "resumed", data, data_root)
     a = torch.load(straight, weights_only=True)
     b = torch.load(resumed, weights_only=True)
     assert a["step"] == b["step"] == 8
@@ -215,8 +217,7 @@ def test_shipping_a_checkpoint_records_it_in_the_manifest(joint_checkpoint, tmp_
 
 def test_an_unfinished_run_is_not_shipped(tmp_path, data, data_root):
     from phyre_learning.checkpoints import ship
-    train(learner_class("dqn"), _config("dqn", 8), tmp_path / "run", data_root / data.config.name, progress=False,
-          workers=1, stop_at=2)
+    _train_dqn(8, tmp_path / "run", data, data_root, stop_at=2)
     with pytest.raises(ValueError, match="finish training first"):
         ship(tmp_path / "run", "dqn_half", tmp_path / "shipped")
 

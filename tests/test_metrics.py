@@ -8,7 +8,7 @@ from phyre_bench import agents
 from phyre_bench.folds import get_fold, parse_folds, stable_shuffle
 from phyre_bench.metrics import auccess, success_at, success_curve
 
-S, F, I = 1, -1, 0
+S, F, N = 1, -1, 0  # solved, failed, invalid (never counted)
 W = [math.log(k + 1) - math.log(k) for k in range(1, 101)]
 
 
@@ -29,8 +29,8 @@ def test_auccess_hand_computed():
 
 
 def test_invalid_attempts_do_not_count():
-    assert auccess([[I, I, S]]) == pytest.approx(1.0)
-    assert success_curve([[I] * 50 + [F] * 99 + [S]])[99] == 1.0
+    assert auccess([[N, N, S]]) == pytest.approx(1.0)
+    assert success_curve([[N] * 50 + [F] * 99 + [S]])[99] == 1.0
 
 
 def test_more_than_100_valid_attempts_is_an_error():
@@ -80,16 +80,16 @@ def test_parse_folds():
 
 
 def test_rand_skips_invalid_and_stops_at_first_solve():
-    statuses = np.array([I, F, I, F, S, F])
+    statuses = np.array([N, F, N, F, S, F])
     assert agents.rand_attempts(statuses) == [F, F, S]
     assert agents.rand_attempts(np.full(500, F)) == [F] * 100
 
 
 def test_optimal_and_mem():
-    statuses = np.array([F, I, F, S, F])
+    statuses = np.array([F, N, F, S, F])
     assert agents.optimal_attempts(statuses, 3) == [F]
     assert agents.optimal_attempts(statuses, 4) == [S]
-    train = np.array([[S, F, I, F], [S, S, F, I], [F, S, F, F]])
+    train = np.array([[S, F, N, F], [S, S, F, N], [F, S, F, F]])
     scores = agents.mem_scores(train)
     np.testing.assert_allclose(scores, [2 / 4, 2 / 4, 0 / 3, 0 / 3])
     assert list(agents.ranked(scores)) == [0, 1, 2, 3]

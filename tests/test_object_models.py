@@ -5,15 +5,22 @@ import pytest
 import torch
 
 from phyre_bench.constants import TAU_PRIME_SWEEP
-from phyre_models import RolloutBatch, make_classifier, make_forward_model
-from phyre_learning.dataset import TRAIN
-from phyre_models.learned.object_render import render_feature_states, render_task_states
-from phyre_models.learned.object_states import (NOISE_STD, add_state_noise, noise_share, object_masks,
-                                          state_history_and_future, training_windows, trim_objects)
-from phyre_learning.training import batch_tensors, make_config, train
-from phyre_models.registry import learner_class, load_learner
 from phyre_bench.taskset import load_tasks
 from phyre_bench.world import simulate
+from phyre_learning.dataset import TRAIN
+from phyre_learning.training import batch_tensors, make_config, train
+from phyre_models import RolloutBatch, make_classifier, make_forward_model
+from phyre_models.learned.object_render import render_feature_states, render_task_states
+from phyre_models.learned.object_states import (
+    NOISE_STD,
+    add_state_noise,
+    noise_share,
+    object_masks,
+    state_history_and_future,
+    training_windows,
+    trim_objects,
+)
+from phyre_models.registry import learner_class, load_learner
 
 from .conftest import TINY_DATA, TINY_OBJECT_MODELS
 

@@ -4,13 +4,13 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from phyre_models.touch import longest_run, touching
-from phyre_models import RolloutBatch, make_classifier, make_forward_model
+from phyre_bench.batch import simulate_many
 from phyre_bench.cache import build_cache
 from phyre_bench.constants import GREEN, PURPLE
-from phyre_bench.taskset import load_tasks
 from phyre_bench.fpa import fpa
-from phyre_bench.batch import simulate_many
+from phyre_bench.taskset import load_tasks
+from phyre_models import RolloutBatch, make_classifier, make_forward_model
+from phyre_models.touch import longest_run, touching
 from search_node.pipeline import InProcessPipeline
 from search_node.search import SearchConfig, run_search, run_sweep, select_tasks
 

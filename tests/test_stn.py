@@ -6,16 +6,23 @@ import math
 import numpy as np
 import torch
 
-from phyre_models import RolloutBatch, make_forward_model
-from phyre_learning.dataset import TRAIN
-from phyre_learning.frames import HISTORY, history_and_future, one_hot
-from phyre_models.learned.stn import (MOVABLE, STNLearner, label_components, spatial_cross_entropy,
-                                split_frame, split_objects, warp_objects)
-from phyre_learning.training import batch_tensors, make_config, train
-from phyre_models.registry import learner_class
 from phyre_bench.constants import BLACK, GRAY, GREEN, PURPLE, RED, WHITE
 from phyre_bench.taskset import load_tasks
 from phyre_bench.world import simulate
+from phyre_learning.dataset import TRAIN
+from phyre_learning.frames import HISTORY, history_and_future, one_hot
+from phyre_learning.training import batch_tensors, make_config, train
+from phyre_models import RolloutBatch, make_forward_model
+from phyre_models.learned.stn import (
+    MOVABLE,
+    STNLearner,
+    label_components,
+    spatial_cross_entropy,
+    split_frame,
+    split_objects,
+    warp_objects,
+)
+from phyre_models.registry import learner_class
 
 from .conftest import TINY_DATA
 
@@ -172,7 +179,8 @@ def test_one_frame_context_reads_two_blank_frames(data):
 def test_a_trained_checkpoint_serves_rollouts(tmp_path, data, data_root):
     config = make_config(learner_class("stn"), "ball_within_template", 0, steps=2, batch=8, val_every=2,
                          checkpoint_every=2, data=TINY_DATA, model_args=TINY_MODEL)
-    checkpoint = train(learner_class(config.model), config, tmp_path / "stn", data_root / data.config.name, progress=False,
+    checkpoint = train(learner_class(config.model), config, tmp_path / "stn",
+                       data_root / data.config.name, progress=False,
                        workers=1)
     payload = torch.load(checkpoint, weights_only=True)
     assert payload["step"] == 2 and "val_fpa" in payload["metrics"]

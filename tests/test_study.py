@@ -4,9 +4,11 @@ import json
 
 import pytest
 
-from phyre_ros.report import build_report
 from phyre_bench.taskset import load_tasks
+from phyre_ros.report import build_report
 from phyre_ros.study import Agent, StudyConfig, run_study
+
+pytestmark = pytest.mark.slow  # a study through the real graph
 
 
 @pytest.fixture(scope="module")

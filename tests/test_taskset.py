@@ -4,8 +4,7 @@ that the selection reproduces."""
 import pytest
 
 from phyre_bench.constants import BLUE, GREEN, PURPLE
-from phyre_bench.selection import (ACCEPTED, SELECTION_DIR, action_pool, evaluate_candidate,
-                                      read_selection)
+from phyre_bench.selection import ACCEPTED, SELECTION_DIR, action_pool, evaluate_candidate, read_selection
 from phyre_bench.taskset import build_candidate, load_tasks
 from phyre_bench.templates import TEMPLATES
 from phyre_bench.world import World, initial_frame, initial_overlaps
@@ -45,6 +44,7 @@ def test_shipped_tasks_rebuild_from_their_parameters(template_id):
         assert rebuilt.to_dict() == task.to_dict()
 
 
+@pytest.mark.slow  # re-runs task selection for a sample
 def test_regenerating_a_sample_reproduces_the_selection():
     # Re-evaluate a few logged candidates of every finished template (cheapest first) and compare
     # every logged number, accepted and rejected ones alike.

@@ -13,6 +13,10 @@ from phyre_bench.templates import TEMPLATES
 from phyre_bench.world import initial_frame, simulate, valid_mask
 
 
+def _rounded(params: dict) -> dict:
+    return {k: v if isinstance(v, str) else round(float(v), 3) for k, v in params.items()}
+
+
 def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("template")
@@ -34,7 +38,7 @@ def main():
         solved = sum(simulate(task, a).status == SOLVED for a in valid)
         print(f"{task.task_id} objects={len(task.objects)} {task.description}; "
               f"valid share={mask.mean():.2f} solved {solved}/{len(valid)} "
-              f"params={ {k: round(float(v), 3) if not isinstance(v, str) else v for k, v in params.items()} }")
+              f"params={_rounded(params)}")
         images.append(to_rgb(initial_frame(task)))
     if args.png and images:
         from PIL import Image

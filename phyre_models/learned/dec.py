@@ -34,6 +34,7 @@ from phyre_learning.frames import (
     one_hot,
     upsample,
 )
+from phyre_learning.rollouts import roll
 
 from ..interfaces import RolloutResult
 from ..registry import add_learner
@@ -97,14 +98,7 @@ class Dec(nn.Module):
 
     def roll(self, features: torch.Tensor, steps: int) -> torch.Tensor:
         """B×3×C×h×w history features → B×steps×C×h×w predicted features."""
-        window, out = features, []
-        for _ in range(steps):
-            nxt = self.dynamics(window)
-            out.append(nxt)
-            window = torch.cat([window[:, 1:], nxt[:, None]], 1)
-        if not out:
-            return features[:, :0]
-        return torch.stack(out, 1)
+        return roll(self.dynamics, features, steps)
 
     def decode(self, features: torch.Tensor) -> torch.Tensor:
         """B×T×C×h×w → B×T×7×H×W logits."""

@@ -27,9 +27,10 @@ second 3; "1f" reads second 0 only. A 1f history repeats that state three times,
 the pixel models' blank frames: an all-zero row is padding, and a repeated state says "at rest",
 which is true at t = 0.
 
-In the graph (``ObjectForwardLearner.rollout``) object models read the *true* object states of their history, as
-in the paper (its object models start from τ = 3 ground-truth states): the backend re-simulates the
-first history seconds of each action, which costs (3 − 1)·60 + 1 physics steps.
+In the graph (``ObjectForwardLearner.rollout``) object models read the *true* object states of
+their history, as in the paper (its object models start from τ = 3 ground-truth states): the
+backend re-simulates the first history seconds of each action, which costs (3 − 1)·60 + 1 physics
+steps.
 """
 from __future__ import annotations
 
@@ -44,6 +45,7 @@ from phyre_bench.constants import BLACK, DEFAULT_STRIDE, FEATURE_SIZE, PURPLE
 from phyre_bench.world import simulate
 from phyre_learning.devices import model_input, to_numpy
 from phyre_learning.frames import HISTORY, downsample, history_and_future
+from phyre_learning.rollouts import roll
 
 from ..interfaces import RolloutResult
 from .learner import Learner
@@ -254,18 +256,6 @@ def add_state_noise(history: torch.Tensor, progress: float) -> torch.Tensor:
 
 
 # --- the learner ---------------------------------------------------------------------------------
-def roll(step: nn.Module, history: torch.Tensor, steps: int) -> torch.Tensor:
-    """Autoregressive rollout: B×3×N×14 history → B×steps×N×14 predicted states."""
-    window, out = history, []
-    for _ in range(steps):
-        nxt = step(window)
-        out.append(nxt)
-        window = torch.cat([window[:, 1:], nxt[:, None]], 1)
-    if not out:
-        return history[:, :0]
-    return torch.stack(out, 1)
-
-
 def history_states(task, actions: np.ndarray, context: str) -> np.ndarray:
     """The true K×3×N×14 history of each action: its first history seconds, simulated."""
     seconds = HISTORY if context == "3f" else 1

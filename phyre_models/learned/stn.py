@@ -42,16 +42,7 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
-from phyre_bench.constants import (
-    BLACK,
-    BLUE,
-    GRAY,
-    GREEN,
-    NUM_COLORS,
-    PURPLE,
-    RED,
-    WHITE,
-)
+from phyre_bench.constants import BLACK, BLUE, GRAY, GREEN, NUM_COLORS, PURPLE, RED, WHITE
 from phyre_learning.devices import model_input, to_numpy
 from phyre_learning.encoder import EncoderConfig, FrameEncoder
 from phyre_learning.frames import (
