@@ -11,8 +11,7 @@ from pathlib import Path
 
 import numpy as np
 
-from phyre_bench import agents
-
+from . import agents
 from .folds import get_fold
 from .metrics import auccess, success_at
 from .revision import git_revision

@@ -17,8 +17,7 @@ from pathlib import Path
 
 import numpy as np
 
-from phyre_bench import actions as act
-
+from . import actions as act
 from .constants import INVALID
 from .taskset import DATA_DIR, load_tasks
 from .world import simulate, valid_mask

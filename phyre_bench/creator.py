@@ -13,8 +13,7 @@ import math
 from dataclasses import asdict, dataclass, field
 from typing import Callable
 
-from phyre_bench import shapes
-
+from . import shapes
 from .constants import BLACK, BLUE, COLOR_NAMES, GRAY, GREEN, PURPLE, SCENE_SIZE
 
 PLACEMENT_ORDER = ("left", "right", "top", "bottom", "center_x", "center_y")

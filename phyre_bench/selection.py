@@ -33,8 +33,7 @@ from pathlib import Path
 
 import numpy as np
 
-from phyre_bench import actions as act
-
+from . import actions as act
 from .constants import SCENE_SIZE, SOLVED
 from .creator import Template
 from .taskset import DATA_DIR, TASKS_FILE, TASKSET_VERSION, build_candidate, buildable_candidates

@@ -20,9 +20,8 @@ import pymunk
 # We never add or remove anything during a simulation, which is all the wrapper handles.
 from pymunk._chipmunk import lib as chipmunk
 
-from phyre_bench import actions as act
-from phyre_bench import shapes
-
+from . import actions as act
+from . import shapes
 from .constants import (
     ANGULAR_DAMPING,
     BALL_TOUCH_THRESHOLD,

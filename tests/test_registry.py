@@ -97,7 +97,7 @@ def test_a_toy_model_in_its_own_module_trains_and_serves_a_node(toy_model, tmp_p
         client = graph.node.create_client(Rollout, "/fwd/rollout")
         response = call(client, request, 60)
         assert response.success and response.model == "toy_repeat"
-        assert response.model_version == "None-r32-step2"  # no context mode, 32 px data, 2 steps
+        assert response.model_version == "r32-step2"  # 32 px training data, 2 steps
         predicted = convert.frames_from_msg(response.predicted, (2, 3))
         np.testing.assert_array_equal(predicted, np.repeat(context[:, -1:], 3, axis=1))
         loaded = call(graph.node.create_client(Load, "/fwd/load"),

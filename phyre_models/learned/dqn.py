@@ -78,10 +78,6 @@ class DQNLearner(Learner):
     def build(self, args):
         return FiLMResNet(tuple(args["widths"]))
 
-    @property
-    def version(self) -> str:
-        return f"r{self.data.resolution}"
-
     def train_batch(self, data: TrainingData, rng: np.random.Generator, size: int,
                     items: np.ndarray) -> dict:
         """A balanced batch of (first frame, cached action, solved) from the training tasks; the

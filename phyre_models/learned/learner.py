@@ -34,7 +34,9 @@ class Learner:
 
     @property
     def version(self) -> str:
-        return f"{self.context}-r{self.data.resolution}"
+        """What the node reports (with the checkpoint's step): context mode and data resolution."""
+        resolution = f"r{self.data.resolution}"
+        return f"{self.context}-{resolution}" if self.context else resolution
 
     def modules(self) -> torch.nn.Module:
         """Everything that trains and is saved in the checkpoint."""
