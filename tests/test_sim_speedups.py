@@ -1,0 +1,91 @@
+"""The faster world build and the direct low-resolution rendering change no output.
+
+``tests/data/sim_fingerprints.json`` holds, for 2 tasks of every template, the outputs of the
+simulator as it was before the speed-ups (revision 2b92ff6): status, steps and the sha256 of frames
+and features, for solved, unsolved and invalid cached actions in several modes. Regenerate it only
+for an intended change of the physics: ``python tests/test_sim_speedups.py``.
+"""
+import functools
+import hashlib
+import json
+from pathlib import Path
+
+import numpy as np
+
+from phyre_bench.cache import ActionCache
+from phyre_bench.constants import INVALID, NOT_SOLVED, SOLVED
+from phyre_bench.taskset import load_tasks
+from phyre_bench.world import initial_frame, simulate
+
+FINGERPRINTS = Path(__file__).parent / "data" / "sim_fingerprints.json"
+TASKS_PER_TEMPLATE = 2
+SOLVED_PER_TASK, NOT_SOLVED_PER_TASK, INVALID_PER_TASK = 3, 5, 2
+OUT_OF_RANGE_ACTION = (0.5, 0.5, 1.5)
+# Mode of the k-th valid action of a task: (frames, features, stride, early_stop, max_steps).
+MODES = [(False, False, 60, True, 1000), (True, True, 60, True, 1000), (True, True, 60, False, 1000),
+         (False, True, 7, True, 1000), (True, False, 60, True, 181)]
+STATUS_ONLY = 0
+
+
+@functools.cache
+def shipped_cache() -> ActionCache:
+    return ActionCache.load()
+
+
+def digest(array) -> str | None:
+    if array is None:
+        return None
+    array = np.ascontiguousarray(array)
+    header = f"{array.dtype.str}{array.shape}".encode()
+    return hashlib.sha256(header + array.tobytes()).hexdigest()[:12]
+
+
+def sample_jobs():
+    """(task id, action, mode number) for every fingerprinted simulation, in a fixed order. The
+    action is an index into the cache's actions, "out of range" or None (no ball)."""
+    tasks, cache = load_tasks(), shipped_cache()
+    by_template = {}
+    for task_id in tasks:
+        by_template.setdefault(task_id.split(":")[0], []).append(task_id)
+    jobs = []
+    for ids in by_template.values():
+        for task_id in (ids[0], ids[len(ids) // 2]):
+            statuses = cache.statuses_for(task_id)
+            picked = []
+            for status, count in ((SOLVED, SOLVED_PER_TASK), (NOT_SOLVED, NOT_SOLVED_PER_TASK),
+                                  (INVALID, INVALID_PER_TASK)):
+                picked += list(np.flatnonzero(statuses == status)[:count])
+            for k, index in enumerate(picked):
+                jobs.append((task_id, int(index), k + 1 if k + 1 < len(MODES) else STATUS_ONLY))
+            jobs.append((task_id, "out of range", STATUS_ONLY))
+        jobs.append((ids[0], None, 1))
+    return jobs
+
+
+def fingerprint(task_id, action, mode) -> list:
+    """[task id, action, mode, status, steps, frames digest, features digest, initial frame digest]"""
+    frames, features, stride, early_stop, max_steps = MODES[mode]
+    task = load_tasks()[task_id]
+    ball = OUT_OF_RANGE_ACTION if action == "out of range" else \
+        None if action is None else shipped_cache().actions[action]
+    result = simulate(task, ball, frames=frames, features=features, stride=stride,
+                      early_stop=early_stop, max_steps=max_steps)
+    return [task_id, action, mode, result.status, result.steps, digest(result.frames),
+            digest(result.features), digest(initial_frame(task, ball)) if frames else None]
+
+
+def compute_all() -> list[list]:
+    return [fingerprint(*job) for job in sample_jobs()]
+
+
+def test_simulations_are_bit_identical_to_the_recorded_fingerprints():
+    recorded = json.loads(FINGERPRINTS.read_text())
+    assert len(recorded) > 25 * TASKS_PER_TEMPLATE * 8
+    mismatches = [row[:3] for row in recorded if fingerprint(*row[:3]) != row]
+    assert not mismatches, mismatches[:5]
+
+
+if __name__ == "__main__":
+    FINGERPRINTS.parent.mkdir(exist_ok=True)
+    FINGERPRINTS.write_text("[\n" + ",\n".join(json.dumps(row) for row in compute_all()) + "\n]\n")
+    print("wrote", FINGERPRINTS)
