@@ -1,6 +1,13 @@
-"""Simulation speed on one core: status-only (with early stop) and with frames at 1 fps.
+"""Simulation speed on one core, on the same (task, action) jobs in one run.
 
-Averages over random valid tier-B actions (the cache's action list) on every generated template.
+Averages over random valid tier-B actions (the cache's action list) on every generated template:
+  status   simulate(task, action): build the world, step with the solved rule and early stop
+  bare     the same worlds, built beforehand, stepped with raw cpSpaceStep for exactly the steps
+           `status` took: Chipmunk's own cost, no Python logic (the goal's contact callbacks fire)
+  build    World(task, ball) alone (and its release), the ball checked beforehand
+  frames   simulate(task, action, frames=True): 1-fps frames at 256×256
+  render   frames/s of World.render at 256 and straight at 64×64, on the worlds `bare` stepped
+The modes alternate template by template, so a busy machine slows all of them alike.
   python bench/sim_speed.py [--tasks-per-template 4] [--actions 50] [--out bench/results/sim_speed.json]
 """
 import argparse
@@ -10,11 +17,51 @@ import time
 from pathlib import Path
 
 import numpy as np
+from pymunk._chipmunk import lib as chipmunk
 
 from phyre_bench.cache import cache_actions
+from phyre_bench.constants import DT
 from phyre_bench.revision import git_revision
 from phyre_bench.taskset import load_tasks
-from phyre_bench.world import simulate, valid_mask
+from phyre_bench.world import World, check_action, simulate, valid_mask
+
+MODES = ("status", "bare", "build", "frames", "render_256", "render_64")
+
+
+def bare_stepping(worlds, steps) -> float:
+    """Seconds to step each world ``steps`` times straight through Chipmunk."""
+    start = time.perf_counter()
+    for world, n in zip(worlds, steps):
+        space, step = world.space, chipmunk.cpSpaceStep
+        for _ in range(n):
+            step(space, DT)
+    return time.perf_counter() - start
+
+
+def time_template(jobs) -> tuple[dict, dict]:
+    """(seconds per mode, count per mode) for one template's jobs."""
+    seconds, counts = {}, {}
+    start = time.perf_counter()
+    steps = [simulate(task, action).steps for task, action in jobs]
+    seconds["status"], counts["status"] = time.perf_counter() - start, len(jobs)
+    balls = [(task, check_action(task, action)[0]) for task, action in jobs]
+    start = time.perf_counter()
+    for task, ball in balls:
+        World(task, ball)
+    seconds["build"], counts["build"] = time.perf_counter() - start, len(jobs)
+    worlds = [World(task, ball) for task, ball in balls]
+    seconds["bare"], counts["bare"] = bare_stepping(worlds, steps), len(jobs)
+    start = time.perf_counter()
+    for task, action in jobs:
+        simulate(task, action, frames=True)
+    seconds["frames"], counts["frames"] = time.perf_counter() - start, len(jobs)
+    for resolution in (256, 64):
+        start = time.perf_counter()
+        for world in worlds:
+            world.render(resolution=resolution)
+        seconds[f"render_{resolution}"] = time.perf_counter() - start
+        counts[f"render_{resolution}"] = len(worlds)
+    return seconds, counts
 
 
 def main():
@@ -30,27 +77,28 @@ def main():
     pool = cache_actions(5000)
     rng = np.random.RandomState(0)
     rows = {}
-    total = {"status": [0, 0.0], "frames": [0, 0.0]}
+    total_seconds, total_counts = dict.fromkeys(MODES, 0.0), dict.fromkeys(MODES, 0)
     for template_id, group in sorted(by_template.items()):
         picked = [group[i] for i in rng.choice(len(group), min(args.tasks_per_template, len(group)),
                                                replace=False)]
         jobs = [(t, a) for t in picked for a in pool[valid_mask(t, pool)][:args.actions]]
-        timings = {}
-        for mode in ("status", "frames"):
-            start = time.perf_counter()
-            for task, action in jobs:
-                simulate(task, action, frames=mode == "frames")
-            elapsed = time.perf_counter() - start
-            timings[mode] = len(jobs) / elapsed
-            total[mode][0] += len(jobs)
-            total[mode][1] += elapsed
-        rows[template_id] = {"simulations": len(jobs), "status_per_s": timings["status"],
-                             "frames_per_s": timings["frames"]}
-        print(f"{template_id}: {timings['status']:7.0f} status-only sims/s, "
-              f"{timings['frames']:6.0f} sims/s with frames ({len(jobs)} sims)")
-    summary = {mode: n / t for mode, (n, t) in total.items()}
-    print(f"all templates: {summary['status']:.0f} status-only simulations/s per core, "
-          f"{summary['frames']:.0f} with 1-fps frames")
+        seconds, counts = time_template(jobs)
+        rate = {mode: counts[mode] / seconds[mode] for mode in MODES}
+        for mode in MODES:
+            total_seconds[mode] += seconds[mode]
+            total_counts[mode] += counts[mode]
+        rows[template_id] = {"simulations": len(jobs), **{f"{m}_per_s": rate[m] for m in MODES}}
+        print(f"{template_id}: {rate['status']:6.0f} status-only sims/s, {rate['bare']:6.0f} bare, "
+              f"{rate['build']:6.0f} builds/s, {rate['frames']:5.0f} sims/s with frames, render "
+              f"{rate['render_256']:5.0f} frames/s at 256, {rate['render_64']:5.0f} at 64 "
+              f"({len(jobs)} sims)")
+    summary = {mode: total_counts[mode] / total_seconds[mode] for mode in MODES}
+    ratio = summary["status"] / summary["bare"]
+    print(f"all templates, per core: {summary['status']:.0f} status-only simulations/s, "
+          f"{summary['bare']:.0f}/s bare stepping of the same worlds (ratio {ratio:.2f}), "
+          f"{summary['build']:.0f} world builds/s, {summary['frames']:.0f} simulations/s with "
+          f"1-fps frames; render {summary['render_256']:.0f} frames/s at 256×256, "
+          f"{summary['render_64']:.0f} at 64×64")
     out = Path(args.out)
     out.parent.mkdir(parents=True, exist_ok=True)
     out.write_text(json.dumps({
@@ -58,7 +106,10 @@ def main():
             f"--{k.replace('_', '-')} {v}" for k, v in vars(args).items() if k != "out"),
         "git_revision": git_revision(), "machine": platform.processor() or platform.machine(),
         "templates": len(rows), "status_only_per_s": summary["status"],
-        "frames_per_s": summary["frames"], "per_template": rows}, indent=1))
+        "bare_stepping_per_s": summary["bare"], "status_over_bare": ratio,
+        "builds_per_s": summary["build"], "frames_per_s": summary["frames"],
+        "render_256_frames_per_s": summary["render_256"],
+        "render_64_frames_per_s": summary["render_64"], "per_template": rows}, indent=1))
     print("wrote", out)
 
 

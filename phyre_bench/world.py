@@ -14,10 +14,10 @@ import weakref
 from dataclasses import dataclass, field
 
 import numpy as np
-import pymunk
 
-# The raw Chipmunk calls: pymunk's Space.step wrapper costs 4x the step itself for our small scenes.
-# We never add or remove anything during a simulation, which is all the wrapper handles.
+# Raw Chipmunk through pymunk's bindings: pymunk's Python wrappers cost more than building and
+# stepping our small scenes themselves, and we never add or remove anything during a simulation.
+from pymunk._chipmunk import ffi
 from pymunk._chipmunk import lib as chipmunk
 
 from . import actions as act
@@ -62,6 +62,7 @@ def _wall_parts():
 
 
 WALL_PARTS = _wall_parts()
+WALL_VERTICES = [ffi.new("cpVect[]", pts.tolist()) for _, pts, _ in WALL_PARTS]
 
 
 @dataclass
@@ -85,6 +86,7 @@ class CompiledScene:
     occluders: list = field(default_factory=list)
     occluder_lists: list = field(default_factory=list)  # the same as plain Python lists
     features: np.ndarray | None = None  # N×14 initial features of the scene objects
+    recipes: list = field(default_factory=list)  # how World builds each object (see _recipe)
 
     @property
     def ball_ball_goal(self) -> bool:
@@ -121,7 +123,18 @@ def _compile(task: Task) -> CompiledScene:
         com = shapes.rotate(shapes.centre_of_mass(geom)[None], obj.angle)[0] + (obj.x, obj.y)
         rows.append(feature_row(obj.shape, obj.color, com, obj.angle, geom.diameter))
     as_lists = [(kind, pts.tolist(), radius) for kind, pts, radius in occluders]
-    return CompiledScene(task, geoms, occluders, as_lists, np.stack(rows))
+    recipes = [_recipe(obj, geom, GOAL_A if i == task.goal[0] else GOAL_B if i == task.goal[1] else 0)
+               for i, (obj, geom) in enumerate(zip(task.objects, geoms))]
+    return CompiledScene(task, geoms, occluders, as_lists, np.stack(rows), recipes)
+
+
+def _recipe(obj: ObjectSpec, geom: shapes.ShapeGeometry, collision_type: int):
+    """(spec, geometry, collision type, parts): a part is (vertex count, cpVect array, None, None)
+    for a polygon and (0, None, radius, centre) for a circle, ready for Chipmunk's constructors."""
+    parts = [(0, None, part.radius, part.centre) if isinstance(part, shapes.Circle)
+             else (len(part.vertices), ffi.new("cpVect[]", part.vertices), None, None)
+             for part in geom.parts]
+    return obj, geom, collision_type, parts
 
 
 def check_action(task: Task, action) -> tuple[np.ndarray | None, str]:
@@ -145,111 +158,144 @@ def valid_mask(task: Task, actions) -> np.ndarray:
     return ok
 
 
-def _set_material(shape: pymunk.Shape, collision_type: int, density: float | None) -> None:
-    # The same as pymunk's property setters, without their per-attribute Python checks.
-    ptr = shape._shape
-    chipmunk.cpShapeSetFriction(ptr, SHAPE_FRICTION)
-    chipmunk.cpShapeSetElasticity(ptr, SHAPE_ELASTICITY)
-    chipmunk.cpShapeSetCollisionType(ptr, collision_type)
+# The transform pymunk's Poly passes by default; vertices go through it unchanged.
+IDENTITY = (1.0, 0.0, 0.0, 1.0, 0.0, 0.0)
+
+
+def _set_material(shape, collision_type: int, density: float | None) -> None:
+    chipmunk.cpShapeSetFriction(shape, SHAPE_FRICTION)
+    chipmunk.cpShapeSetElasticity(shape, SHAPE_ELASTICITY)
+    chipmunk.cpShapeSetCollisionType(shape, collision_type)
     if density is not None:
-        chipmunk.cpShapeSetDensity(ptr, density)
+        chipmunk.cpShapeSetDensity(shape, density)
+
+
+@ffi.callback("void(cpArbiter *, cpSpace *, void *)")
+def _goal_contact_begins(arbiter, space, events):
+    ffi.from_handle(events).append(chipmunk.cpSpaceGetTimestamp(space))
+
+
+@ffi.callback("void(cpArbiter *, cpSpace *, void *)")
+def _goal_contact_ends(arbiter, space, events):
+    ffi.from_handle(events).append(-chipmunk.cpSpaceGetTimestamp(space))
+
+
+def _free_space(space, bodies, shapes, handle) -> None:
+    # The space first: freeing it wakes its bodies, which touches their shapes. ``handle`` (the
+    # goal's contact events) stays alive until here, as Chipmunk may call back while it frees.
+    chipmunk.cpSpaceFree(space)
+    for shape in shapes:
+        chipmunk.cpShapeFree(shape)
+    for body in bodies:
+        chipmunk.cpBodyFree(body)
 
 
 class World:
-    """A pymunk space holding one task plus an optional red ball."""
+    """A Chipmunk space holding one task plus an optional red ball.
+
+    Built with raw Chipmunk calls in exactly the order pymunk's wrappers made them (a static body
+    for the walls, then every object's body, its position and angle, its shapes and their materials),
+    so the simulation is bit-identical to a pymunk-built one at a fraction of the cost. ``bodies``
+    are ``cpBody *``, task objects in order and then the ball.
+    """
 
     def __init__(self, task: Task, ball: np.ndarray | None = None):
         self.task, self.scene = task, compile_scene(task)
-        space = self.space = pymunk.Space()
-        space.gravity = (0.0, GRAVITY)
-        space.iterations = SOLVER_ITERATIONS
-        space.sleep_time_threshold = SLEEP_TIME
-        space.idle_speed_threshold = IDLE_SPEED
-        space.collision_slop = COLLISION_SLOP
-        for kind, pts, _ in WALL_PARTS:
-            self._add_static_poly(pts)
-        self.bodies: list[pymunk.Body] = []
-        self.specs: list[tuple[ObjectSpec, shapes.ShapeGeometry]] = []
-        for i, (obj, geom) in enumerate(zip(task.objects, self.scene.geometries)):
-            ctype = GOAL_A if i == task.goal[0] else GOAL_B if i == task.goal[1] else 0
-            self._add_body(obj, geom, ctype)
+        space = chipmunk.cpSpaceNew()
+        chipmunk.cpSpaceSetGravity(space, (0.0, GRAVITY))
+        chipmunk.cpSpaceSetIterations(space, SOLVER_ITERATIONS)
+        chipmunk.cpSpaceSetSleepTimeThreshold(space, SLEEP_TIME)
+        chipmunk.cpSpaceSetIdleSpeedThreshold(space, IDLE_SPEED)
+        chipmunk.cpSpaceSetCollisionSlop(space, COLLISION_SLOP)
+        walls = chipmunk.cpBodyNewStatic()
+        chipmunk.cpSpaceAddBody(space, walls)
+        all_bodies, all_shapes = [walls], []
+        for vertices in WALL_VERTICES:
+            shape = chipmunk.cpPolyShapeNew(walls, 4, vertices, IDENTITY, 0.0)
+            _set_material(shape, 0, None)
+            chipmunk.cpSpaceAddShape(space, shape)
+            all_shapes.append(shape)
+        self.bodies, self.body_shapes, self.specs = [], [], []
+        recipes = self.scene.recipes
         if ball is not None:
+            radius = float(ball[2])
             red = ObjectSpec("ball", 0.0, True, float(ball[0]), float(ball[1]), 0.0, RED)
-            geom = shapes.ShapeGeometry((shapes.Circle(float(ball[2])),), 2 * float(ball[2]))
-            self._add_body(red, geom, 0)
-        self.dynamic = [b for b in self.bodies if b.body_type == pymunk.Body.DYNAMIC]
-        self._dynamic_ptrs = [b._body for b in self.dynamic]
+            geom = shapes.ShapeGeometry((shapes.Circle(radius),), 2 * radius)
+            recipes = recipes + [_recipe(red, geom, 0)]
+        for obj, geom, ctype, parts in recipes:
+            body = chipmunk.cpBodyNew(0.0, 0.0) if obj.dynamic else chipmunk.cpBodyNewStatic()
+            chipmunk.cpBodySetPosition(body, (obj.x, obj.y))
+            chipmunk.cpBodySetAngle(body, obj.angle)
+            made = []
+            for count, vertices, radius, centre in parts:
+                shape = chipmunk.cpPolyShapeNew(body, count, vertices, IDENTITY, 0.0) if count \
+                    else chipmunk.cpCircleShapeNew(body, radius, centre)
+                _set_material(shape, ctype, DENSITY if obj.dynamic else None)
+                made.append(shape)
+            chipmunk.cpSpaceAddBody(space, body)
+            for shape in made:
+                chipmunk.cpSpaceAddShape(space, shape)
+            all_bodies.append(body)
+            all_shapes += made
+            self.bodies.append(body)
+            self.body_shapes.append(made)
+            self.specs.append((obj, geom))
+        self.dynamic = [body for body, (obj, _) in zip(self.bodies, self.specs) if obj.dynamic]
+        if any(chipmunk.cpBodyGetMass(body) <= 0.0 for body in self.dynamic):
+            raise ValueError(f"{task.task_id}: a dynamic body has no mass")
+        # Box2D's angular damping skips bodies below this kinetic energy (see damp_rotation).
+        self._idle_energies = [chipmunk.cpBodyGetMass(body) * IDLE_SPEED ** 2 for body in self.dynamic]
         self.touching = 0
+        self.touch_events: list[int] = []  # +step / -step (1-based) of each goal contact's begin / end
         self.ball_ball = self.scene.ball_ball_goal
+        handle = None
         if self.ball_ball:
             i, j = task.goal
-            self._goal_ptrs = (self.bodies[i]._body, self.bodies[j]._body)
+            self._goal_bodies = (self.bodies[i], self.bodies[j])
             self._touch_distance = (self.specs[i][1].parts[0].radius + self.specs[j][1].parts[0].radius
                                     + BALL_TOUCH_THRESHOLD)
         else:
-            space.on_collision(GOAL_A, GOAL_B, begin=self._begin, separate=self._separate)
+            handle = ffi.new_handle(self.touch_events)
+            handler = chipmunk.cpSpaceAddCollisionHandler(space, GOAL_A, GOAL_B)
+            handler.beginFunc, handler.separateFunc = _goal_contact_begins, _goal_contact_ends
+            handler.userData = handle
+        self.space = ffi.gc(space, functools.partial(_free_space, bodies=all_bodies, shapes=all_shapes,
+                                                     handle=handle))
 
     def step(self) -> None:
-        # The first step goes through pymunk, which validates the bodies; later steps call
-        # Chipmunk directly (this instance attribute shadows the method).
-        self.space.step(DT)
-        self.step = functools.partial(chipmunk.cpSpaceStep, self.space._space, DT)
-
-    def _begin(self, arbiter, space, data):
-        self.touching += 1
-
-    def _separate(self, arbiter, space, data):
-        self.touching -= 1
-
-    def _add_static_poly(self, pts):
-        shape = pymunk.Poly(self.space.static_body, [tuple(p) for p in pts])
-        _set_material(shape, 0, None)
-        self.space.add(shape)
-
-    def _add_body(self, obj: ObjectSpec, geom: shapes.ShapeGeometry, ctype: int):
-        body = pymunk.Body(body_type=pymunk.Body.DYNAMIC if obj.dynamic else pymunk.Body.STATIC)
-        body.position, body.angle = (obj.x, obj.y), obj.angle
-        parts = []
-        for part in geom.parts:
-            if isinstance(part, shapes.Circle):
-                shape = pymunk.Circle(body, part.radius, part.centre)
-            else:
-                shape = pymunk.Poly(body, part.vertices)
-            _set_material(shape, ctype, DENSITY if obj.dynamic else None)
-            parts.append(shape)
-        self.space.add(body, *parts)
-        self.bodies.append(body)
-        self.specs.append((obj, geom))
+        chipmunk.cpSpaceStep(self.space, DT)
 
     # --- state ------------------------------------------------------------------------------
     def goal_holds(self) -> bool:
         if self.ball_ball:
-            a = chipmunk.cpBodyGetPosition(self._goal_ptrs[0])
-            b = chipmunk.cpBodyGetPosition(self._goal_ptrs[1])
+            a = chipmunk.cpBodyGetPosition(self._goal_bodies[0])
+            b = chipmunk.cpBodyGetPosition(self._goal_bodies[1])
             return math.hypot(a.x - b.x, a.y - b.y) < self._touch_distance
+        if self.touch_events:
+            self.touching += sum(1 if event > 0 else -1 for event in self.touch_events)
+            self.touch_events.clear()
         return self.touching > 0
 
     def frozen(self) -> bool:
-        return all(chipmunk.cpBodyIsSleeping(b) for b in self._dynamic_ptrs)
+        return all(map(chipmunk.cpBodyIsSleeping, self.dynamic))
 
     def damp_rotation(self, steps: int) -> None:
         """Box2D's angular damping, compounded over ``steps`` steps. Idle bodies are skipped: setting
         a velocity wakes a body, and a body below the idle speed is about to sleep."""
         factor = (1.0 + DT * ANGULAR_DAMPING) ** -steps
-        for ptr in self._dynamic_ptrs:
-            if (not chipmunk.cpBodyIsSleeping(ptr) and chipmunk.cpBodyKineticEnergy(ptr)
-                    > chipmunk.cpBodyGetMass(ptr) * IDLE_SPEED ** 2):
-                chipmunk.cpBodySetAngularVelocity(ptr,
-                                                  chipmunk.cpBodyGetAngularVelocity(ptr) * factor)
+        for body, idle_energy in zip(self.dynamic, self._idle_energies):
+            if not chipmunk.cpBodyIsSleeping(body) and chipmunk.cpBodyKineticEnergy(body) > idle_energy:
+                chipmunk.cpBodySetAngularVelocity(body, chipmunk.cpBodyGetAngularVelocity(body) * factor)
 
     def features(self) -> np.ndarray:
         rows = self.scene.features.copy()
         out = [rows]
         for i, (body, (obj, geom)) in enumerate(zip(self.bodies, self.specs)):
-            if body.body_type != pymunk.Body.DYNAMIC:
+            if not obj.dynamic:
                 continue
-            com = body.local_to_world(body.center_of_gravity)
-            row = feature_row(obj.shape, obj.color, com, body.angle, geom.diameter)
+            com = chipmunk.cpBodyLocalToWorld(body, chipmunk.cpBodyGetCenterOfGravity(body))
+            row = feature_row(obj.shape, obj.color, (com.x, com.y), chipmunk.cpBodyGetAngle(body),
+                              geom.diameter)
             if i < len(rows):
                 rows[i] = row
             else:
@@ -259,7 +305,9 @@ class World:
     def render(self) -> np.ndarray:
         canvas = Canvas()
         for body, (obj, geom) in zip(self.bodies, self.specs):
-            canvas.draw(shapes.world_parts(geom, body.position, body.angle), obj.color)
+            position = chipmunk.cpBodyGetPosition(body)
+            canvas.draw(shapes.world_parts(geom, (position.x, position.y), chipmunk.cpBodyGetAngle(body)),
+                        obj.color)
         return canvas.image
 
 
@@ -324,22 +372,27 @@ def initial_frame(task: Task, action=None) -> np.ndarray:
     return World(task, ball).render()
 
 
+@ffi.callback("void(cpShape *, cpContactPointSet *, void *)")
+def _query_hit(shape, contacts, hits):
+    depth = min(contacts.points[k].distance for k in range(contacts.count))
+    ffi.from_handle(hits).append((int(ffi.cast("uintptr_t", shape)), depth))
+
+
 def initial_overlaps(task: Task, tolerance: float = 0.5) -> list[tuple[int, int]]:
     """Pairs of scene objects (at least one dynamic) that overlap by more than ``tolerance`` px."""
     world = World(task)
-    index = {}
-    for i, body in enumerate(world.bodies):
-        for shape in body.shapes:
-            index[shape] = i
+    owner = {int(ffi.cast("uintptr_t", shape)): i
+             for i, own in enumerate(world.body_shapes) for shape in own}
     pairs = set()
-    for i, body in enumerate(world.bodies):
-        if body.body_type != pymunk.Body.DYNAMIC:
+    for i, (own, (obj, _)) in enumerate(zip(world.body_shapes, world.specs)):
+        if not obj.dynamic:
             continue
-        for shape in body.shapes:
-            for hit in world.space.shape_query(shape):
-                j = index.get(hit.shape)
-                if j is None or j == i:
-                    continue
-                if any(p.distance < -tolerance for p in hit.contact_point_set.points):
+        for shape in own:
+            hits = []
+            # Chipmunk's own query (not every pair): it tests only shapes whose index boxes meet.
+            chipmunk.cpSpaceShapeQuery(world.space, shape, _query_hit, ffi.new_handle(hits))
+            for address, depth in hits:
+                j = owner.get(address)
+                if j is not None and j != i and depth < -tolerance:
                     pairs.add((min(i, j), max(i, j)))
     return sorted(pairs)
