@@ -85,6 +85,7 @@ class CompiledScene:
     geometries: list[shapes.ShapeGeometry]
     occluders: list = field(default_factory=list)
     occluder_lists: list = field(default_factory=list)  # the same as plain Python lists
+    occluder_boxes: list = field(default_factory=list)  # (left, right, bottom, top) of each occluder
     features: np.ndarray | None = None  # N×14 initial features of the scene objects
     recipes: list = field(default_factory=list)  # how World builds each object (see _recipe)
 
@@ -125,7 +126,11 @@ def _compile(task: Task) -> CompiledScene:
     as_lists = [(kind, pts.tolist(), radius) for kind, pts, radius in occluders]
     recipes = [_recipe(obj, geom, GOAL_A if i == task.goal[0] else GOAL_B if i == task.goal[1] else 0)
                for i, (obj, geom) in enumerate(zip(task.objects, geoms))]
-    return CompiledScene(task, geoms, occluders, as_lists, np.stack(rows), recipes)
+    boxes = [(pts[0] - radius, pts[0] + radius, pts[1] - radius, pts[1] + radius) if kind == "circle"
+             else (pts[:, 0].min(), pts[:, 0].max(), pts[:, 1].min(), pts[:, 1].max())
+             for kind, pts, radius in occluders]
+    return CompiledScene(task, geoms, occluders, as_lists, [tuple(map(float, box)) for box in boxes],
+                         np.stack(rows), recipes)
 
 
 def _recipe(obj: ObjectSpec, geom: shapes.ShapeGeometry, collision_type: int):
@@ -143,7 +148,14 @@ def check_action(task: Task, action) -> tuple[np.ndarray | None, str]:
     if reason:
         return None, reason
     ball = act.quantise(act.to_pixels(action))[0]
-    if act.occludes_one(ball[0], ball[1], ball[2], compile_scene(task).occluder_lists):
+    x, y, r = ball.tolist()
+    scene = compile_scene(task)
+    # Only occluders whose box comes within the radius can overlap the ball: a centre farther than
+    # r + 1 px from a box is outside the part and farther than r from all of its edges.
+    reach = r + 1.0
+    near = [part for part, (left, right, bottom, top) in zip(scene.occluder_lists, scene.occluder_boxes)
+            if left - reach < x < right + reach and bottom - reach < y < top + reach]
+    if act.occludes_one(x, y, r, near):
         return None, "ball overlaps a scene object"
     return ball, ""
 
@@ -276,6 +288,52 @@ class World:
             self.touch_events.clear()
         return self.touching > 0
 
+    def advance(self, steps: int, streak: int) -> tuple[int, int]:
+        """Take ``steps`` steps, judging the goal after each as ``goal_holds`` does. → (the goal's
+        streak of consecutive steps after them, the offset of the step whose streak reached
+        STEPS_FOR_SOLUTION, or -1). A contact goal steps in one tight loop and is read off the
+        contact events afterwards; only a two-ball goal needs Python after every step."""
+        space, step = self.space, chipmunk.cpSpaceStep
+        if self.ball_ball:
+            position, (a_body, b_body), limit, hypot = chipmunk.cpBodyGetPosition, self._goal_bodies, \
+                self._touch_distance, math.hypot
+            for offset in range(steps):
+                step(space, DT)
+                a, b = position(a_body), position(b_body)
+                if hypot(a.x - b.x, a.y - b.y) < limit:
+                    streak += 1
+                    if streak >= STEPS_FOR_SOLUTION:
+                        return streak, offset
+                else:
+                    streak = 0
+            return streak, -1
+        for _ in range(steps):
+            step(space, DT)
+        if self.touch_events:
+            return self._replay_touch_events(steps, streak)
+        if self.touching <= 0:  # the goal did not hold, or held, throughout
+            return 0, -1
+        streak += steps
+        return streak, STEPS_FOR_SOLUTION - (streak - steps) - 1 if streak >= STEPS_FOR_SOLUTION else -1
+
+    def _replay_touch_events(self, steps: int, streak: int) -> tuple[int, int]:
+        """``advance``'s result for the ``steps`` steps just taken, step by step from their events."""
+        stamp = chipmunk.cpSpaceGetTimestamp(self.space) - steps
+        pending = iter(self.touch_events)
+        event = next(pending)
+        solved = -1
+        for offset in range(steps):
+            stamp += 1  # Chipmunk's step counter, as the callbacks saw it during this step
+            while event and abs(event) == stamp:
+                self.touching += 1 if event > 0 else -1
+                event = next(pending, 0)
+            streak = streak + 1 if self.touching > 0 else 0
+            if streak >= STEPS_FOR_SOLUTION:
+                solved = offset
+                break
+        self.touch_events.clear()
+        return streak, solved
+
     def frozen(self) -> bool:
         return all(map(chipmunk.cpBodyIsSleeping, self.dynamic))
 
@@ -283,9 +341,11 @@ class World:
         """Box2D's angular damping, compounded over ``steps`` steps. Idle bodies are skipped: setting
         a velocity wakes a body, and a body below the idle speed is about to sleep."""
         factor = (1.0 + DT * ANGULAR_DAMPING) ** -steps
+        sleeping, energy = chipmunk.cpBodyIsSleeping, chipmunk.cpBodyKineticEnergy
+        get_spin, set_spin = chipmunk.cpBodyGetAngularVelocity, chipmunk.cpBodySetAngularVelocity
         for body, idle_energy in zip(self.dynamic, self._idle_energies):
-            if not chipmunk.cpBodyIsSleeping(body) and chipmunk.cpBodyKineticEnergy(body) > idle_energy:
-                chipmunk.cpBodySetAngularVelocity(body, chipmunk.cpBodyGetAngularVelocity(body) * factor)
+            if not sleeping(body) and energy(body) > idle_energy:
+                set_spin(body, get_spin(body) * factor)
 
     def features(self) -> np.ndarray:
         rows = self.scene.features.copy()
@@ -330,6 +390,8 @@ def run_world(world: World, *, stride: int = DEFAULT_STRIDE, frames: bool = Fals
     """The step loop: record every ``stride`` steps, stop when solved or (early_stop) frozen."""
     if stride < 1:
         raise ValueError("stride must be >= 1")
+    if not (frames or features) and isinstance(world, World):
+        return _run_status_only(world, early_stop, max_steps)
     frame_list, feature_list = [], []
     streak = 0
     status, last_step = NOT_SOLVED, max_steps - 1
@@ -364,6 +426,29 @@ def run_world(world: World, *, stride: int = DEFAULT_STRIDE, frames: bool = Fals
                       np.stack(frame_list) if frames else None,
                       np.stack(feature_list).astype(np.float32) if features else None,
                       steps=step + 1)
+
+
+def _run_status_only(world: World, early_stop: bool, max_steps: int) -> Simulation:
+    """run_world's rule without recording, a block of DAMPING_EVERY steps at a time: the block's
+    first step (the frozen check follows it), then the rest in one go (the damping follows them)."""
+    streak = 0
+    for start in range(0, max_steps, DAMPING_EVERY):
+        streak, solved = world.advance(1, streak)
+        if solved >= 0:
+            return Simulation(SOLVED, steps=start + 1)
+        if early_stop and world.frozen():
+            # Nothing moves any more: the goal keeps its current truth value to the end.
+            remaining = max_steps - 1 - start
+            solvable = streak and streak + remaining >= STEPS_FOR_SOLUTION
+            return Simulation(SOLVED if solvable else NOT_SOLVED, steps=start + 1)
+        rest = min(DAMPING_EVERY - 1, max_steps - start - 1)
+        if rest:
+            streak, solved = world.advance(rest, streak)
+            if solved >= 0:
+                return Simulation(SOLVED, steps=start + 2 + solved)
+        if rest == DAMPING_EVERY - 1:
+            world.damp_rotation(DAMPING_EVERY)
+    return Simulation(NOT_SOLVED, steps=max_steps)
 
 
 def initial_frame(task: Task, action=None) -> np.ndarray:

@@ -11,11 +11,12 @@ import json
 from pathlib import Path
 
 import numpy as np
+import pytest
 
 from phyre_bench.cache import ActionCache
 from phyre_bench.constants import INVALID, NOT_SOLVED, SOLVED
 from phyre_bench.taskset import load_tasks
-from phyre_bench.world import initial_frame, simulate
+from phyre_bench.world import World, check_action, initial_frame, run_world, simulate, valid_mask
 
 FINGERPRINTS = Path(__file__).parent / "data" / "sim_fingerprints.json"
 TASKS_PER_TEMPLATE = 2
@@ -83,6 +84,40 @@ def test_simulations_are_bit_identical_to_the_recorded_fingerprints():
     assert len(recorded) > 25 * TASKS_PER_TEMPLATE * 8
     mismatches = [row[:3] for row in recorded if fingerprint(*row[:3]) != row]
     assert not mismatches, mismatches[:5]
+
+
+class StepByStep:
+    """A World seen only through run_world's generic interface, so run_world takes it one step at a
+    time instead of World's block loop."""
+
+    def __init__(self, world):
+        self.step, self.goal_holds = world.step, world.goal_holds
+        self.frozen, self.damp_rotation = world.frozen, world.damp_rotation
+
+
+@pytest.mark.parametrize("max_steps,early_stop", [(1000, True), (1000, False), (185, True), (9, True),
+                                                  (11, False), (1, True)])
+def test_block_loop_equals_the_step_by_step_loop(max_steps, early_stop):
+    cache = shipped_cache()
+    for task_id, action, _ in sample_jobs()[::9]:
+        if not isinstance(action, int):
+            continue
+        task = load_tasks()[task_id]
+        ball = check_action(task, cache.actions[action])[0]
+        if ball is None:
+            continue
+        fast = run_world(World(task, ball), early_stop=early_stop, max_steps=max_steps)
+        slow = run_world(StepByStep(World(task, ball)), early_stop=early_stop, max_steps=max_steps)
+        assert (fast.status, fast.steps) == (slow.status, slow.steps), (task_id, action)
+
+
+def test_check_action_agrees_with_the_vectorised_validity():
+    actions = shipped_cache().actions[:300]
+    for ids in (sorted(load_tasks())[k::100] for k in (0, 57)):
+        for task_id in ids:
+            task = load_tasks()[task_id]
+            single = [check_action(task, a)[0] is not None for a in actions]
+            assert single == valid_mask(task, actions).tolist(), task_id
 
 
 if __name__ == "__main__":
