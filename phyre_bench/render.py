@@ -10,12 +10,20 @@ import numpy as np
 
 from .constants import COLOR_RGB, SCENE_SIZE
 
-_COLS = np.arange(SCENE_SIZE)
-
 
 class Canvas:
-    def __init__(self, size: int = SCENE_SIZE):
-        self.image = np.zeros((size, size), dtype=np.uint8)
+    """A frame of colour codes at ``resolution`` px (a divisor of 256). Below 256 it holds exactly the
+    256-px frame's pixel [step // 2 :: step] of every step × step block (what
+    ``phyre_learning.frames.downsample`` keeps): the same span rules, evaluated only on those rows
+    and columns."""
+
+    def __init__(self, resolution: int = SCENE_SIZE):
+        if resolution < 1 or SCENE_SIZE % resolution:
+            raise ValueError(f"resolution must divide {SCENE_SIZE}, not {resolution}")
+        self.step = SCENE_SIZE // resolution
+        self.offset = self.step // 2
+        self.columns = self.offset + self.step * np.arange(resolution)  # 256-px columns it samples
+        self.image = np.zeros((resolution, resolution), dtype=np.uint8)
 
     def draw(self, parts, color: int) -> None:
         """Draw world parts (see ``shapes.world_parts``) in ``color``; later draws overwrite."""
@@ -27,12 +35,17 @@ class Canvas:
             else:
                 self._polygon(pts, color)
 
+    def _sampled_rows(self, first: int, last: int) -> np.ndarray:
+        """The 256-px rows from ``first`` to ``last`` that this canvas samples."""
+        first += (self.offset - first) % self.step
+        return np.arange(first, last + 1, self.step)
+
     def _spans(self, rows: np.ndarray, start: np.ndarray, stop: np.ndarray, color: int) -> None:
         keep = (rows >= 0) & (rows < SCENE_SIZE) & (stop > start)
         if not keep.any():
             return
-        rows, start, stop = rows[keep], start[keep], stop[keep]
-        mask = (_COLS >= start[:, None]) & (_COLS < stop[:, None])
+        rows, start, stop = (rows[keep] - self.offset) // self.step, start[keep], stop[keep]
+        mask = (self.columns >= start[:, None]) & (self.columns < stop[:, None])
         block = self.image[rows]
         block[mask] = color
         self.image[rows] = block
@@ -40,9 +53,9 @@ class Canvas:
     def _polygon(self, pts: np.ndarray, color: int) -> None:
         y0 = max(int(np.ceil(pts[:, 1].min() - 0.5)), 0)
         y1 = min(int(np.floor(pts[:, 1].max() - 0.5)), SCENE_SIZE - 1)
-        if y1 < y0:
+        rows = self._sampled_rows(y0, y1)
+        if not len(rows):
             return
-        rows = np.arange(y0, y1 + 1)
         yc = rows + 0.5
         a, b = pts, np.roll(pts, -1, axis=0)
         lo, hi = np.minimum(a[:, 1], b[:, 1]), np.maximum(a[:, 1], b[:, 1])
@@ -58,7 +71,7 @@ class Canvas:
 
     def _circle(self, centre: np.ndarray, radius: float, color: int) -> None:
         cx, cy = centre[0] - 0.5, centre[1] - 0.5
-        rows = np.arange(int(np.ceil(cy - radius)), int(np.floor(cy + radius)) + 1)
+        rows = self._sampled_rows(int(np.ceil(cy - radius)), int(np.floor(cy + radius)))
         half = np.sqrt(np.maximum(radius ** 2 - (rows - cy) ** 2, 0.0))
         self._spans(rows, np.ceil(cx - half), np.floor(cx + half) + 1, color)
 

@@ -67,7 +67,8 @@ WALL_VERTICES = [ffi.new("cpVect[]", pts.tolist()) for _, pts, _ in WALL_PARTS]
 
 @dataclass
 class Simulation:
-    """Result of one simulation. ``frames``: T×256×256 uint8 colour codes (row 0 = bottom);
+    """Result of one simulation. ``frames``: T×R×R uint8 colour codes (row 0 = bottom; R = the
+    resolution asked for, 256 by default);
     ``features``: T×N×14 float32, scene objects in order then the red ball."""
 
     status: int
@@ -362,8 +363,9 @@ class World:
                 out.append(row[None])
         return np.concatenate(out)
 
-    def render(self) -> np.ndarray:
-        canvas = Canvas()
+    def render(self, resolution: int = SCENE_SIZE) -> np.ndarray:
+        """The frame at ``resolution`` px (a divisor of 256), exactly ``downsample`` of the 256-px one."""
+        canvas = Canvas(resolution)
         for body, (obj, geom) in zip(self.bodies, self.specs):
             position = chipmunk.cpBodyGetPosition(body)
             canvas.draw(shapes.world_parts(geom, (position.x, position.y), chipmunk.cpBodyGetAngle(body)),
@@ -372,21 +374,22 @@ class World:
 
 
 def simulate(task: Task, action=None, *, stride: int = DEFAULT_STRIDE, frames: bool = False,
-             features: bool = False, early_stop: bool = True,
-             max_steps: int = MAX_STEPS) -> Simulation:
-    """Simulate ``task`` with the tier-B ``action`` (None: no ball). Deterministic."""
+             features: bool = False, early_stop: bool = True, max_steps: int = MAX_STEPS,
+             resolution: int = SCENE_SIZE) -> Simulation:
+    """Simulate ``task`` with the tier-B ``action`` (None: no ball). Deterministic. Frames are
+    ``resolution`` px square (see ``World.render``)."""
     ball = None
     if action is not None:
         ball, reason = check_action(task, action)
         if ball is None:
             return Simulation(INVALID, reason=reason)
     return run_world(World(task, ball), stride=stride, frames=frames, features=features,
-                     early_stop=early_stop, max_steps=max_steps)
+                     early_stop=early_stop, max_steps=max_steps, resolution=resolution)
 
 
 def run_world(world: World, *, stride: int = DEFAULT_STRIDE, frames: bool = False,
-              features: bool = False, early_stop: bool = True,
-              max_steps: int = MAX_STEPS) -> Simulation:
+              features: bool = False, early_stop: bool = True, max_steps: int = MAX_STEPS,
+              resolution: int = SCENE_SIZE) -> Simulation:
     """The step loop: record every ``stride`` steps, stop when solved or (early_stop) frozen."""
     if stride < 1:
         raise ValueError("stride must be >= 1")
@@ -401,7 +404,7 @@ def run_world(world: World, *, stride: int = DEFAULT_STRIDE, frames: bool = Fals
         world.step()
         if record and step % stride == 0:
             if frames:
-                frame_list.append(world.render())
+                frame_list.append(world.render(resolution))
             if features:
                 feature_list.append(world.features())
         streak = streak + 1 if holds() else 0
@@ -418,7 +421,7 @@ def run_world(world: World, *, stride: int = DEFAULT_STRIDE, frames: bool = Fals
                 status, last_step = SOLVED, step + STEPS_FOR_SOLUTION - streak
             copies = sum(1 for s in range(step + 1, last_step + 1) if s % stride == 0)
             if frames and copies:
-                frame_list += [world.render()] * copies
+                frame_list += [world.render(resolution)] * copies
             if features and copies:
                 feature_list += [world.features()] * copies
             break
@@ -451,10 +454,10 @@ def _run_status_only(world: World, early_stop: bool, max_steps: int) -> Simulati
     return Simulation(NOT_SOLVED, steps=max_steps)
 
 
-def initial_frame(task: Task, action=None) -> np.ndarray:
-    """The scene before any step (with the red ball if the action is valid)."""
+def initial_frame(task: Task, action=None, resolution: int = SCENE_SIZE) -> np.ndarray:
+    """The scene before any step (with the red ball if the action is valid), ``resolution`` px."""
     ball = None if action is None else check_action(task, action)[0]
-    return World(task, ball).render()
+    return World(task, ball).render(resolution)
 
 
 @ffi.callback("void(cpShape *, cpContactPointSet *, void *)")

@@ -17,6 +17,7 @@ from phyre_bench.cache import ActionCache
 from phyre_bench.constants import INVALID, NOT_SOLVED, SOLVED
 from phyre_bench.taskset import load_tasks
 from phyre_bench.world import World, check_action, initial_frame, run_world, simulate, valid_mask
+from phyre_learning.frames import downsample
 
 FINGERPRINTS = Path(__file__).parent / "data" / "sim_fingerprints.json"
 TASKS_PER_TEMPLATE = 2
@@ -118,6 +119,24 @@ def test_check_action_agrees_with_the_vectorised_validity():
             task = load_tasks()[task_id]
             single = [check_action(task, a)[0] is not None for a in actions]
             assert single == valid_mask(task, actions).tolist(), task_id
+
+
+def test_rendering_at_a_lower_resolution_equals_downsampling_the_full_frames():
+    cache, compared = shipped_cache(), 0
+    for task_id, action, _ in sample_jobs()[::10]:
+        if not isinstance(action, int):
+            continue
+        task, ball = load_tasks()[task_id], cache.actions[action]
+        full = simulate(task, ball, frames=True, stride=30).frames
+        if full is None:  # an invalid action
+            continue
+        start = initial_frame(task, ball)
+        for resolution in (32, 64, 128):
+            low = simulate(task, ball, frames=True, stride=30, resolution=resolution).frames
+            assert np.array_equal(low, downsample(full, resolution)), (task_id, action, resolution)
+            assert np.array_equal(initial_frame(task, ball, resolution), downsample(start, resolution))
+        compared += len(full)
+    assert compared > 500
 
 
 if __name__ == "__main__":
