@@ -289,27 +289,61 @@ class World:
             self.touch_events.clear()
         return self.touching > 0
 
-    def advance(self, steps: int, streak: int) -> tuple[int, int]:
-        """Take ``steps`` steps, judging the goal after each as ``goal_holds`` does. → (the goal's
-        streak of consecutive steps after them, the offset of the step whose streak reached
-        STEPS_FOR_SOLUTION, or -1). A contact goal steps in one tight loop and is read off the
-        contact events afterwards; only a two-ball goal needs Python after every step."""
-        space, step = self.space, chipmunk.cpSpaceStep
-        if self.ball_ball:
-            position, (a_body, b_body), limit, hypot = chipmunk.cpBodyGetPosition, self._goal_bodies, \
-                self._touch_distance, math.hypot
-            for offset in range(steps):
+    def run_status_only(self, early_stop: bool, max_steps: int) -> Simulation:
+        """run_world's rule without recording, a block of DAMPING_EVERY steps at a time: the
+        block's first step and the frozen check after it, the rest of the block in a tight loop, then
+        the damping. A contact goal is judged once per block, off the block's contact events (steps
+        taken past the solving step change nothing); a two-ball goal after every step."""
+        space, step, streak = self.space, chipmunk.cpSpaceStep, 0
+        sleeping, dynamic, each_step = chipmunk.cpBodyIsSleeping, self.dynamic, self.ball_ball
+        for start in range(0, max_steps, DAMPING_EVERY):
+            count = min(DAMPING_EVERY, max_steps - start)
+            if each_step:
+                streak, solved = self._step_two_balls(1, streak)
+                if solved >= 0:
+                    return Simulation(SOLVED, steps=start + 1)
+            else:
                 step(space, DT)
-                a, b = position(a_body), position(b_body)
-                if hypot(a.x - b.x, a.y - b.y) < limit:
-                    streak += 1
-                    if streak >= STEPS_FOR_SOLUTION:
-                        return streak, offset
-                else:
-                    streak = 0
-            return streak, -1
-        for _ in range(steps):
+            if early_stop and all(map(sleeping, dynamic)):
+                if not each_step:
+                    streak, solved = self._judge_contacts(1, streak)
+                    if solved >= 0:
+                        return Simulation(SOLVED, steps=start + 1)
+                # Nothing moves any more: the goal keeps its current truth value to the end.
+                solvable = streak and streak + max_steps - 1 - start >= STEPS_FOR_SOLUTION
+                return Simulation(SOLVED if solvable else NOT_SOLVED, steps=start + 1)
+            if each_step:
+                streak, solved = self._step_two_balls(count - 1, streak)
+                solved += solved >= 0  # an offset after the block's first step
+            else:
+                for _ in range(count - 1):
+                    step(space, DT)
+                streak, solved = self._judge_contacts(count, streak)
+            if solved >= 0:
+                return Simulation(SOLVED, steps=start + 1 + solved)
+            if count == DAMPING_EVERY:
+                self.damp_rotation(DAMPING_EVERY)
+        return Simulation(NOT_SOLVED, steps=max_steps)
+
+    def _step_two_balls(self, steps: int, streak: int) -> tuple[int, int]:
+        """Take ``steps`` steps, measuring the goal after each. → (the goal's streak after them, the
+        offset of the step whose streak reached STEPS_FOR_SOLUTION, or -1)."""
+        space, step, position, hypot = self.space, chipmunk.cpSpaceStep, chipmunk.cpBodyGetPosition, \
+            math.hypot
+        (a_body, b_body), limit = self._goal_bodies, self._touch_distance
+        for offset in range(steps):
             step(space, DT)
+            a, b = position(a_body), position(b_body)
+            if hypot(a.x - b.x, a.y - b.y) < limit:
+                streak += 1
+                if streak >= STEPS_FOR_SOLUTION:
+                    return streak, offset
+            else:
+                streak = 0
+        return streak, -1
+
+    def _judge_contacts(self, steps: int, streak: int) -> tuple[int, int]:
+        """The contact goal over the ``steps`` steps just taken, as ``_step_two_balls`` returns it."""
         if self.touch_events:
             return self._replay_touch_events(steps, streak)
         if self.touching <= 0:  # the goal did not hold, or held, throughout
@@ -318,7 +352,7 @@ class World:
         return streak, STEPS_FOR_SOLUTION - (streak - steps) - 1 if streak >= STEPS_FOR_SOLUTION else -1
 
     def _replay_touch_events(self, steps: int, streak: int) -> tuple[int, int]:
-        """``advance``'s result for the ``steps`` steps just taken, step by step from their events."""
+        """``_judge_contacts`` step by step, from the events of the ``steps`` steps just taken."""
         stamp = chipmunk.cpSpaceGetTimestamp(self.space) - steps
         pending = iter(self.touch_events)
         event = next(pending)
@@ -394,7 +428,7 @@ def run_world(world: World, *, stride: int = DEFAULT_STRIDE, frames: bool = Fals
     if stride < 1:
         raise ValueError("stride must be >= 1")
     if not (frames or features) and isinstance(world, World):
-        return _run_status_only(world, early_stop, max_steps)
+        return world.run_status_only(early_stop, max_steps)
     frame_list, feature_list = [], []
     streak = 0
     status, last_step = NOT_SOLVED, max_steps - 1
@@ -429,29 +463,6 @@ def run_world(world: World, *, stride: int = DEFAULT_STRIDE, frames: bool = Fals
                       np.stack(frame_list) if frames else None,
                       np.stack(feature_list).astype(np.float32) if features else None,
                       steps=step + 1)
-
-
-def _run_status_only(world: World, early_stop: bool, max_steps: int) -> Simulation:
-    """run_world's rule without recording, a block of DAMPING_EVERY steps at a time: the block's
-    first step (the frozen check follows it), then the rest in one go (the damping follows them)."""
-    streak = 0
-    for start in range(0, max_steps, DAMPING_EVERY):
-        streak, solved = world.advance(1, streak)
-        if solved >= 0:
-            return Simulation(SOLVED, steps=start + 1)
-        if early_stop and world.frozen():
-            # Nothing moves any more: the goal keeps its current truth value to the end.
-            remaining = max_steps - 1 - start
-            solvable = streak and streak + remaining >= STEPS_FOR_SOLUTION
-            return Simulation(SOLVED if solvable else NOT_SOLVED, steps=start + 1)
-        rest = min(DAMPING_EVERY - 1, max_steps - start - 1)
-        if rest:
-            streak, solved = world.advance(rest, streak)
-            if solved >= 0:
-                return Simulation(SOLVED, steps=start + 2 + solved)
-        if rest == DAMPING_EVERY - 1:
-            world.damp_rotation(DAMPING_EVERY)
-    return Simulation(NOT_SOLVED, steps=max_steps)
 
 
 def initial_frame(task: Task, action=None, resolution: int = SCENE_SIZE) -> np.ndarray:
