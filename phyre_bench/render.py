@@ -22,58 +22,89 @@ class Canvas:
             raise ValueError(f"resolution must divide {SCENE_SIZE}, not {resolution}")
         self.step = SCENE_SIZE // resolution
         self.offset = self.step // 2
-        self.columns = self.offset + self.step * np.arange(resolution)  # 256-px columns it samples
         self.image = np.zeros((resolution, resolution), dtype=np.uint8)
 
     def draw(self, parts, color: int) -> None:
         """Draw world parts (see ``shapes.world_parts``) in ``color``; later draws overwrite."""
-        if color == 0:
-            return
-        for kind, pts, radius in parts:
-            if kind == "circle":
-                self._circle(pts, radius, color)
-            else:
-                self._polygon(pts, color)
+        self.draw_all([(parts, color)])
 
-    def _sampled_rows(self, first: int, last: int) -> np.ndarray:
-        """The 256-px rows from ``first`` to ``last`` that this canvas samples."""
-        first += (self.offset - first) % self.step
-        return np.arange(first, last + 1, self.step)
+    def draw_all(self, items) -> None:
+        """Draw (parts, color) items in order, as ``draw`` one after the other would, but with the
+        spans of all parts computed together (numpy's per-call cost dominates small shapes)."""
+        polygons: dict[int, list] = {}  # vertex count → [(draw order, vertices)]
+        circles, colors = [], []
+        for parts, color in items:
+            if color == 0:
+                continue
+            for kind, pts, radius in parts:
+                if kind == "circle":
+                    circles.append((len(colors), pts, radius))
+                else:
+                    polygons.setdefault(len(pts), []).append((len(colors), pts))
+                colors.append(color)
+        spans = [self._polygon_spans(group) for group in polygons.values()]
+        if circles:
+            spans.append(self._circle_spans(circles))
+        if spans:
+            self._paint([np.concatenate(column) for column in zip(*spans)], np.array(colors, np.uint8))
 
-    def _spans(self, rows: np.ndarray, start: np.ndarray, stop: np.ndarray, color: int) -> None:
-        keep = (rows >= 0) & (rows < SCENE_SIZE) & (stop > start)
-        if not keep.any():
-            return
-        rows, start, stop = (rows[keep] - self.offset) // self.step, start[keep], stop[keep]
-        mask = (self.columns >= start[:, None]) & (self.columns < stop[:, None])
-        block = self.image[rows]
-        block[mask] = color
-        self.image[rows] = block
+    def _sampled_rows(self, first: np.ndarray, last: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(which shape, 256-px row) of every sampled row from ``first`` to ``last`` of each shape."""
+        first = first + (self.offset - first) % self.step
+        counts = np.maximum((last - first) // self.step + 1, 0)
+        shape = np.repeat(np.arange(len(first)), counts)
+        within = np.arange(len(shape)) - np.repeat(np.cumsum(counts) - counts, counts)
+        return shape, first[shape] + self.step * within
 
-    def _polygon(self, pts: np.ndarray, color: int) -> None:
-        y0 = max(int(np.ceil(pts[:, 1].min() - 0.5)), 0)
-        y1 = min(int(np.floor(pts[:, 1].max() - 0.5)), SCENE_SIZE - 1)
-        rows = self._sampled_rows(y0, y1)
-        if not len(rows):
-            return
-        yc = rows + 0.5
-        a, b = pts, np.roll(pts, -1, axis=0)
-        lo, hi = np.minimum(a[:, 1], b[:, 1]), np.maximum(a[:, 1], b[:, 1])
-        dy = b[:, 1] - a[:, 1]
+    def _polygon_spans(self, group):
+        """(draw order, row, start, stop) of each scan line: filled at pixel-centre height, ends
+        rounded half-to-even."""
+        order = np.array([o for o, _ in group])
+        pts = np.stack([p for _, p in group])
+        y0 = np.maximum(np.ceil(pts[:, :, 1].min(axis=1) - 0.5), 0).astype(np.int64)
+        y1 = np.minimum(np.floor(pts[:, :, 1].max(axis=1) - 0.5), SCENE_SIZE - 1).astype(np.int64)
+        shape, rows = self._sampled_rows(y0, y1)
+        yc = (rows + 0.5)[:, None]
+        a, b = pts[shape], np.roll(pts, -1, axis=1)[shape]
+        lo, hi = np.minimum(a[:, :, 1], b[:, :, 1]), np.maximum(a[:, :, 1], b[:, :, 1])
+        dy = b[:, :, 1] - a[:, :, 1]
         with np.errstate(divide="ignore", invalid="ignore"):
-            t = (yc[:, None] - a[:, 1]) / dy
-        xs = a[:, 0] + t * (b[:, 0] - a[:, 0])
-        crosses = (yc[:, None] >= lo) & (yc[:, None] <= hi) & (dy != 0)
+            t = (yc - a[:, :, 1]) / dy
+        xs = a[:, :, 0] + t * (b[:, :, 0] - a[:, :, 0])
+        crosses = (yc >= lo) & (yc <= hi) & (dy != 0)
         left = np.where(crosses, xs, np.inf).min(axis=1)
         right = np.where(crosses, xs, -np.inf).max(axis=1)
         ok = np.isfinite(left) & np.isfinite(right)
-        self._spans(rows[ok], np.rint(left[ok]), np.rint(right[ok]), color)
+        return order[shape[ok]], rows[ok], np.rint(left[ok]), np.rint(right[ok])
 
-    def _circle(self, centre: np.ndarray, radius: float, color: int) -> None:
-        cx, cy = centre[0] - 0.5, centre[1] - 0.5
-        rows = self._sampled_rows(int(np.ceil(cy - radius)), int(np.floor(cy + radius)))
-        half = np.sqrt(np.maximum(radius ** 2 - (rows - cy) ** 2, 0.0))
-        self._spans(rows, np.ceil(cx - half), np.floor(cx + half) + 1, color)
+    def _circle_spans(self, circles):
+        """(draw order, row, start, stop): pixels with (x − cx)² + (y − cy)² ≤ r² after shifting the
+        centre by −0.5 px."""
+        order = np.array([o for o, _, _ in circles])
+        centres = np.array([c for _, c, _ in circles], dtype=np.float64) - 0.5
+        radii = np.array([r for _, _, r in circles], dtype=np.float64)
+        cx, cy = centres[:, 0], centres[:, 1]
+        shape, rows = self._sampled_rows(np.ceil(cy - radii).astype(np.int64),
+                                         np.floor(cy + radii).astype(np.int64))
+        half = np.sqrt(np.maximum(radii[shape] ** 2 - (rows - cy[shape]) ** 2, 0.0))
+        return order[shape], rows, np.ceil(cx[shape] - half), np.floor(cx[shape] + half) + 1
+
+    def _paint(self, spans, colors: np.ndarray) -> None:
+        order, rows, start, stop = spans
+        keep = (rows >= 0) & (rows < SCENE_SIZE) & (stop > start)
+        order, rows, start, stop = order[keep], rows[keep], start[keep], stop[keep]
+        size = len(self.image)
+        # The sampled columns offset + step·j inside [start, stop): j from ⌈(start − offset) / step⌉.
+        first = np.clip(np.ceil((start - self.offset) / self.step), 0, size).astype(np.int64)
+        end = np.clip(np.ceil((stop - self.offset) / self.step), 0, size).astype(np.int64)
+        lengths = np.maximum(end - first, 0)
+        starts = ((rows - self.offset) // self.step) * size + first
+        pixels = np.repeat(starts - np.cumsum(lengths) + lengths, lengths) + np.arange(lengths.sum())
+        # The last draw covering a pixel wins: keep the highest draw order per pixel.
+        latest = np.full(size * size, -1, np.int64)
+        np.maximum.at(latest, pixels, np.repeat(order, lengths))
+        painted = latest >= 0
+        self.image.reshape(-1)[painted] = colors[latest[painted]]
 
 
 def to_rgb(frames: np.ndarray) -> np.ndarray:

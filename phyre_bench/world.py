@@ -400,10 +400,12 @@ class World:
     def render(self, resolution: int = SCENE_SIZE) -> np.ndarray:
         """The frame at ``resolution`` px (a divisor of 256), exactly ``downsample`` of the 256-px one."""
         canvas = Canvas(resolution)
+        items = []
         for body, (obj, geom) in zip(self.bodies, self.specs):
             position = chipmunk.cpBodyGetPosition(body)
-            canvas.draw(shapes.world_parts(geom, (position.x, position.y), chipmunk.cpBodyGetAngle(body)),
-                        obj.color)
+            items.append((shapes.world_parts(geom, (position.x, position.y), chipmunk.cpBodyGetAngle(body)),
+                          obj.color))
+        canvas.draw_all(items)
         return canvas.image
 
 
