@@ -13,6 +13,7 @@ from rclpy.callback_groups import MutuallyExclusiveCallbackGroup
 from rclpy.node import Node
 
 from phyre_models import ModelSpec, make_classifier
+from phyre_models.interfaces import check_frameless_request
 from phyre_msgs.srv import Score
 from ros_glue import convert
 from ros_glue.services import SwappableBackend, run_node
@@ -46,9 +47,10 @@ class ClassifierNode(Node):
             if actions is not None and len(actions) != k:
                 raise ValueError(f"{len(actions)} actions for {k} rollouts")
             lengths = list(request.prefixes) or [frames.shape[1]]
-            if not all(1 <= n <= frames.shape[1] for n in lengths):
-                raise ValueError(f"prefixes {lengths} must lie in 1..{frames.shape[1]} frames")
+            if not all(n >= 1 for n in lengths):
+                raise ValueError(f"prefixes {lengths} must be at least 1 frame long")
             with self.classifier.use() as classifier:
+                check_frameless_request(classifier, frames.shape[1], latents, lengths)
                 scores = classifier.score_prefixes(frames, latents, actions, lengths)
         except (ValueError, RuntimeError) as err:  # RuntimeError: torch refused the input
             response.success, response.message = False, str(err)

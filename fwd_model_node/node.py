@@ -9,6 +9,7 @@ Parameters
 """
 from __future__ import annotations
 
+import numpy as np
 from rclpy.callback_groups import MutuallyExclusiveCallbackGroup
 from rclpy.node import Node
 
@@ -52,7 +53,9 @@ class ForwardModelNode(Node):
             raise ValueError(f"tau_prime {request.tau_prime} is above this node's limit "
                              f"{self.get_parameter('tau_prime').value}")
         context = convert.frames_from_msg(request.context, (len(actions), tau))
-        return RolloutBatch(self.tasks[request.task_id], actions, context, request.tau_prime)
+        frames_for = np.array(request.frames_for, np.int64) if request.only_frames_for else None
+        return RolloutBatch(self.tasks[request.task_id], actions, context, request.tau_prime,
+                            frames_for)
 
     def on_rollout(self, request, response):
         try:

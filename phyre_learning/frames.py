@@ -43,6 +43,13 @@ def one_hot(frames):
     return out.movedim(-1, -3).float()
 
 
+def first_max(logits: torch.Tensor, dim: int) -> torch.Tensor:
+    """``logits.argmax(dim)`` as uint8 colour codes. Ties go to the first index either way, but
+    torch's argmax over an inner dimension of a contiguous tensor is several times slower than
+    over the last one, so the colour axis is moved there first."""
+    return logits.movedim(dim, -1).contiguous().argmax(-1).to(torch.uint8)
+
+
 def history_and_future(frames: torch.Tensor, context: str, tau_prime: int):
     """B×T×H×W uint8 clips → (B×3×H×W history, B×τ′×H×W future) for '1f' or '3f' models."""
     if context == "3f":

@@ -6,6 +6,10 @@ first τ frames of each rollout as the simulator rendered them (K×τ×H×W). A 
 K×τ′×H×W predicted frames (and, for learned models, latents). A classifier scores K rollouts
 (context + predicted frames, the latents, the actions). No torch here: the nodes that serve only the
 simulator or the touch classifier never load it.
+
+Frames nobody reads are not made. A batch's ``frames_for`` lists the rollouts whose predicted frames
+the caller wants (None: all of them); a classifier that ``reads`` latents scores the rest from the
+latents alone, so a learned model skips decoding them (more than half its work).
 """
 from __future__ import annotations
 
@@ -41,6 +45,7 @@ class RolloutBatch:
     actions: np.ndarray  # K×3 in [0,1]
     context: np.ndarray  # K×τ×H×W uint8, the first τ frames at 1 fps
     tau_prime: int  # seconds to predict
+    frames_for: np.ndarray | None = None  # indices of the rollouts whose frames to return; None: all
 
     def __post_init__(self):
         self.actions = np.asarray(self.actions, dtype=np.float32).reshape(-1, 3)
@@ -52,12 +57,21 @@ class RolloutBatch:
             raise ValueError("at least one context frame is needed")
         if self.tau_prime < 0:
             raise ValueError("tau_prime must be >= 0")
+        if self.frames_for is not None:
+            self.frames_for = np.asarray(self.frames_for, dtype=np.int64).reshape(-1)
+            if len(self.frames_for) and not (0 <= self.frames_for.min()
+                                             and self.frames_for.max() < len(self.actions)):
+                raise ValueError(f"frames_for must index the {len(self.actions)} actions")
+
+    def wanted(self, per_action: np.ndarray) -> np.ndarray:
+        """The rows of a K×… array that ``frames_for`` asks for."""
+        return per_action if self.frames_for is None else per_action[self.frames_for]
 
 
 @dataclass
 class RolloutResult:
-    frames: np.ndarray  # K×τ′×H×W uint8
-    latents: np.ndarray | None = None  # K×… float32, learned models only
+    frames: np.ndarray  # K×τ′×H×W uint8, or M×τ′×H×W for the M rollouts of ``frames_for``
+    latents: np.ndarray | None = None  # K×… float32 (every rollout), learned models only
 
 
 class ForwardModel(Protocol):
@@ -67,9 +81,15 @@ class ForwardModel(Protocol):
     def rollout(self, batch: RolloutBatch) -> RolloutResult: ...
 
 
+# What a classifier scores: "frames" (context + predicted), "latents" (the forward model's, when it
+# gives them; the frames otherwise) or "first_frame" (the first context frame and the action).
+READS = ("frames", "latents", "first_frame")
+
+
 class Classifier(Protocol):
     name: str
     version: str
+    reads: str  # one of READS
 
     def score(self, frames: np.ndarray, latents: np.ndarray | None = None,
               actions: np.ndarray | None = None) -> np.ndarray:
@@ -79,7 +99,8 @@ class Classifier(Protocol):
     def score_prefixes(self, frames: np.ndarray, latents: np.ndarray | None,
                        actions: np.ndarray | None, lengths) -> np.ndarray:
         """P×K scores: every rollout scored on its first n frames, for each n of ``lengths`` (a τ′
-        sweep from one rollout)."""
+        sweep from one rollout). A classifier that does not read frames may get only the context
+        frames; ``lengths`` still count the rollout's frames, and the longest is the whole rollout."""
 
 
 def score_each_prefix(score, frames: np.ndarray, latents: np.ndarray | None,
@@ -87,9 +108,14 @@ def score_each_prefix(score, frames: np.ndarray, latents: np.ndarray | None,
     """``Classifier.score_prefixes`` for a classifier that shares no work between prefixes: one
     ``score`` call per prefix. Latents end with one entry per frame, so they lose as many entries
     from the end as the frames do."""
-    total = frames.shape[1]
+    total = max(frames.shape[1], *lengths)
     return np.stack([score(frames[:, :n], trim_latents(latents, total - n), actions)
                      for n in lengths])
+
+
+def needs_predicted_frames(reads: str, gives_latents: bool) -> bool:
+    """Whether a classifier that ``reads`` this scores a forward model's predicted frames."""
+    return reads == "frames" or (reads == "latents" and not gives_latents)
 
 
 def trim_latents(latents: np.ndarray | None, surplus: int) -> np.ndarray | None:
@@ -97,3 +123,14 @@ def trim_latents(latents: np.ndarray | None, surplus: int) -> np.ndarray | None:
     if latents is None or surplus == 0:
         return latents
     return latents[:, :latents.shape[1] - surplus]
+
+
+def check_frameless_request(classifier, frames: int, latents, lengths) -> None:
+    """A request whose prefixes are longer than its frames carries the context only, for a
+    classifier that scores latents; any other would score frames it was never sent."""
+    if max(lengths) <= frames:
+        return
+    reads = getattr(classifier, "reads", "frames")  # a backend from elsewhere may not say
+    if needs_predicted_frames(reads, gives_latents=latents is not None):
+        raise ValueError(f"{classifier.name} scores predicted frames, and the request carries "
+                         f"only {frames} frames per rollout for prefixes up to {max(lengths)}")

@@ -15,17 +15,20 @@ from .registry import add_backend
 
 class OracleModel:
     name, version = "oracle", "simulator"
+    gives_latents = False
 
     def rollout(self, batch: RolloutBatch) -> RolloutResult:
         tau = batch.context.shape[1]
         # Only the first τ + τ′ frames are needed: stop each run after the last of them.
         steps = (tau + batch.tau_prime - 1) * DEFAULT_STRIDE + 1
         out = []
-        for action in batch.actions:
+        for action in batch.wanted(batch.actions):
             result = simulate(batch.task, action, frames=True, max_steps=steps)
             if result.frames is None:
                 raise ValueError(f"action {action.tolist()} is invalid: {result.reason}")
             out.append(padded(result.frames, tau + batch.tau_prime)[tau:])
+        if not out:
+            return RolloutResult(np.zeros((0, batch.tau_prime) + batch.context.shape[2:], np.uint8))
         return RolloutResult(np.stack(out))
 
 

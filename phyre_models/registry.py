@@ -17,7 +17,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Callable
 
-from .interfaces import ModelSpec
+from .interfaces import ModelSpec, needs_predicted_frames
 
 KINDS = ("forward", "classifier", "joint")
 # Searched in this order; the first needs no torch.
@@ -139,6 +139,7 @@ class LearnedBackend:
     def __init__(self, name: str, learner):
         self.name, self.learner = name, learner
         self.version = f"{learner.version}-step{learner.checkpoint['step']}"
+        self.reads, self.gives_latents = learner.reads, learner.gives_latents
 
     def rollout(self, batch):
         return self.learner.rollout(batch)
@@ -174,6 +175,28 @@ def make_backend(spec: ModelSpec | str, role: str):
         raise ValueError(f"{spec.checkpoint} holds a {learner.name} model; {spec.name} reads "
                          f"{entry.name} checkpoints")
     return LearnedBackend(spec.name, learner)
+
+
+def _attribute(entry: ModelEntry, name: str, default):
+    return getattr(entry.learner or entry.build, name, default)
+
+
+def classifier_reads(spec: ModelSpec) -> str:
+    """What the classifier ``spec`` names scores (``interfaces.READS``); "frames" if unknown."""
+    entry = _serving(spec.name, "classifier")
+    return _attribute(entry, "reads", "frames") if entry else "frames"
+
+
+def gives_latents(forward_model: str) -> bool:
+    """Whether the forward model of this name hands latents on with its rollouts."""
+    entry = _serving(forward_model, "forward")
+    return bool(entry) and _attribute(entry, "gives_latents", False)
+
+
+def scores_predicted_frames(fwd: ModelSpec, classifier: ModelSpec) -> bool:
+    """Whether ``classifier`` scores the predicted frames of ``fwd`` rollouts (else only the FPA
+    samples' frames need to be made). A model this registry does not know: yes, to be safe."""
+    return needs_predicted_frames(classifier_reads(classifier), gives_latents(fwd.name))
 
 
 def make_forward_model(spec: ModelSpec | str):

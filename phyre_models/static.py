@@ -9,9 +9,10 @@ from .registry import add_backend
 
 class StaticModel:
     name, version = "static", "last-frame"
+    gives_latents = False
 
     def rollout(self, batch: RolloutBatch) -> RolloutResult:
-        last = batch.context[:, -1:]
+        last = batch.wanted(batch.context)[:, -1:]
         return RolloutResult(np.repeat(last, batch.tau_prime, axis=1))
 
 

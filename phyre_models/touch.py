@@ -49,6 +49,7 @@ def longest_run(flags: np.ndarray) -> np.ndarray:
 
 class TouchClassifier:
     name, version = "touch", f"reach{REACH}-frames{FRAMES_NEEDED}"
+    reads = "frames"
 
     def score(self, frames, latents=None, actions=None) -> np.ndarray:
         flags = touching(np.asarray(frames))

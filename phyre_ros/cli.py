@@ -218,7 +218,8 @@ def cmd_launch(args):
         tau_primes=tau_primes, sweep=len(set(tau_primes)) > 1, fwd=_spec(args.fwd),
         classifier=_spec(args.classifier),
         **({"graph_config": Path(args.config)} if args.config else {}),
-        cache=Path(args.cache) if args.cache else None)
+        cache=Path(args.cache) if args.cache else None, all_frames=args.all_frames,
+        record_latents=args.record_latents)
     print(launch_summary(config, run_launch(config)))
 
 
@@ -376,6 +377,13 @@ def build_parser() -> Parser:
                         "evaluation each in DIR/tau_prime_N/")
     s.add_argument("--config", metavar="YAML", help="graph config (default: configs/graph.yaml)")
     s.add_argument("--cache", metavar="FILE", help="action cache for the search node")
+    s.add_argument("--all-frames", action="store_true",
+                   help="make and record every rollout's predicted frames, also where the "
+                        "classifier reads none (by default the log then holds only the FPA "
+                        "samples'); needed to replay the log with a pixel classifier")
+    s.add_argument("--record-latents", action="store_true",
+                   help="record every rollout's latents (needed to replay it with a latent "
+                        "classifier such as conv3d_latent)")
     s.add_argument("--out", required=True, metavar="DIR")
     s.set_defaults(func=cmd_launch)
 

@@ -21,6 +21,7 @@ from tqdm import tqdm
 
 from phyre_bench.cache import SHIPPED_CACHE, ActionCache
 from phyre_models import ModelSpec
+from phyre_models.registry import scores_predicted_frames
 from phyre_msgs.action import Evaluate
 from phyre_msgs.srv import Score
 from ros_glue import convert
@@ -29,7 +30,7 @@ from search_node.recording import read_metadata
 from search_node.search import run_dir
 
 from .launch import Launcher, NodeSpec, load_graph_config, wait_until_ready
-from .offline import read_records, replay_report, write_json
+from .offline import check_replayable, read_records, replay_report, write_json
 
 DEFAULT_CONFIG = Path(__file__).resolve().parent.parent / "configs" / "graph.yaml"
 
@@ -51,6 +52,8 @@ class LaunchConfig:
     classifier: ModelSpec | None = None  # None: the graph config's (touch)
     graph_config: Path = DEFAULT_CONFIG
     cache: Path | None = None  # the search node's action cache; None: the shipped one
+    all_frames: bool = False  # make and record every rollout's predicted frames, read or not
+    record_latents: bool = False  # record every rollout's latents (to replay a latent classifier)
 
 
 @dataclass(frozen=True)
@@ -79,6 +82,23 @@ def graph_overrides(fwd: ModelSpec | None, classifier: ModelSpec | None) -> dict
     if classifier:
         out["classifier"] = {"classifier": classifier.name, "checkpoint": classifier.checkpoint}
     return out
+
+
+def frames_policy(specs: list[NodeSpec], all_frames: bool) -> None:
+    """Set the search node's ``predicted_frames``: "sampled" (only the FPA samples' frames are
+    made) when its classifier reads no predicted frames of its forward model, unless
+    ``all_frames`` or the graph config says otherwise."""
+    by_name = {spec.name: spec for spec in specs}
+    for search in (s for s in specs if s.kind == "search"):
+        if "predicted_frames" in search.params:
+            continue
+        fwd = by_name.get(search.params.get("forward_model", "fwd"))
+        classifier = by_name.get(search.params.get("classifier", "classifier"))
+        needed = all_frames or fwd is None or classifier is None or scores_predicted_frames(
+            ModelSpec(fwd.params.get("model", "oracle"), fwd.params.get("checkpoint", "")),
+            ModelSpec(classifier.params.get("classifier", "touch"),
+                      classifier.params.get("checkpoint", "")))
+        search.params["predicted_frames"] = "all" if needed else "sampled"
 
 
 class Graph:
@@ -160,7 +180,10 @@ def run_launch(config: LaunchConfig) -> LaunchResult:
     overrides = graph_overrides(config.fwd, config.classifier)
     if config.cache:
         overrides.setdefault("search", {})["cache"] = str(Path(config.cache).resolve())
+    if config.record_latents:
+        overrides.setdefault("search", {})["record_latents"] = True
     specs = load_graph_config(config.graph_config, overrides)
+    frames_policy(specs, config.all_frames)
     out = Path(config.out).resolve()
     tau_primes = sorted(set(config.tau_primes))
     goal = Evaluate.Goal(setup=config.setup, fold=config.fold,
@@ -208,6 +231,7 @@ def replay(config: ReplayConfig) -> dict:
     records = list(read_records(config.log))
     if not records:
         raise ValueError(f"{config.log} holds no rollouts")
+    check_replayable(records, config.classifier)
     search_config = json.loads(read_metadata(config.log, "search_config")["json"])
     cache = ActionCache.load(config.cache or SHIPPED_CACHE)
     overrides = graph_overrides(None, config.classifier)["classifier"]
@@ -219,12 +243,17 @@ def replay(config: ReplayConfig) -> dict:
         batch = search_config.get("batch", 50)
         for start in range(0, len(records), batch):
             chunk = records[start:start + batch]
+            # Context and predicted frames where the run made them (a latent classifier's
+            # rollouts may have none: it scores the latents alone).
             frames = np.stack([np.concatenate([convert.frames_from_msg(r.context),
-                                               convert.frames_from_msg(r.predicted)]) for r in chunk])
+                                               convert.frames_from_msg(r.predicted)])
+                               if r.predicted.count else convert.frames_from_msg(r.context)
+                               for r in chunk])
             latents = [convert.latents_from_msg(r.latents, r.latent_shape) for r in chunk]
             actions = np.stack([np.asarray(r.action, np.float32) for r in chunk])
             res = call(client, convert.score_request(
-                frames, None if latents[0] is None else np.stack(latents), actions), 120)
+                frames, None if latents[0] is None else np.stack(latents), actions,
+                [chunk[0].tau + chunk[0].tau_prime]), 120)
             if not res.success:
                 raise RuntimeError(f"classifier: {res.message}")
             scores[start:start + len(chunk)] = res.scores

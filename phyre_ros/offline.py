@@ -11,6 +11,8 @@ from rclpy.serialization import deserialize_message
 
 from phyre_bench import agents
 from phyre_bench.fpa import fpa
+from phyre_models import ModelSpec
+from phyre_models.registry import classifier_reads, gives_latents
 from phyre_msgs.msg import RolloutRecord
 from ros_glue import convert
 from search_node.recording import ROLLOUT_TOPIC, read_messages
@@ -71,6 +73,34 @@ def plot_fpa(table: dict, png: Path) -> None:
     fig.tight_layout()
     fig.savefig(png, dpi=120)
     plt.close(fig)
+
+
+def check_replayable(records, classifier: ModelSpec) -> None:
+    """Refuse (ValueError, one line) a replay that could not score what the run scored: a latent
+    classifier on rollouts whose latents were not recorded, or a frame classifier on rollouts
+    whose predicted frames were not made."""
+    reads = classifier_reads(classifier)
+    if reads == "first_frame":
+        return
+    with_latents = {}
+    missing_latents = missing_frames = 0
+    for rec in records:
+        if rec.model not in with_latents:
+            with_latents[rec.model] = gives_latents(rec.model)
+        if not len(rec.latent_shape) and with_latents[rec.model]:
+            missing_latents += 1
+            if reads == "latents":
+                continue  # these rollouts were scored on latents: frames would not stand in
+        if rec.tau_prime and rec.predicted.count == 0:
+            missing_frames += reads == "frames" or not with_latents[rec.model]
+    if reads == "latents" and missing_latents:
+        raise ValueError(f"{classifier.name} scores the forward model's latents, and the log holds "
+                         f"none for {missing_latents} of {len(records)} rollouts: launch with "
+                         f"--record-latents to replay it")
+    if missing_frames:
+        raise ValueError(f"{classifier.name} scores predicted frames, and the log holds none for "
+                         f"{missing_frames} of {len(records)} rollouts (only the FPA samples' "
+                         f"were made): launch with --all-frames to replay it")
 
 
 def replay_attempts(records, scores: np.ndarray) -> dict[str, list[int]]:

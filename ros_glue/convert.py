@@ -2,6 +2,7 @@
 actions K×3 floats in [0, 1]."""
 from __future__ import annotations
 
+import threading
 from array import array
 
 import numpy as np
@@ -10,11 +11,19 @@ import zstandard
 from phyre_msgs.msg import Frames, ObjectStates
 from phyre_msgs.srv import Score
 
-# Level 1: frames are mostly white, so even the fastest level shrinks them about 400-fold; moving
-# the raw bytes through DDS and rclpy's conversions cost far more than compressing them.
-_COMPRESSOR = zstandard.ZstdCompressor(level=1)
-_DECOMPRESSOR = zstandard.ZstdDecompressor()
 FRAME_ENCODINGS = ("zstd", "raw", "")
+# One (de)compressor per thread: they keep state between calls, and the search calls from a thread
+# per stage.
+_ZSTD = threading.local()
+
+
+def _zstd() -> threading.local:
+    if not hasattr(_ZSTD, "compressor"):
+        # Level 1: frames are mostly white, so even the fastest level shrinks them about 400-fold;
+        # moving the raw bytes through DDS and rclpy's conversions costs far more.
+        _ZSTD.compressor = zstandard.ZstdCompressor(level=1)
+        _ZSTD.decompressor = zstandard.ZstdDecompressor()
+    return _ZSTD
 
 
 def frames_to_msg(frames: np.ndarray, encoding: str = "zstd") -> Frames:
@@ -25,7 +34,7 @@ def frames_to_msg(frames: np.ndarray, encoding: str = "zstd") -> Frames:
     if encoding not in FRAME_ENCODINGS:
         raise ValueError(f"unknown frame encoding {encoding!r}")
     h, w = frames.shape[-2:]
-    data = _COMPRESSOR.compress(frames.data) if encoding == "zstd" else frames.tobytes()
+    data = _zstd().compressor.compress(frames.data) if encoding == "zstd" else frames.tobytes()
     return Frames(count=int(frames.size // max(h * w, 1)), height=h, width=w, encoding=encoding,
                   data=data)
 
@@ -39,7 +48,7 @@ def frames_from_msg(msg: Frames, leading: tuple[int, ...] | None = None) -> np.n
     raw = bytes(msg.data)
     if msg.encoding == "zstd":
         try:
-            raw = _DECOMPRESSOR.decompress(raw, max_output_size=expected)
+            raw = _zstd().decompressor.decompress(raw, max_output_size=expected)
         except zstandard.ZstdError as err:
             raise ValueError(f"frames are not valid zstd data: {err}") from None
     data = np.frombuffer(raw, dtype=np.uint8)

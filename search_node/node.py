@@ -9,6 +9,8 @@ Parameters
     evaluation runs: every batch goes, whole, to the node named at its start.
   cache (str), batch (int), gt_samples (int), service_timeout (float, s),
   record_latents (bool): also record each rollout's latents (needed to replay latent classifiers)
+  predicted_frames (str): "all" (every rollout's predicted frames are made and recorded) or
+    "sampled" (only those of the FPA samples, for classifiers that read latents or the first frame)
 """
 from __future__ import annotations
 
@@ -45,13 +47,17 @@ class GraphPipeline:
     def __init__(self, node: "SearchNode"):
         self.node = node
         self._clients: dict[str, object] = {}
+        # The stages call from threads of their own; rclpy's node is not safe for creating
+        # clients from several threads at once (it crashes).
+        self._clients_lock = threading.Lock()
         self.classifier_name = ""  # as the classifier node reports it
 
     def _call(self, srv_type, name: str, request):
-        client = self._clients.get(name)
-        if client is None:
-            client = self._clients[name] = self.node.create_client(
-                srv_type, name, callback_group=self.node.group)
+        with self._clients_lock:
+            client = self._clients.get(name)
+            if client is None:
+                client = self._clients[name] = self.node.create_client(
+                    srv_type, name, callback_group=self.node.group)
         response = call(client, request, self.node.get_parameter("service_timeout").value)
         if not response.success:
             raise RuntimeError(f"{name}: {response.message}")
@@ -66,12 +72,15 @@ class GraphPipeline:
         return (np.array(res.statuses, np.int8),
                 convert.frames_from_msg(res.frames, (len(actions), frames)))
 
-    def rollout(self, task_id, actions, context, tau_prime):
+    def rollout(self, task_id, actions, context, tau_prime, frames_for=None):
         name = f"/{self.node.get_parameter('forward_model').value}/rollout"
         req = Rollout.Request(task_id=task_id, actions=convert.actions_to_msg(actions),
-                              context=convert.frames_to_msg(context), tau_prime=tau_prime)
+                              context=convert.frames_to_msg(context), tau_prime=tau_prime,
+                              only_frames_for=frames_for is not None,
+                              frames_for=[] if frames_for is None else np.asarray(frames_for).tolist())
         res = self._call(Rollout, name, req)
-        predicted = convert.frames_from_msg(res.predicted, (len(actions), tau_prime))
+        rows = len(actions) if frames_for is None else len(frames_for)
+        predicted = convert.frames_from_msg(res.predicted, (rows, tau_prime))
         return predicted, convert.latents_from_msg(res.latents, res.latent_shape), res.model, \
             res.model_version
 
@@ -87,10 +96,11 @@ def record_message(rollout, config: SearchConfig, classifier: str) -> RolloutRec
                         model=rollout.model, model_version=rollout.model_version,
                         classifier=classifier, tau=config.tau, tau_prime=config.tau_prime,
                         context=convert.frames_to_msg(rollout.context),
-                        predicted=convert.frames_to_msg(rollout.predicted),
                         score=rollout.score, gt_status=rollout.gt_status,
                         simulate_ms=rollout.timings_ms["simulate"],
                         rollout_ms=rollout.timings_ms["rollout"], score_ms=rollout.timings_ms["score"])
+    if rollout.predicted is not None:  # None: not made (predicted_frames = "sampled")
+        msg.predicted = convert.frames_to_msg(rollout.predicted)
     if rollout.gt_frames is not None:
         msg.gt_frames = convert.frames_to_msg(rollout.gt_frames)
     if rollout.latents is not None:
@@ -108,6 +118,7 @@ class SearchNode(Node):
         self.declare_parameter("batch", 50)
         self.declare_parameter("gt_samples", 4)
         self.declare_parameter("record_latents", False)
+        self.declare_parameter("predicted_frames", "all")
         self.declare_parameter("service_timeout", 60.0)
         self.group = ReentrantCallbackGroup()
         self.cache = ActionCache.load(self.get_parameter("cache").value)
@@ -150,7 +161,8 @@ class SearchNode(Node):
                               fwd=self.get_parameter("forward_model").value,
                               classifier=self.get_parameter("classifier").value,
                               gt_samples=self.get_parameter("gt_samples").value,
-                              record_latents=self.get_parameter("record_latents").value)
+                              record_latents=self.get_parameter("record_latents").value,
+                              predicted_frames=self.get_parameter("predicted_frames").value)
         sweep = sorted(set(goal.tau_primes))
         tau_primes = sweep or [goal.tau_prime]
         out = Path(goal.out_dir)

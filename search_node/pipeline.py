@@ -8,6 +8,7 @@ from __future__ import annotations
 from phyre_bench.batch import simulate_many
 from phyre_bench.taskset import load_tasks
 from phyre_models import ModelSpec, RolloutBatch, make_classifier, make_forward_model
+from phyre_models.interfaces import check_frameless_request
 
 
 class InProcessPipeline:
@@ -24,9 +25,11 @@ class InProcessPipeline:
         statuses, out, _ = simulate_many(task_id, actions, frames, pool=self.pool, frames_only=True)
         return statuses, out
 
-    def rollout(self, task_id, actions, context, tau_prime):
-        result = self.model.rollout(RolloutBatch(self.tasks[task_id], actions, context, tau_prime))
+    def rollout(self, task_id, actions, context, tau_prime, frames_for=None):
+        result = self.model.rollout(RolloutBatch(self.tasks[task_id], actions, context, tau_prime,
+                                                 frames_for))
         return result.frames, result.latents, self.model.name, self.model.version
 
     def score(self, frames, latents, actions, lengths):
+        check_frameless_request(self.classifier, frames.shape[1], latents, lengths)
         return self.classifier.score_prefixes(frames, latents, actions, lengths)

@@ -3,14 +3,15 @@ cache's first K actions, simulate the τ context frames, roll the forward model 
 each rollout with the classifier, and attempt the actions in score order.
 
 The loop is written against a ``Pipeline`` (simulate → rollout → score, each on a batch), so the same
-code runs in-process and through the ROS graph; only the pipeline differs. Statuses of the attempts come
+code runs in-process and through the ROS graph; only the pipeline differs. The three stages work at
+the same time on consecutive batches (``overlap.py``). Statuses of the attempts come
 from the action cache. The report extends ``phyre-ros eval``'s with OPTIMAL(K) and RAND on the same
 tasks.
 """
 from __future__ import annotations
 
 import time
-from dataclasses import asdict, dataclass, replace
+from dataclasses import asdict, dataclass, field, replace
 from typing import Callable, Protocol
 
 import numpy as np
@@ -23,6 +24,8 @@ from phyre_bench.metrics import auccess, success_at
 from phyre_bench.revision import git_revision
 from phyre_bench.taskset import load_tasks
 from phyre_models.interfaces import trim_latents
+
+from .overlap import overlapped
 
 
 @dataclass
@@ -39,6 +42,13 @@ class SearchConfig:
     classifier: str = "touch"
     gt_samples: int = 4  # rollouts per task whose ground-truth frames are recorded (for FPA)
     record_latents: bool = False  # also record the forward model's latents (large for pixel models)
+    # Which rollouts' predicted frames are made (and recorded): "all", or "sampled", the
+    # gt_samples rollouts per task that FPA compares with the truth. "sampled" is for classifiers
+    # that score latents or the first frame only; a forward model's decoder is then idle.
+    predicted_frames: str = "all"
+
+
+PREDICTED_FRAMES = ("all", "sampled")
 
 
 @dataclass
@@ -50,7 +60,7 @@ class Rollout:
     model: str
     model_version: str
     context: np.ndarray  # τ×H×W
-    predicted: np.ndarray  # τ′×H×W
+    predicted: np.ndarray | None  # τ′×H×W, None when not made (predicted_frames = "sampled")
     score: float
     gt_status: int  # from the cache
     gt_frames: np.ndarray | None  # τ′×H×W when sampled
@@ -62,14 +72,17 @@ class Pipeline(Protocol):
     def simulate(self, task_id: str, actions: np.ndarray, frames: int) -> tuple[np.ndarray, np.ndarray]:
         """→ (statuses K, K×frames×H×W colour-code frames at 1 fps, padded with the last frame)."""
 
-    def rollout(self, task_id: str, actions: np.ndarray, context: np.ndarray, tau_prime: int
+    def rollout(self, task_id: str, actions: np.ndarray, context: np.ndarray, tau_prime: int,
+                frames_for: np.ndarray | None = None
                 ) -> tuple[np.ndarray, np.ndarray | None, str, str]:
-        """→ (K×τ′×H×W predicted frames, latents or None, model name, model version)."""
+        """→ (K×τ′×H×W predicted frames, or those of the rollouts ``frames_for`` lists, latents or
+        None, model name, model version)."""
 
     def score(self, frames: np.ndarray, latents: np.ndarray | None, actions: np.ndarray,
               lengths: list[int]) -> np.ndarray:
-        """K×T×H×W frames (context + rollout), the forward model's latents, K×3 actions → P×K
-        scores: each rollout scored on its first n frames for every n of the P ``lengths``."""
+        """K×T×H×W frames (context + rollout, or the context alone when the latents are all the
+        classifier reads), the forward model's latents, K×3 actions → P×K scores: each rollout
+        scored on its first n frames for every n of the P ``lengths``."""
 
 
 def run_dir(out, tau_prime: int, sweep: bool):
@@ -95,52 +108,95 @@ def select_tasks(config: SearchConfig, task_ids) -> list[str]:
     return chosen
 
 
-def rank_task(config: SearchConfig, pipeline: Pipeline, task_id: str, actions: np.ndarray,
-              statuses: np.ndarray, record: Callable[[int, Rollout], None] | None = None,
-              tau_primes: tuple = ()) -> dict[int, np.ndarray]:
-    """Scores of the K actions at each τ′ of ``tau_primes`` (default: ``config.tau_prime``);
-    invalid actions get -inf and are never rolled out. ``record(τ′, rollout)`` sees every rollout.
+@dataclass
+class _Batch:
+    """Up to ``config.batch`` actions of one task on their way through the stages."""
 
-    The forward model runs once, for the largest τ′: a model predicts each second from the seconds
-    before it only, so the first τ′ seconds of a longer rollout are the τ′ rollout (tested for every
-    model), and each shorter τ′ is scored on that prefix, all in one classifier call. A sweep
-    costs one rollout, not seven. Timings in the records are per action and shared by the τ′s."""
-    tau_primes = sorted(set(tau_primes or (config.tau_prime,)))
-    horizon = tau_primes[-1]
-    scores = {tau_prime: np.full(len(actions), -np.inf) for tau_prime in tau_primes}
-    valid = np.flatnonzero(statuses != INVALID)
-    # Ground truth of the first few rollouts, for FPA: one extra small simulate call per task.
-    sampled = valid[:config.gt_samples] if record is not None else valid[:0]
-    truth = {}
-    if len(sampled):
-        _, gt = pipeline.simulate(task_id, actions[sampled], config.tau + horizon)
-        truth = {int(i): gt[j, config.tau:] for j, i in enumerate(sampled)}
-    for start in range(0, len(valid), config.batch):
-        idx = valid[start:start + config.batch]
+    task_id: str
+    index: np.ndarray  # indices of the actions among the task's K
+    sampled: np.ndarray  # positions in the batch whose ground truth is recorded (for FPA)
+    context: np.ndarray | None = None  # B×τ×H×W
+    truth: np.ndarray | None = None  # len(sampled)×τ′×H×W
+    predicted: np.ndarray | None = None  # B×τ′×H×W, or len(sampled)×… (frames_for = sampled)
+    frames_for: np.ndarray | None = None
+    latents: np.ndarray | None = None
+    model: str = ""
+    version: str = ""
+    scores: np.ndarray | None = None  # P×B, one row per τ′
+    timings_ms: dict = field(default_factory=dict)  # per action, per stage
+
+
+class _Ranking:
+    """The stages of one evaluation (``overlapped`` runs them at the same time on consecutive
+    batches) and what they need: the config, the pipeline, the K actions and the τ′ values."""
+
+    def __init__(self, config: SearchConfig, pipeline: Pipeline, actions: np.ndarray,
+                 tau_primes: list[int], recording: bool):
+        self.config, self.pipeline, self.actions = config, pipeline, actions
+        self.tau_primes, self.horizon = tau_primes, tau_primes[-1]
+        self.recording = recording
+
+    def batches(self, task_id: str, statuses: np.ndarray) -> list[_Batch]:
+        valid = np.flatnonzero(statuses != INVALID)
+        sampled = valid[:self.config.gt_samples] if self.recording else valid[:0]
+        return [_Batch(task_id, idx, np.flatnonzero(np.isin(idx, sampled)))
+                for idx in (valid[i:i + self.config.batch]
+                            for i in range(0, len(valid), self.config.batch))]
+
+    def simulate(self, b: _Batch) -> _Batch:
         t0 = time.perf_counter()
-        _, context = pipeline.simulate(task_id, actions[idx], config.tau)
-        t1 = time.perf_counter()
-        predicted, latents, model, version = pipeline.rollout(task_id, actions[idx], context,
-                                                              horizon)
-        t2 = time.perf_counter()
-        # One classifier call scores every τ′ (latents are trimmed with the frames).
-        all_scores = pipeline.score(np.concatenate([context, predicted], axis=1), latents,
-                                    actions[idx], [config.tau + t for t in tau_primes])
-        t3 = time.perf_counter()
-        per_item = {"simulate": 1e3 * (t1 - t0) / len(idx), "rollout": 1e3 * (t2 - t1) / len(idx),
-                    "score": 1e3 * (t3 - t2) / len(idx)}
-        for tau_prime, batch_scores in zip(tau_primes, all_scores):
-            scores[tau_prime][idx] = batch_scores
-            if record is None:
-                continue
-            kept = trim_latents(latents, horizon - tau_prime)
-            for j, i in enumerate(idx):
-                recorded = kept[j] if config.record_latents and kept is not None else None
-                gt_frames = truth[int(i)][:tau_prime] if int(i) in truth else None
-                record(tau_prime, Rollout(task_id, actions[i], model, version, context[j],
-                                          predicted[j, :tau_prime], float(batch_scores[j]),
-                                          int(statuses[i]), gt_frames, per_item, recorded))
-    return scores
+        _, b.context = self.pipeline.simulate(b.task_id, self.actions[b.index], self.config.tau)
+        b.timings_ms["simulate"] = 1e3 * (time.perf_counter() - t0) / len(b.index)
+        if len(b.sampled):  # ground truth for FPA: one extra small call, outside the timings
+            _, gt = self.pipeline.simulate(b.task_id, self.actions[b.index[b.sampled]],
+                                           self.config.tau + self.horizon)
+            b.truth = gt[:, self.config.tau:]
+        return b
+
+    def rollout(self, b: _Batch) -> _Batch:
+        """The forward model runs once, for the largest τ′: a model predicts each second from the
+        seconds before it only, so the first τ′ seconds of a longer rollout are the τ′ rollout
+        (tested for every model), and each shorter τ′ is scored on that prefix."""
+        t0 = time.perf_counter()
+        actions = self.actions[b.index]
+        frames_for = b.sampled if self.config.predicted_frames == "sampled" else None
+        b.predicted, b.latents, b.model, b.version = self.pipeline.rollout(
+            b.task_id, actions, b.context, self.horizon, frames_for)
+        if b.latents is None and frames_for is not None:
+            # A model without latents (e.g. swapped in mid-run): its frames are all a classifier
+            # can score, so this batch needs them all.
+            frames_for = None
+            b.predicted, b.latents, b.model, b.version = self.pipeline.rollout(
+                b.task_id, actions, b.context, self.horizon, None)
+        b.frames_for = frames_for
+        b.timings_ms["rollout"] = 1e3 * (time.perf_counter() - t0) / len(b.index)
+        return b
+
+    def score(self, b: _Batch) -> _Batch:
+        """One classifier call scores every τ′. Without every rollout's frames, the classifier
+        gets the context frames and the latents, which are all it reads."""
+        t0 = time.perf_counter()
+        frames = b.context if b.frames_for is not None else \
+            np.concatenate([b.context, b.predicted], axis=1)
+        b.scores = self.pipeline.score(frames, b.latents, self.actions[b.index],
+                                       [self.config.tau + t for t in self.tau_primes])
+        b.timings_ms["score"] = 1e3 * (time.perf_counter() - t0) / len(b.index)
+        return b
+
+    def rollouts(self, b: _Batch, statuses: np.ndarray):
+        """(τ′, Rollout) for every action of a scored batch, as the recorder stores them."""
+        truth = dict(zip(b.sampled.tolist(), b.truth if b.truth is not None else []))
+        rows = {j: j for j in range(len(b.index))} if b.frames_for is None else \
+            {int(j): n for n, j in enumerate(b.frames_for)}
+        for tau_prime, batch_scores in zip(self.tau_primes, b.scores):
+            kept = trim_latents(b.latents, self.horizon - tau_prime)
+            for j, i in enumerate(b.index):
+                latents = kept[j] if self.config.record_latents and kept is not None else None
+                predicted = b.predicted[rows[j], :tau_prime] if j in rows else None
+                gt_frames = truth[j][:tau_prime] if j in truth else None
+                yield tau_prime, Rollout(b.task_id, self.actions[i], b.model, b.version,
+                                         b.context[j], predicted, float(batch_scores[j]),
+                                         int(statuses[i]), gt_frames, b.timings_ms, latents)
 
 
 def run_search(config: SearchConfig, cache, pipeline: Pipeline,
@@ -157,32 +213,58 @@ def run_sweep(config: SearchConfig, cache, pipeline: Pipeline, tau_primes: tuple
               record: Callable[[int, Rollout], None] | None = None,
               progress: Callable[[int, int, str], None] | None = None,
               task_ids: list[str] | None = None) -> dict[int, dict]:
-    """Evaluate ``config`` at every τ′ of ``tau_primes`` from one rollout per action (``rank_task``);
-    returns one report per τ′, each as ``run_search`` would write it for that τ′ alone."""
+    """Evaluate ``config`` at every τ′ of ``tau_primes`` from one rollout per action; returns one
+    report per τ′, each as ``run_search`` would write it for that τ′ alone.
+
+    Each task's K actions go through simulate → rollout → score in batches, the three stages
+    overlapping (``overlap.overlapped``); invalid actions get -inf and are never rolled out.
+    ``record(τ′, rollout)`` sees every rollout, task by task in order; timings in the records are
+    per action and shared by the τ′s."""
     if not 1 <= config.k <= cache.num_actions:
         raise ValueError(f"k must be in 1..{cache.num_actions} (the cache's actions)")
     if config.tau < 1 or min(tau_primes, default=-1) < 0:
         raise ValueError("tau must be >= 1 and every tau_prime >= 0")
+    if config.predicted_frames not in PREDICTED_FRAMES:
+        raise ValueError(f"predicted_frames must be one of {', '.join(PREDICTED_FRAMES)}")
     tasks = task_ids if task_ids is not None else select_tasks(config, list(load_tasks()))
-    actions = cache.actions[:config.k]
+    tau_primes = sorted(set(tau_primes))
+    statuses = {task_id: cache.statuses_for(task_id)[:config.k] for task_id in tasks}
+    ranking = _Ranking(config, pipeline, cache.actions[:config.k], tau_primes, record is not None)
+    plan = {task_id: ranking.batches(task_id, statuses[task_id]) for task_id in tasks}
+    scores = {task_id: {t: np.full(config.k, -np.inf) for t in tau_primes} for task_id in tasks}
     ranked = {tau_prime: {} for tau_prime in tau_primes}
+    left = {task_id: len(plan[task_id]) for task_id in tasks}
+    finished = 0
+
+    def finish_ready_tasks():
+        nonlocal finished
+        while finished < len(tasks) and left[tasks[finished]] == 0:
+            task_id = tasks[finished]
+            for tau_prime, task_scores in scores[task_id].items():
+                ranked[tau_prime][task_id] = agents.attempts_in_order(
+                    statuses[task_id], agents.ranked(task_scores))
+            finished += 1
+            if progress:
+                progress(finished, len(tasks), task_id)
+
     start = time.perf_counter()
-    for n, task_id in enumerate(tasks):
-        statuses = cache.statuses_for(task_id)
-        scores = rank_task(config, pipeline, task_id, actions, statuses[:config.k], record,
-                           tuple(tau_primes))
-        for tau_prime, task_scores in scores.items():
-            ranked[tau_prime][task_id] = agents.attempts_in_order(statuses[:config.k],
-                                                                  agents.ranked(task_scores))
-        if progress:
-            progress(n + 1, len(tasks), task_id)
+    finish_ready_tasks()  # tasks without a valid action
+    work = [b for task_id in tasks for b in plan[task_id]]
+    for b in overlapped(work, [ranking.simulate, ranking.rollout, ranking.score]):
+        for tau_prime, batch_scores in zip(tau_primes, b.scores):
+            scores[b.task_id][tau_prime][b.index] = batch_scores
+        if record is not None:
+            for tau_prime, rollout in ranking.rollouts(b, statuses[b.task_id]):
+                record(tau_prime, rollout)
+        left[b.task_id] -= 1
+        finish_ready_tasks()
     elapsed = time.perf_counter() - start
-    valid_actions = sum(int((cache.statuses_for(t)[:config.k] != INVALID).sum()) for t in tasks)
+    valid_actions = sum(len(b.index) for b in work)
     return {tau_prime: {
         **ranking_report(asdict(replace(config, tau_prime=tau_prime)), attempts, cache, config.k),
         # a sweep's time is shared by its τ′ values: the rollout is made once, for the largest
         "seconds": elapsed, "actions_scored_per_s": valid_actions / elapsed if elapsed else None,
-        "sweep": sorted(tau_primes)} for tau_prime, attempts in ranked.items()}
+        "sweep": tau_primes} for tau_prime, attempts in ranked.items()}
 
 
 def ranking_report(config: dict, attempts: dict[str, list[int]], cache, k: int) -> dict:

@@ -29,6 +29,7 @@ from phyre_learning.encoder import EncoderConfig, FrameEncoder
 from phyre_learning.frames import (
     HISTORY,
     downsample,
+    first_max,
     history_and_future,
     history_from_context,
     one_hot,
@@ -124,6 +125,7 @@ class DecLearner(Learner):
     """Dec alone: pixel loss on every rolled-out step (its own predictions feed the next step)."""
 
     name, kind = "dec", "forward"
+    gives_latents = True
     PRESETS = {
         "cpu": {"train": {"steps": 2000, "batch": 16, "lr": 1e-3},
                 "model": {"context": "3f", "tau_prime": 10, "widths": [32, 64, 64], "blocks": 1,
@@ -147,21 +149,42 @@ class DecLearner(Learner):
         """→ (predicted, true) future frames at the model's resolution, for validation FPA."""
         history, future = history_and_future(batch["frames"], self.context, self.args["tau_prime"])
         rolled = self.net.roll(self.net.encode(history), future.shape[1])
-        return self.net.decode(rolled).argmax(dim=2).to(torch.uint8), future
+        return first_max(self.net.decode(rolled), dim=2), future
 
-    @torch.no_grad()
-    def predict(self, context: np.ndarray, tau_prime: int):
-        """K×τ×256×256 simulator frames → (K×τ′×256×256 predicted frames, K×(3+τ′)×C×h×w
-        features of the history and the rollout)."""
+    @torch.inference_mode()
+    def predict(self, context: np.ndarray, tau_prime: int, frames_for: np.ndarray | None = None):
+        """K×τ×256×256 simulator frames → (M×τ′×256×256 predicted frames of the M rollouts of
+        ``frames_for`` (None: all K), K×(3+τ′)×C×h×w features of the history and the rollout).
+
+        Decoding is most of a rollout's work and a latent classifier reads none of it, so only
+        the rollouts asked for are decoded."""
         small = model_input(self.net, downsample(context, self.data.resolution))
-        features = self.net.encode(history_from_context(small, self.context))
+        features = self._encode_history(small)
         rolled = self.net.roll(features, tau_prime)
-        frames = to_numpy(self.net.decode(rolled).argmax(dim=2).to(torch.uint8)) if tau_prime else \
-            np.zeros((len(context), 0) + small.shape[2:], np.uint8)
+        wanted = rolled if frames_for is None else rolled[torch.as_tensor(frames_for)]
+        if tau_prime and len(wanted):
+            frames = to_numpy(first_max(self.net.decode(wanted), dim=2))
+        else:
+            frames = np.zeros((len(wanted), tau_prime) + small.shape[2:], np.uint8)
         return upsample(frames, context.shape[-1]), to_numpy(torch.cat([features, rolled], 1))
 
+    def _encode_history(self, small: torch.Tensor) -> torch.Tensor:
+        """K×τ×R×R context → K×3×C×h×w history features. A 1f history starts with two blank
+        frames, whose features (the encoder is in eval mode) are the same for every rollout:
+        they are encoded once, and only the real frame per rollout is."""
+        if self.context != "1f":
+            return self.net.encode(history_from_context(small, self.context))
+        real = self.net.encode(small[:, :1])  # K×1×C×h×w
+        blank = getattr(self, "_blank", None)
+        if blank is None or blank.dtype != real.dtype or blank.device != real.device:
+            # Two blanks, not one: the convolutions take another code path for a batch of one,
+            # whose results differ in the last bits; from two on they equal the batched ones.
+            blank = self._blank = self.net.encode(torch.zeros_like(small[:1, :1]).expand(
+                2, 1, *small.shape[2:]).contiguous())[0, 0]
+        return torch.cat([blank.expand(len(real), HISTORY - 1, *blank.shape), real], 1)
+
     def rollout(self, batch):
-        return RolloutResult(*self.predict(batch.context, batch.tau_prime))
+        return RolloutResult(*self.predict(batch.context, batch.tau_prime, batch.frames_for))
 
 
 class DecJointLearner(DecLearner):
@@ -173,6 +196,7 @@ class DecJointLearner(DecLearner):
     every batch, so one model serves the whole sweep (the CPU preset, to fit 2 cores)."""
 
     name, kind = "dec_joint", "joint"
+    reads = "latents"  # as the conv3d_latent classifier
     PRESETS = {
         # cpu: 6000 steps (~16 min at ~100 samples/s on 2 cores); at 3000 validation was still rising
         "cpu": {"train": {"steps": 6000, "batch": 16, "lr": 1e-3},
@@ -205,7 +229,7 @@ class DecJointLearner(DecLearner):
     def val_rollout(self, batch):
         history, future = history_and_future(batch["frames"], self.context, self._val_tau_prime)
         rolled = self.net.roll(self.net.encode(history), future.shape[1])
-        return self.net.decode(rolled).argmax(dim=2).to(torch.uint8), future
+        return first_max(self.net.decode(rolled), dim=2), future
 
     def _features(self, frames, tau_prime):
         history, future = history_and_future(frames, self.context, tau_prime)

@@ -62,6 +62,7 @@ class DQNLearner(Learner):
     """PHYRE's DQN: the first frame and the action, no forward prediction."""
 
     name, kind = "dqn", "classifier"
+    reads = "first_frame"
     PRESETS = {
         # cpu: 3000 steps of 64 see ~190k of the ~1.5M cached (task, action) pairs, ~8 min on 2 cores
         "cpu": {"train": {"steps": 3000, "batch": 64, "lr": 1e-3},

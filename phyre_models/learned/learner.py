@@ -22,6 +22,8 @@ class Learner:
     name: str
     kind: str  # forward | classifier | joint
     PRESETS: dict
+    reads = "frames"  # classifiers: what they score (interfaces.READS)
+    gives_latents = False  # forward models: whether rollouts come with latents a classifier reads
 
     def __init__(self, model_args: dict, data: DataConfig):
         self.args = dict(self.PRESETS["cpu"]["model"], **model_args)  # the cpu preset fills gaps

@@ -41,7 +41,7 @@ import torch
 from torch import nn
 
 from phyre_bench.batch import padded
-from phyre_bench.constants import BLACK, DEFAULT_STRIDE, FEATURE_SIZE, PURPLE
+from phyre_bench.constants import BLACK, DEFAULT_STRIDE, FEATURE_SIZE, PURPLE, SCENE_SIZE
 from phyre_bench.world import simulate
 from phyre_learning.devices import model_input, to_numpy
 from phyre_learning.frames import HISTORY, downsample, history_and_future
@@ -274,6 +274,7 @@ class ObjectForwardLearner(Learner):
     Subclasses set ``name``, ``PRESETS`` and ``build(args)``."""
 
     kind = "forward"
+    gives_latents = True  # the history and rolled-out object states
 
     @property
     def version(self) -> str:
@@ -311,7 +312,9 @@ class ObjectForwardLearner(Learner):
         history is the true object states of the task and actions, not the context frames."""
         history = history_states(batch.task, batch.actions, self.context)
         predicted = self.predict_states(history, batch.tau_prime)
-        scenes = [task_objects(batch.task, red_ball_radius(batch.task, a)) for a in batch.actions]
-        frames = np.stack([render_states(objects, states)
-                           for objects, states in zip(scenes, predicted)])
+        wanted = range(len(predicted)) if batch.frames_for is None else batch.frames_for
+        frames = [render_states(task_objects(batch.task, red_ball_radius(batch.task, batch.actions[i])),
+                                predicted[i]) for i in wanted]
+        frames = np.stack(frames) if frames else \
+            np.zeros((0, batch.tau_prime, SCENE_SIZE, SCENE_SIZE), np.uint8)
         return RolloutResult(frames, np.concatenate([history, predicted], 1).astype(np.float32))

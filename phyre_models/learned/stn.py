@@ -48,6 +48,7 @@ from phyre_learning.encoder import EncoderConfig, FrameEncoder
 from phyre_learning.frames import (
     HISTORY,
     downsample,
+    first_max,
     history_and_future,
     history_from_context,
     one_hot,
@@ -325,20 +326,23 @@ class STNLearner(Learner):
         """→ (predicted, true) future frames at the data's resolution, for validation FPA."""
         history, future = history_and_future(batch["frames"], self.context, self.args["tau_prime"])
         predicted = self.net.roll(history, future.shape[1])
-        return predicted.argmax(dim=2).to(torch.uint8), future
+        return first_max(predicted, dim=2), future
 
-    @torch.no_grad()
-    def predict(self, context: np.ndarray, tau_prime: int):
-        """K×τ×256×256 simulator frames → (K×τ′×256×256 predicted frames, None: see the module
-        docstring for why STN hands on no latents)."""
+    @torch.inference_mode()
+    def predict(self, context: np.ndarray, tau_prime: int, frames_for: np.ndarray | None = None):
+        """K×τ×256×256 simulator frames → (M×τ′×256×256 predicted frames of the rollouts of
+        ``frames_for`` (None: all K), None: see the module docstring for why STN hands on no
+        latents)."""
         small = model_input(self.net, downsample(context, self.data.resolution))
         predicted = self.net.roll(history_from_context(small, self.context), tau_prime)
-        frames = to_numpy(predicted.argmax(dim=2).to(torch.uint8)) if tau_prime else \
-            np.zeros((len(context), 0) + small.shape[2:], np.uint8)
+        if frames_for is not None:
+            predicted = predicted[torch.as_tensor(frames_for)]
+        frames = to_numpy(first_max(predicted, dim=2)) if tau_prime else \
+            np.zeros((len(predicted), 0) + small.shape[2:], np.uint8)
         return upsample(frames, context.shape[-1]), None
 
     def rollout(self, batch):
-        return RolloutResult(*self.predict(batch.context, batch.tau_prime))
+        return RolloutResult(*self.predict(batch.context, batch.tau_prime, batch.frames_for))
 
 
 add_learner(STNLearner, "STN: objects moved by predicted spatial transforms (§3.2)")

@@ -86,6 +86,7 @@ def check_state_latents(latents, count: int) -> np.ndarray:
 
 class TxClsLearner(Learner):
     name, kind = "tx_cls", "classifier"
+    reads = "latents"
     PRESETS = {
         "cpu": {"train": {"steps": 3000, "batch": 64, "lr": 1e-3},
                 "model": {"context": "3f", "tau_prime": 10, "dim": 64, "heads": 4, "layers": 2,
