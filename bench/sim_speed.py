@@ -6,6 +6,7 @@ Averages over random valid tier-B actions (the cache's action list) on every gen
            `status` took: Chipmunk's own cost, no Python logic (the goal's contact callbacks fire)
   build    World(task, ball) alone (and its release), the ball checked beforehand
   frames   simulate(task, action, frames=True): 1-fps frames at 256×256
+  frames_64  the same with frames rendered straight at 64×64 (resolution=64, what the models read)
   render   frames/s of World.render at 256 and straight at 64×64, on the worlds `bare` stepped
 The modes alternate template by template, so a busy machine slows all of them alike.
   python bench/sim_speed.py [--tasks-per-template 4] [--actions 50] [--out bench/results/sim_speed.json]
@@ -25,7 +26,7 @@ from phyre_bench.revision import git_revision
 from phyre_bench.taskset import load_tasks
 from phyre_bench.world import World, check_action, simulate, valid_mask
 
-MODES = ("status", "bare", "build", "frames", "render_256", "render_64")
+MODES = ("status", "bare", "build", "frames", "frames_64", "render_256", "render_64")
 
 
 def bare_stepping(worlds, steps) -> float:
@@ -51,10 +52,11 @@ def time_template(jobs) -> tuple[dict, dict]:
     seconds["build"], counts["build"] = time.perf_counter() - start, len(jobs)
     worlds = [World(task, ball) for task, ball in balls]
     seconds["bare"], counts["bare"] = bare_stepping(worlds, steps), len(jobs)
-    start = time.perf_counter()
-    for task, action in jobs:
-        simulate(task, action, frames=True)
-    seconds["frames"], counts["frames"] = time.perf_counter() - start, len(jobs)
+    for mode, resolution in (("frames", 256), ("frames_64", 64)):
+        start = time.perf_counter()
+        for task, action in jobs:
+            simulate(task, action, frames=True, resolution=resolution)
+        seconds[mode], counts[mode] = time.perf_counter() - start, len(jobs)
     for resolution in (256, 64):
         start = time.perf_counter()
         for world in worlds:
@@ -89,7 +91,8 @@ def main():
             total_counts[mode] += counts[mode]
         rows[template_id] = {"simulations": len(jobs), **{f"{m}_per_s": rate[m] for m in MODES}}
         print(f"{template_id}: {rate['status']:6.0f} status-only sims/s, {rate['bare']:6.0f} bare, "
-              f"{rate['build']:6.0f} builds/s, {rate['frames']:5.0f} sims/s with frames, render "
+              f"{rate['build']:6.0f} builds/s, {rate['frames']:5.0f} sims/s with frames "
+              f"({rate['frames_64']:5.0f} at 64), render "
               f"{rate['render_256']:5.0f} frames/s at 256, {rate['render_64']:5.0f} at 64 "
               f"({len(jobs)} sims)")
     summary = {mode: total_counts[mode] / total_seconds[mode] for mode in MODES}
@@ -97,7 +100,8 @@ def main():
     print(f"all templates, per core: {summary['status']:.0f} status-only simulations/s, "
           f"{summary['bare']:.0f}/s bare stepping of the same worlds (ratio {ratio:.2f}), "
           f"{summary['build']:.0f} world builds/s, {summary['frames']:.0f} simulations/s with "
-          f"1-fps frames; render {summary['render_256']:.0f} frames/s at 256×256, "
+          f"1-fps frames ({summary['frames_64']:.0f} with 64-px frames); render "
+          f"{summary['render_256']:.0f} frames/s at 256×256, "
           f"{summary['render_64']:.0f} at 64×64")
     out = Path(args.out)
     out.parent.mkdir(parents=True, exist_ok=True)
@@ -108,6 +112,7 @@ def main():
         "templates": len(rows), "status_only_per_s": summary["status"],
         "bare_stepping_per_s": summary["bare"], "status_over_bare": ratio,
         "builds_per_s": summary["build"], "frames_per_s": summary["frames"],
+        "frames_64_per_s": summary["frames_64"],
         "render_256_frames_per_s": summary["render_256"],
         "render_64_frames_per_s": summary["render_64"], "per_template": rows}, indent=1))
     print("wrote", out)

@@ -209,7 +209,9 @@ class World:
     Built with raw Chipmunk calls in exactly the order pymunk's wrappers made them (a static body
     for the walls, then every object's body, its position and angle, its shapes and their materials),
     so the simulation is bit-identical to a pymunk-built one at a fraction of the cost. ``bodies``
-    are ``cpBody *``, task objects in order and then the ball.
+    are ``cpBody *``, task objects in order and then the ball. Every action gets a fresh space: one
+    reused across actions would keep its spatial index's stamps and tree shape and its hash sets'
+    orders from earlier actions, which reorder collision pairs and so change results.
     """
 
     def __init__(self, task: Task, ball: np.ndarray | None = None):
