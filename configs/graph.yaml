@@ -1,5 +1,6 @@
 # The default node graph for `phyre-ros launch`: node name -> kind and ROS parameters.
 # Command-line options override: --fwd sets fwd.model/checkpoint, --classifier classifier.*.
+# A node may set `threads:` (compute threads of its process; default 1, see phyre_ros/launch.py).
 sim:
   kind: sim
   params:

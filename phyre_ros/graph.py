@@ -29,7 +29,7 @@ from ros_glue.services import call, wait_for
 from search_node.recording import read_metadata
 from search_node.search import run_dir
 
-from .launch import Launcher, NodeSpec, load_graph_config, wait_until_ready
+from .launch import DDS_PROFILES, FASTDDS_PROFILE, Launcher, NodeSpec, load_graph_config, wait_until_ready
 from .offline import check_replayable, read_records, replay_report, write_json
 
 DEFAULT_CONFIG = Path(__file__).resolve().parent.parent / "configs" / "graph.yaml"
@@ -109,8 +109,10 @@ class Graph:
         self._parameter_clients: dict = {}
 
     def __enter__(self):
-        # The client joins the graph's private domain; discovery stays on this host.
+        # The client joins the graph's private domain; discovery stays on this host, with the
+        # nodes' transports.
         os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+        os.environ.setdefault(DDS_PROFILES, str(FASTDDS_PROFILE))
         self.launcher = Launcher(self.out_dir / "logs", self.domain_id)
         self.context = rclpy.Context()
         rclpy.init(context=self.context, domain_id=self.domain_id)

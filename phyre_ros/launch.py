@@ -19,6 +19,11 @@ from pathlib import Path
 
 import yaml
 
+from ros_glue.services import LAUNCHER_PID
+
+DDS_PROFILES = "FASTRTPS_DEFAULT_PROFILES_FILE"
+FASTDDS_PROFILE = Path(__file__).resolve().parent.parent / "configs" / "fastdds.xml"
+
 MODULES = {"sim": "phyre_sim_node.node", "fwd": "fwd_model_node.node",
            "classifier": "classifier_node.node", "search": "search_node.node"}
 READY_SERVICES = {"sim": ["simulate"], "fwd": ["rollout", "load"], "classifier": ["score"],
@@ -31,6 +36,13 @@ class NodeSpec:
     name: str  # the ROS node name, e.g. "fwd_b"
     kind: str  # sim | fwd | classifier | search
     params: dict = field(default_factory=dict)
+    # Compute threads of the process (and of each simulation worker). One: on this project's
+    # 2-core machine kind, the nodes work at the same time on consecutive batches, and a second
+    # OpenMP thread per process only makes them spin against each other (bench/rank_speed.py).
+    threads: int = 1
+
+    def environment(self, base: dict) -> dict:
+        return dict(base, OMP_NUM_THREADS=str(self.threads), MKL_NUM_THREADS=str(self.threads))
 
     def command(self) -> list[str]:
         cmd = [sys.executable, "-m", MODULES[self.kind], "--ros-args", "-r", f"__node:={self.name}"]
@@ -57,7 +69,7 @@ def load_graph_config(path: Path | str, overrides: dict[str, dict] | None = None
         params.update((overrides or {}).get(name, {}))
         if entry.get("kind") not in MODULES:
             raise ValueError(f"node {name!r}: kind must be one of {', '.join(MODULES)}")
-        specs.append(NodeSpec(name, entry["kind"], params))
+        specs.append(NodeSpec(name, entry["kind"], params, int(entry.get("threads", 1))))
     return specs
 
 
@@ -66,7 +78,9 @@ class Launcher:
         self.log_dir = Path(log_dir)
         self.log_dir.mkdir(parents=True, exist_ok=True)
         self.env = dict(os.environ, ROS_DOMAIN_ID=str(domain_id),
-                        ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST", PYTHONUNBUFFERED="1")
+                        ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST", PYTHONUNBUFFERED="1",
+                        **{LAUNCHER_PID: str(os.getpid())})  # the nodes end with this process
+        self.env.setdefault(DDS_PROFILES, str(FASTDDS_PROFILE))
         self.env.pop("ROS_LOCALHOST_ONLY", None)
         self.procs: dict[str, subprocess.Popen] = {}
         self.specs: dict[str, NodeSpec] = {}
@@ -80,7 +94,8 @@ class Launcher:
         with self._lock:
             self.specs[spec.name] = spec
             log = (self.log_dir / f"{spec.name}.log").open("a")
-            self.procs[spec.name] = subprocess.Popen(spec.command(), env=self.env, stdout=log,
+            self.procs[spec.name] = subprocess.Popen(spec.command(), env=spec.environment(self.env),
+                                                     stdout=log,
                                                      stderr=subprocess.STDOUT,
                                                      start_new_session=True)
 

@@ -3,6 +3,9 @@ for its answer, and a model that ``~/load`` swaps in place."""
 from __future__ import annotations
 
 import contextlib
+import ctypes
+import os
+import signal
 import threading
 import time
 
@@ -12,9 +15,26 @@ from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
 
 from phyre_msgs.srv import Load
 
+LAUNCHER_PID = "PHYRE_ROS_LAUNCHER_PID"  # set by `phyre-ros launch` for the nodes it starts
+PR_SET_PDEATHSIG = 1  # linux/prctl.h
+
+
+def end_with_launcher() -> None:
+    """A node that ``phyre-ros launch`` started dies when the launcher does, however that ends
+    (kill -9 included): an orphaned graph would go on writing into the run's directory while the
+    run is started again. SIGKILL, not a clean exit: the evaluation's log is safe on disk task by
+    task, and a clean exit would wait for the running evaluation."""
+    launcher = os.environ.get(LAUNCHER_PID)
+    if not launcher:
+        return
+    ctypes.CDLL(None, use_errno=True).prctl(PR_SET_PDEATHSIG, signal.SIGKILL)
+    if os.getppid() != int(launcher):  # the launcher died before the line above
+        os.kill(os.getpid(), signal.SIGKILL)
+
 
 def run_node(node_class, args=None, threads: int = 4) -> None:
     """init → construct → spin (multi-threaded) → clean shutdown on Ctrl-C / SIGTERM."""
+    end_with_launcher()
     rclpy.init(args=args)
     node = node_class()
     executor = MultiThreadedExecutor(num_threads=threads)

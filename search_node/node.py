@@ -1,6 +1,7 @@
 """ROS 2 adapter of the search: the ``~/evaluate`` action runs ``search.run_sweep`` (one τ′, or a
 sweep from one rollout per action) with a pipeline of service calls (sim → forward model →
-classifier) and records every rollout to MCAP, one log per τ′.
+classifier) and records every rollout to MCAP, one log per τ′. An evaluation into a directory that
+holds an unfinished one of the same config resumes it (``progress.py``).
 
 Action
   ~/evaluate (phyre_msgs/action/Evaluate)  feedback per task, cancel between tasks
@@ -14,6 +15,7 @@ Parameters
 """
 from __future__ import annotations
 
+import fcntl
 import json
 import threading
 import time
@@ -24,7 +26,7 @@ import numpy as np
 from rclpy.action import ActionServer, CancelResponse, GoalResponse
 from rclpy.callback_groups import ReentrantCallbackGroup
 from rclpy.node import Node
-from rclpy.serialization import serialize_message
+from rclpy.serialization import deserialize_message, serialize_message
 
 from phyre_bench.cache import SHIPPED_CACHE, ActionCache
 from phyre_msgs.action import Evaluate
@@ -33,6 +35,7 @@ from phyre_msgs.srv import Rollout, Score, Simulate
 from ros_glue import convert
 from ros_glue.services import call, run_node
 
+from .progress import ProgressLog, read_progress
 from .recording import RECORD_TYPE, ROLLOUT_TOPIC, McapRecorder
 from .search import SearchConfig, run_dir, run_sweep
 
@@ -166,14 +169,48 @@ class SearchNode(Node):
         sweep = sorted(set(goal.tau_primes))
         tau_primes = sweep or [goal.tau_prime]
         out = Path(goal.out_dir)
-        dirs = {t: run_dir(out, t, bool(sweep)) for t in tau_primes}
+        out.mkdir(parents=True, exist_ok=True)
+        with open(out / ".evaluating", "w") as lock:
+            try:  # released by the kernel however this process ends
+                fcntl.flock(lock, fcntl.LOCK_EX | fcntl.LOCK_NB)
+            except BlockingIOError:
+                raise RuntimeError(f"another evaluation is writing {out}") from None
+            return self._evaluate_into(out, config, tau_primes, bool(sweep), goal_handle, result)
+
+    def _evaluate_into(self, out, config, tau_primes, sweep, goal_handle, result):
+        """Evaluate into ``out``, resuming the unfinished evaluation of the same config there."""
+        dirs = {t: run_dir(out, t, sweep) for t in tau_primes}
+        identity = json.loads(json.dumps({**asdict(config), "tau_primes": tau_primes}))
+        saved, done = read_progress(out)
+        logs = [d / "rollouts.mcap" for d in dirs.values()]
+        finished = all((d / "report.json").exists() for d in dirs.values())
+        resume = saved is not None and not finished and all(log.exists() for log in logs)
+        if resume and saved != identity:
+            raise ValueError(f"{out} holds an unfinished evaluation with another configuration: "
+                             f"give another output directory, or delete it to start over")
+        if not resume:
+            done = {}
         pipeline = GraphPipeline(self)
         recorders = {}
         for tau_prime, directory in dirs.items():
             directory.mkdir(parents=True, exist_ok=True)
-            recorders[tau_prime] = McapRecorder(directory / "rollouts.mcap")
+            (directory / "report.json").unlink(missing_ok=True)  # an earlier run's, now stale
+            log = directory / "rollouts.mcap"
+            if resume:
+                recorders[tau_prime], kept = McapRecorder.resume(
+                    log, lambda cdr: deserialize_message(cdr, RolloutRecord).task_id in done)
+                self.get_logger().info(f"resuming {log}: {len(done)} tasks done, {kept} "
+                                       f"rollouts kept")
+            else:
+                recorders[tau_prime] = McapRecorder(log)
             recorders[tau_prime].add_metadata("search_config", {"json": json.dumps(
                 asdict(replace(config, tau_prime=tau_prime)))})
+        progress_log = ProgressLog(out, identity, fresh=not resume)
+
+        def task_done(task_id, scores):
+            for recorder in recorders.values():  # the rollouts on disk before the task is marked
+                recorder.flush()
+            progress_log.task_done(task_id, scores)
 
         def record(tau_prime, rollout):
             msg = record_message(rollout, replace(config, tau_prime=tau_prime),
@@ -190,8 +227,9 @@ class SearchNode(Node):
 
         try:
             reports = run_sweep(config, self.cache, pipeline, tuple(tau_primes), record=record,
-                                progress=progress)
+                                progress=progress, done=done, on_task=task_done)
         finally:
+            progress_log.close()
             for recorder in recorders.values():
                 recorder.close()
         for tau_prime, report in reports.items():

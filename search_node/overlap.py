@@ -2,84 +2,63 @@
 n, stage 1 makes item n + 1. The search's stages are simulate → rollout → score; in the graph each
 is another process (and core), so a synchronous loop would leave all but one of them idle.
 
-Each stage runs in a thread of its own and hands its results on through a queue of ``depth``
-items. Items come out in order. An exception in any stage (or in the consumer) stops every stage
-and is raised to the consumer. Threads suffice: the stages wait on service calls, worker
-processes or torch, all of which release the GIL.
+Each stage has ``in_flight`` threads, so up to that many of its calls are under way at once: with
+two, a node gets its next request while it still answers the last one, and never waits for the
+round trip between them. Items come out in order. An exception in any stage is raised to the
+consumer when it reaches that item; when the consumer stops (an exception, or it stops iterating),
+no new stage call starts. Threads suffice: the stages wait on service calls, worker processes or
+torch, all of which release the GIL.
 """
 from __future__ import annotations
 
-import queue
 import threading
+from collections import deque
+from concurrent.futures import CancelledError, Future, ThreadPoolExecutor
 from typing import Callable, Iterable, Iterator
 
-_DONE = object()
 
-
-class _Failed:
-    def __init__(self, error: BaseException):
-        self.error = error
-
-
-def overlapped(items: Iterable, stages: list[Callable], depth: int = 1) -> Iterator:
+def overlapped(items: Iterable, stages: list[Callable], in_flight: int = 2) -> Iterator:
     """Yield ``stages[-1](…stages[0](item))`` for every item, in order, the stages overlapping."""
-    stop = threading.Event()
-    queues = [queue.Queue(maxsize=depth) for _ in stages]
+    if in_flight < 1:
+        raise ValueError("in_flight must be at least 1")
+    pools = [ThreadPoolExecutor(in_flight, thread_name_prefix=f"stage{i}")
+             for i in range(len(stages))]
+    stopped = threading.Event()
 
-    def put(q: queue.Queue, value) -> bool:
-        while not stop.is_set():
-            try:
-                q.put(value, timeout=0.1)
-                return True
-            except queue.Full:
-                continue
-        return False
+    def start(item) -> Future:
+        """The future of ``item``'s last stage; each stage is handed on when the one before ends."""
+        done: Future = Future()
 
-    def get(q: queue.Queue):
-        while not stop.is_set():
-            try:
-                return q.get(timeout=0.1)
-            except queue.Empty:
-                continue
-        return _DONE
-
-    def run(stage: Callable, source: Callable[[], object], out: queue.Queue) -> None:
-        while True:
-            try:
-                value = source()
-            except BaseException as error:
-                value = _Failed(error)
-            if value is _DONE or isinstance(value, _Failed):
-                put(out, value)
+        def run(s: int, value) -> None:
+            if stopped.is_set():
+                done.set_exception(CancelledError())
                 return
             try:
-                value = stage(value)
-            except BaseException as error:  # handed to the consumer, which re-raises it
-                put(out, _Failed(error))
-                return
-            if not put(out, value):
-                return
+                value = stages[s](value)
+                if s + 1 == len(stages):
+                    done.set_result(value)
+                else:
+                    pools[s + 1].submit(run, s + 1, value)
+            except BaseException as error:  # raised to the consumer, which reaches this item
+                done.set_exception(error)
 
+        pools[0].submit(run, 0, item)
+        return done
+
+    window = len(stages) * in_flight  # items under way at once: every stage kept busy
+    pending: deque[Future] = deque()
     feed = iter(items)
-
-    def first_source():
-        return next(feed, _DONE)
-
-    sources = [first_source] + [lambda q=q: get(q) for q in queues[:-1]]
-    threads = [threading.Thread(target=run, args=(stage, source, out), daemon=True,
-                                name=f"stage-{i}")
-               for i, (stage, source, out) in enumerate(zip(stages, sources, queues))]
-    for thread in threads:
-        thread.start()
     try:
         while True:
-            value = get(queues[-1])
-            if value is _DONE:
+            while len(pending) < window:
+                item = next(feed, feed)
+                if item is feed:
+                    break
+                pending.append(start(item))
+            if not pending:
                 return
-            if isinstance(value, _Failed):
-                raise value.error
-            yield value
+            yield pending.popleft().result()
     finally:
-        stop.set()
-        for thread in threads:
-            thread.join()
+        stopped.set()
+        for pool in pools:
+            pool.shutdown(wait=True)

@@ -8,11 +8,16 @@ from __future__ import annotations
 
 import os
 import re
+import struct
 import sys
 import time
 from pathlib import Path
+from typing import Callable
 
+from mcap.exceptions import McapError
 from mcap.reader import make_reader
+from mcap.records import Channel, Message, Schema
+from mcap.stream_reader import StreamReader
 from mcap.writer import CompressionType, Writer
 
 PRIMITIVES = {"bool", "byte", "char", "float32", "float64", "int8", "uint8", "int16", "uint16",
@@ -88,6 +93,30 @@ class McapRecorder:
                                  publish_time=stamp, sequence=self._counts[topic])
         self._counts[topic] += 1
 
+    def flush(self) -> None:
+        """Everything written so far to disk (its chunk finished, the file synced): a crash after
+        this loses none of it."""
+        self._writer.flush()
+        self._file.flush()
+        os.fsync(self._file.fileno())
+
+    @classmethod
+    def resume(cls, path: Path | str, keep: Callable[[bytes], bool]) -> tuple[McapRecorder, int]:
+        """(a recorder on ``path`` that starts with the messages ``keep`` accepts of the log
+        already there, how many it kept). The old log may be cut short by a crash: whatever is
+        intact is read. It stays untouched until the new one holds everything kept."""
+        path = Path(path)
+        recorder = cls(path.with_name(path.name + ".resuming"))
+        kept = 0
+        for topic, type_name, cdr, log_time in intact_messages(path):
+            if keep(cdr):
+                recorder.write(topic, type_name, cdr, log_time)
+                kept += 1
+        recorder.flush()
+        os.replace(recorder.path, path)  # the open file goes on under its new name
+        recorder.path = path
+        return recorder, kept
+
     def add_metadata(self, name: str, values: dict) -> None:
         """A named string map in the MCAP file (e.g. the run's config), read by ``read_metadata``."""
         self._writer.add_metadata(name, {k: str(v) for k, v in values.items()})
@@ -123,6 +152,29 @@ def read_messages(path: Path | str, topic: str | None = None):
         for schema, channel, message in reader.iter_messages(
                 topics=[topic] if topic else None, log_time_order=True):
             yield channel.topic, schema.name, message.data, message.log_time
+
+
+def intact_messages(path: Path | str):
+    """Yield (topic, type name, CDR bytes, log time ns) of every message of a log in file order, up
+    to where it ends or breaks off (a log whose writer was killed has no summary and may end in
+    a torn chunk)."""
+    schemas, channels = {}, {}
+    with open(path, "rb") as f:
+        records = StreamReader(f).records
+        while True:
+            try:
+                record = next(records)
+            except StopIteration:
+                return
+            except (McapError, EOFError, ValueError, OSError, struct.error):
+                return  # the torn end of a killed run's log
+            if isinstance(record, Schema):
+                schemas[record.id] = record.name
+            elif isinstance(record, Channel):
+                channels[record.id] = (record.topic, record.schema_id)
+            elif isinstance(record, Message):
+                topic, schema_id = channels[record.channel_id]
+                yield topic, schemas[schema_id], record.data, record.log_time
 
 
 def read_metadata(path: Path | str, name: str) -> dict:

@@ -212,9 +212,15 @@ def run_search(config: SearchConfig, cache, pipeline: Pipeline,
 def run_sweep(config: SearchConfig, cache, pipeline: Pipeline, tau_primes: tuple,
               record: Callable[[int, Rollout], None] | None = None,
               progress: Callable[[int, int, str], None] | None = None,
-              task_ids: list[str] | None = None) -> dict[int, dict]:
+              task_ids: list[str] | None = None,
+              done: dict[str, dict[int, np.ndarray]] | None = None,
+              on_task: Callable[[str, dict[int, np.ndarray]], None] | None = None
+              ) -> dict[int, dict]:
     """Evaluate ``config`` at every τ′ of ``tau_primes`` from one rollout per action; returns one
     report per τ′, each as ``run_search`` would write it for that τ′ alone.
+
+    ``done``: the scores (τ′ → K) of tasks finished before (a resumed run): they are not ranked
+    again. ``on_task(task_id, scores)`` is called once a task's last rollout is recorded.
 
     Each task's K actions go through simulate → rollout → score in batches, the three stages
     overlapping (``overlap.overlapped``); invalid actions get -inf and are never rolled out.
@@ -230,8 +236,11 @@ def run_sweep(config: SearchConfig, cache, pipeline: Pipeline, tau_primes: tuple
     tau_primes = sorted(set(tau_primes))
     statuses = {task_id: cache.statuses_for(task_id)[:config.k] for task_id in tasks}
     ranking = _Ranking(config, pipeline, cache.actions[:config.k], tau_primes, record is not None)
-    plan = {task_id: ranking.batches(task_id, statuses[task_id]) for task_id in tasks}
-    scores = {task_id: {t: np.full(config.k, -np.inf) for t in tau_primes} for task_id in tasks}
+    done = done or {}
+    plan = {task_id: [] if task_id in done else ranking.batches(task_id, statuses[task_id])
+            for task_id in tasks}
+    scores = {task_id: done.get(task_id) or {t: np.full(config.k, -np.inf) for t in tau_primes}
+              for task_id in tasks}
     ranked = {tau_prime: {} for tau_prime in tau_primes}
     left = {task_id: len(plan[task_id]) for task_id in tasks}
     finished = 0
@@ -240,6 +249,8 @@ def run_sweep(config: SearchConfig, cache, pipeline: Pipeline, tau_primes: tuple
         nonlocal finished
         while finished < len(tasks) and left[tasks[finished]] == 0:
             task_id = tasks[finished]
+            if on_task and task_id not in done:
+                on_task(task_id, scores[task_id])
             for tau_prime, task_scores in scores[task_id].items():
                 ranked[tau_prime][task_id] = agents.attempts_in_order(
                     statuses[task_id], agents.ranked(task_scores))

@@ -1,0 +1,244 @@
+"""Actions ranked per second by each agent, in-process and through the node graph, and what its
+model makes of the machine.
+
+  python bench/rank_speed.py [--tasks 4] [--k 1000] [--agents dqn,dec_joint,...] [--no-graph]
+
+For each agent, on the same test tasks of ball_within_template fold 0 (``--tasks`` of them, from
+templates spread over the 25) and the cache's first K actions:
+
+* **in-process**: ``run_search`` with the library pipeline and a pool of all cores for simulation,
+  recording every rollout to an MCAP log exactly as the search node does;
+* **graph**: ``phyre-ros launch`` on the same tasks (the rate excludes starting the graph, which
+  the wall time includes); its AUCCESS must equal the in-process one;
+* **model alone**: one batch's rollout + score on prepared inputs, its FLOPs per action
+  (``torch.utils.flop_counter``) and its GFLOP/s as a fraction of a 2048² float32 matmul measured in
+  the same process (the machine's reference rate, taken before and after the agents).
+
+It prints, per agent, the projected wall time of one full fold at the paper's protocol: every
+valid action among the cache's first 1,000 on fold 0's 500 test tasks, at the graph's rate. The
+machine is shared and noisy: read the ratios. Writes bench/results/rank_speed.json.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+import tempfile
+import time
+from dataclasses import asdict, dataclass
+from pathlib import Path
+
+import numpy as np
+import torch
+from rclpy.serialization import serialize_message
+from torch.utils.flop_counter import FlopCounterMode
+
+from phyre_bench.batch import make_pool
+from phyre_bench.cache import SHIPPED_CACHE, ActionCache
+from phyre_bench.constants import INVALID
+from phyre_bench.folds import get_fold
+from phyre_bench.revision import git_revision
+from phyre_bench.taskset import load_tasks
+from phyre_models import ModelSpec
+from phyre_models.registry import scores_predicted_frames
+from phyre_ros.graph import LaunchConfig, run_launch
+from search_node.node import record_message
+from search_node.pipeline import InProcessPipeline
+from search_node.recording import RECORD_TYPE, ROLLOUT_TOPIC, McapRecorder
+from search_node.search import SearchConfig, run_search, select_tasks
+
+SETUP, FOLD, FULL_K = "ball_within_template", 0, 1000
+
+
+@dataclass(frozen=True)
+class Agent:
+    fwd: str
+    classifier: str
+    tau: int
+    tau_prime: int
+
+
+AGENTS = {
+    "dqn": Agent("static", "dqn:checkpoints/dqn_within_f0.pt", 1, 0),
+    "dec_joint": Agent("dec_joint:checkpoints/dec_joint_within_f0.pt",
+                       "conv3d_latent:checkpoints/dec_joint_within_f0.pt", 1, 10),
+    "oracle_touch": Agent("oracle", "touch", 3, 10),
+    "oracle_conv3d_pixel": Agent("oracle", "conv3d_pixel:checkpoints/conv3d_pixel_within_f0.pt", 1, 10),
+    "in_conv3d_pixel": Agent("in:checkpoints/in_within_f0.pt",
+                             "conv3d_pixel:checkpoints/conv3d_pixel_within_f0.pt", 3, 10),
+    "tx_conv3d_pixel": Agent("tx:checkpoints/tx_within_f0.pt",
+                             "conv3d_pixel:checkpoints/conv3d_pixel_within_f0.pt", 3, 10),
+}
+
+
+def matmul_gflops(size: int = 2048, repeats: int = 5) -> float:
+    """The best of ``repeats`` float32 size² matmuls, in GFLOP/s (2·n³ per product)."""
+    a, b = torch.randn(size, size), torch.randn(size, size)
+    a @ b  # warm-up
+    best = float("inf")
+    for _ in range(repeats):
+        start = time.perf_counter()
+        a @ b
+        best = min(best, time.perf_counter() - start)
+    return 2 * size ** 3 / best / 1e9
+
+
+def search_config(agent: Agent, k: int) -> SearchConfig:
+    frames = scores_predicted_frames(ModelSpec.parse(agent.fwd), ModelSpec.parse(agent.classifier))
+    return SearchConfig(setup=SETUP, fold=FOLD, k=k, tau=agent.tau, tau_prime=agent.tau_prime,
+                        fwd=agent.fwd, classifier=agent.classifier,
+                        predicted_frames="all" if frames else "sampled")
+
+
+def in_process(agent: Agent, config: SearchConfig, cache, tasks, pool, log: Path):
+    """The search with the library pipeline, every rollout recorded as the search node does."""
+    pipeline = InProcessPipeline(agent.fwd, agent.classifier, pool=pool)
+    recorder = McapRecorder(log)
+
+    def record(rollout):
+        msg = record_message(rollout, config, pipeline.classifier.name)
+        recorder.write(ROLLOUT_TOPIC, RECORD_TYPE, serialize_message(msg), time.time_ns())
+    try:
+        report = run_search(config, cache, pipeline, record=record, task_ids=tasks)
+    finally:
+        recorder.close()
+    return {"actions_per_s": report["actions_scored_per_s"], "seconds": report["seconds"],
+            "auccess": report["auccess"]}, pipeline
+
+
+def through_graph(agent: Agent, config: SearchConfig, tasks, out: Path) -> dict:
+    launch = LaunchConfig(out=out, setup=SETUP, fold=FOLD, task_ids=tuple(tasks), k=config.k,
+                          tau=agent.tau, tau_primes=(agent.tau_prime,),
+                          fwd=ModelSpec.parse(agent.fwd), classifier=ModelSpec.parse(agent.classifier))
+    result = run_launch(launch)
+    report = result.reports[agent.tau_prime]
+    return {"actions_per_s": report["actions_scored_per_s"], "seconds": report["seconds"],
+            "wall_s_with_startup": result.seconds, "auccess": report["auccess"]}
+
+
+def model_alone(pipeline: InProcessPipeline, config: SearchConfig, cache, task_id: str,
+                batch: int) -> dict:
+    """One batch's rollout + score on prepared context frames: actions/s and FLOPs per action."""
+    statuses = cache.statuses_for(task_id)[:config.k]
+    actions = cache.actions[:config.k][statuses != INVALID][:batch]
+    _, context = pipeline.simulate(task_id, actions, config.tau)
+    frames_for = None if config.predicted_frames == "all" else np.arange(0)
+    lengths = [config.tau + config.tau_prime]
+
+    def run():
+        predicted, latents, _, _ = pipeline.rollout(task_id, actions, context, config.tau_prime,
+                                                    frames_for)
+        frames = context if frames_for is not None else np.concatenate([context, predicted], 1)
+        pipeline.score(frames, latents, actions, lengths)
+
+    run()  # warm-up
+    counter = FlopCounterMode(display=False)
+    with counter:
+        run()
+    times = []
+    for _ in range(3):
+        start = time.perf_counter()
+        run()
+        times.append(time.perf_counter() - start)
+    seconds = min(times)
+    flops = counter.get_total_flops()
+    return {"actions_per_s": len(actions) / seconds, "flops_per_action": flops / len(actions),
+            "gflops_per_s": flops / seconds / 1e9, "batch": len(actions)}
+
+
+def spread_tasks(count: int) -> list[str]:
+    """``count`` test tasks of fold 0, one each from templates spread over the 25."""
+    firsts = select_tasks(SearchConfig(setup=SETUP, fold=FOLD, tasks_per_template=1),
+                          list(load_tasks()))
+    picks = np.linspace(0, len(firsts) - 1, count).round().astype(int)
+    return [firsts[i] for i in sorted(set(picks))]
+
+
+def full_fold_actions(cache) -> int:
+    test = get_fold(SETUP, FOLD, list(load_tasks())).test
+    return sum(int((cache.statuses_for(t)[:FULL_K] != INVALID).sum()) for t in test)
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--tasks", type=int, default=4, help="test tasks (from spread templates)")
+    ap.add_argument("--k", type=int, default=FULL_K)
+    ap.add_argument("--agents", default=",".join(AGENTS))
+    ap.add_argument("--no-graph", action="store_true", help="in-process and model-alone only")
+    ap.add_argument("--threads", type=int, default=1,
+                    help="torch threads in-process (the graph's nodes run with one each)")
+    ap.add_argument("--out", default="bench/results/rank_speed.json")
+    args = ap.parse_args()
+    names = args.agents.split(",")
+    unknown = [n for n in names if n not in AGENTS]
+    if unknown:
+        ap.error(f"unknown agents {unknown}; known: {', '.join(AGENTS)}")
+    os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+    torch.set_num_threads(args.threads)
+    cache = ActionCache.load(SHIPPED_CACHE)
+    tasks = spread_tasks(args.tasks)
+    full = full_fold_actions(cache)
+    results = {"command": "python " + " ".join(sys.argv), "git_revision": git_revision(),
+               "cpu_count": os.cpu_count(), "torch_threads": torch.get_num_threads(),
+               "tasks": tasks, "k": args.k, "full_fold_actions": full,
+               "matmul_gflops_before": matmul_gflops(), "agents": {}}
+    pool = make_pool()
+    work = Path(tempfile.mkdtemp(prefix="rank_speed_"))
+    try:
+        for name in names:
+            agent = AGENTS[name]
+            config = search_config(agent, args.k)
+            row = {"agent": asdict(agent), "predicted_frames": config.predicted_frames}
+            row["in_process"], pipeline = in_process(agent, config, cache, tasks, pool,
+                                                     work / f"{name}.mcap")
+            row["model_alone"] = model_alone(pipeline, config, cache, tasks[0], config.batch)
+            del pipeline
+            if not args.no_graph:
+                row["graph"] = through_graph(agent, config, tasks, work / name)
+                if row["graph"]["auccess"] != row["in_process"]["auccess"]:
+                    raise SystemExit(f"{name}: graph and in-process AUCCESS differ")
+                row["graph_over_in_process_time"] = (row["in_process"]["actions_per_s"]
+                                                     / row["graph"]["actions_per_s"])
+            rate = row.get("graph", row["in_process"])["actions_per_s"]
+            row["projected_full_fold_min"] = full / rate / 60
+            results["agents"][name] = row
+            print(summary_line(name, row), flush=True)
+    finally:
+        pool.terminate()
+    results["matmul_gflops_after"] = matmul_gflops()
+    peak = (results["matmul_gflops_before"] + results["matmul_gflops_after"]) / 2
+    results["matmul_gflops"] = peak
+    for row in results["agents"].values():
+        alone = row["model_alone"]
+        alone["fraction_of_matmul"] = alone["gflops_per_s"] / peak if alone["flops_per_action"] \
+            else None
+    print(f"\nsame-run matmul: {peak:.1f} GFLOP/s (before {results['matmul_gflops_before']:.1f}, "
+          f"after {results['matmul_gflops_after']:.1f}); full fold: {full} actions")
+    print("| agent | in-process actions/s | graph actions/s | graph/in-process time | "
+          "model GFLOP/action | model share of matmul | full fold (min) |\n|---|---|---|---|---|---|---|")
+    for name, row in results["agents"].items():
+        alone, graph = row["model_alone"], row.get("graph")
+        share = f"{100 * alone['fraction_of_matmul']:.0f} %" if alone["fraction_of_matmul"] else "–"
+        print(f"| {name} | {row['in_process']['actions_per_s']:.0f} | "
+              f"{graph['actions_per_s'] if graph else float('nan'):.0f} | "
+              f"{row.get('graph_over_in_process_time', float('nan')):.2f} | "
+              f"{alone['flops_per_action'] / 1e9:.3f} | {share} | "
+              f"{row['projected_full_fold_min']:.1f} |")
+    out = Path(args.out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    out.write_text(json.dumps(results, indent=1))
+    print(f"→ {out}")
+
+
+def summary_line(name: str, row: dict) -> str:
+    graph = row.get("graph")
+    return (f"{name}: in-process {row['in_process']['actions_per_s']:.0f} actions/s"
+            + (f", graph {graph['actions_per_s']:.0f} actions/s" if graph else "")
+            + f", model alone {row['model_alone']['actions_per_s']:.0f} actions/s at "
+              f"{row['model_alone']['gflops_per_s']:.1f} GFLOP/s; full fold "
+              f"{row['projected_full_fold_min']:.1f} min")
+
+
+if __name__ == "__main__":
+    main()

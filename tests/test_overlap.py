@@ -1,0 +1,56 @@
+"""The search's stage overlap (search_node/overlap.py): order, overlap, errors, stopping."""
+import threading
+
+import pytest
+
+from search_node.overlap import overlapped
+
+
+def test_items_come_out_in_order_through_every_stage():
+    out = list(overlapped(range(20), [lambda x: x + 1, lambda x: 10 * x, str]))
+    assert out == [str(10 * (x + 1)) for x in range(20)]
+
+
+def test_a_later_stage_runs_while_an_earlier_one_makes_the_next_item():
+    # Item 0's second stage waits until item 1's first stage has run: a synchronous loop (one
+    # item through all stages, then the next) would never get there and time out.
+    first_stage_of_item_1 = threading.Event()
+
+    def make(x):
+        if x == 1:
+            first_stage_of_item_1.set()
+        return x
+
+    def use(x):
+        if x == 0 and not first_stage_of_item_1.wait(timeout=10):
+            raise TimeoutError("the stages did not overlap")
+        return x
+
+    assert list(overlapped(range(3), [make, use])) == [0, 1, 2]
+
+
+def test_two_calls_of_one_stage_are_under_way_at_once():
+    both = threading.Barrier(2, timeout=10)  # breaks (and fails) unless two calls meet
+
+    def call(x):
+        both.wait()
+        return x
+
+    assert list(overlapped(range(4), [call], in_flight=2)) == [0, 1, 2, 3]
+
+
+def test_an_error_reaches_the_consumer_at_its_item_and_stops_the_rest():
+    seen = []
+
+    def stage(x):
+        seen.append(x)
+        if x == 3:
+            raise ValueError("bad item 3")
+        return x
+
+    got = []
+    with pytest.raises(ValueError, match="bad item 3"):
+        for x in overlapped(range(1000), [stage, lambda x: x]):
+            got.append(x)
+    assert got == [0, 1, 2]
+    assert len(seen) < 20  # nothing started after the consumer stopped but the few under way
