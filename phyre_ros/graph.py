@@ -3,6 +3,7 @@ evaluation (or re-score a log) through it, shut it down. Both take a typed confi
 parses into it and prints what comes back."""
 from __future__ import annotations
 
+import contextlib
 import json
 import os
 import threading
@@ -168,9 +169,24 @@ class Graph:
             raise RuntimeError("the search node rejected the evaluation (one runs already?)")
         return handle
 
-    def evaluate(self, goal, on_feedback=None, timeout: float = 3600.0):
+    def evaluate(self, goal, on_feedback=None, timeout: float | None = None):
+        """Run one evaluation to its end (or ``timeout`` s). A search node that dies meanwhile
+        ends it with an error: its evaluation is lost with it, but not what it recorded, and the
+        same goal again resumes it."""
+        search = next(s.name for s in self.specs if s.kind == "search")
+        restarts = self.launcher.restarts.get(search, 0)
         handle = self.send_goal(goal, on_feedback)
-        result = wait_for(handle.get_result_async(), timeout).result
+        future = handle.get_result_async()
+        deadline = None if timeout is None else time.monotonic() + timeout
+        while not future.done():
+            with contextlib.suppress(TimeoutError):
+                wait_for(future, 2.0)
+            if self.launcher.restarts.get(search, 0) != restarts or search not in self.launcher.procs:
+                raise RuntimeError(f"the {search} node died during the evaluation (see "
+                                   f"{self.launcher.log_dir}); the same command again resumes it")
+            if deadline is not None and time.monotonic() > deadline:
+                raise TimeoutError(f"the evaluation did not end in {timeout:.0f} s")
+        result = future.result().result
         if not result.success:
             raise RuntimeError(f"evaluation failed: {result.message}")
         return result
@@ -195,15 +211,19 @@ def run_launch(config: LaunchConfig) -> LaunchResult:
     with domain_id() as domain:
         start = time.perf_counter()
         with Graph(out, specs, domain) as graph:
-            bar = tqdm(desc=f"evaluate tau'={','.join(map(str, tau_primes))}", unit="task")
+            bar = None
 
             def feedback(fb):
-                bar.total = fb.tasks_total
+                nonlocal bar
+                if bar is None:  # the ETA counts only this run's tasks, not resumed ones
+                    bar = tqdm(desc=f"evaluate tau'={','.join(map(str, tau_primes))}",
+                               unit="task", initial=fb.tasks_resumed, total=fb.tasks_total)
                 bar.n = fb.tasks_done
                 bar.set_postfix(task=fb.last_task, fwd=fb.forward_model)
                 bar.refresh()
             result = graph.evaluate(goal, feedback)
-            bar.close()
+            if bar is not None:
+                bar.close()
         seconds = time.perf_counter() - start
     reports = {t: json.loads((run_dir(out, t, config.sweep) / "report.json").read_text())
                for t in tau_primes}

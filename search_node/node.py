@@ -181,7 +181,7 @@ class SearchNode(Node):
         """Evaluate into ``out``, resuming the unfinished evaluation of the same config there."""
         dirs = {t: run_dir(out, t, sweep) for t in tau_primes}
         identity = json.loads(json.dumps({**asdict(config), "tau_primes": tau_primes}))
-        saved, done = read_progress(out)
+        saved, resumed = read_progress(out)
         logs = [d / "rollouts.mcap" for d in dirs.values()]
         finished = all((d / "report.json").exists() for d in dirs.values())
         resume = saved is not None and not finished and all(log.exists() for log in logs)
@@ -189,7 +189,7 @@ class SearchNode(Node):
             raise ValueError(f"{out} holds an unfinished evaluation with another configuration: "
                              f"give another output directory, or delete it to start over")
         if not resume:
-            done = {}
+            resumed = {}
         pipeline = GraphPipeline(self)
         recorders = {}
         for tau_prime, directory in dirs.items():
@@ -198,8 +198,8 @@ class SearchNode(Node):
             log = directory / "rollouts.mcap"
             if resume:
                 recorders[tau_prime], kept = McapRecorder.resume(
-                    log, lambda cdr: deserialize_message(cdr, RolloutRecord).task_id in done)
-                self.get_logger().info(f"resuming {log}: {len(done)} tasks done, {kept} "
+                    log, lambda cdr: deserialize_message(cdr, RolloutRecord).task_id in resumed)
+                self.get_logger().info(f"resuming {log}: {len(resumed)} tasks done, {kept} "
                                        f"rollouts kept")
             else:
                 recorders[tau_prime] = McapRecorder(log)
@@ -221,13 +221,14 @@ class SearchNode(Node):
         def progress(done, total, task_id):
             if goal_handle.is_cancel_requested:
                 raise Cancelled()
-            fb = Evaluate.Feedback(tasks_done=done, tasks_total=total, last_task=task_id,
+            fb = Evaluate.Feedback(tasks_done=done, tasks_resumed=len(resumed), tasks_total=total,
+                                   last_task=task_id,
                                    forward_model=self.get_parameter("forward_model").value)
             goal_handle.publish_feedback(fb)
 
         try:
             reports = run_sweep(config, self.cache, pipeline, tuple(tau_primes), record=record,
-                                progress=progress, done=done, on_task=task_done)
+                                progress=progress, done=resumed, on_task=task_done)
         finally:
             progress_log.close()
             for recorder in recorders.values():

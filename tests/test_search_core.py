@@ -97,3 +97,35 @@ def test_a_sweep_from_one_rollout_equals_one_run_per_tau_prime(tmp_path):
         assert {r.gt_frames.shape[0] for r in rollouts if r.gt_frames is not None} == {tau_prime}
     scores = {t: [r.score for u, r in recorded if u == t] for t in sweep}
     assert scores[0] != scores[6]  # the longer prefix is really scored, not the same one again
+
+
+def test_a_latent_classifier_ranks_the_same_without_the_frames_it_never_reads(tmp_path,
+                                                                              joint_checkpoint):
+    """predicted_frames="sampled": the forward model decodes only the FPA samples' frames, the
+    classifier gets the context and the latents, and every score stays bit for bit the same."""
+    cfg = SearchConfig(tasks_per_template=1, k=30, tau=1, tau_prime=4, batch=16, gt_samples=2)
+    fold_ids = select_tasks(cfg, list(load_tasks()))[:2]
+    cache = build_cache(fold_ids, 60, workers=1, work_dir=tmp_path, progress=False)
+    pipeline = InProcessPipeline(f"dec_joint:{joint_checkpoint}", f"conv3d_latent:{joint_checkpoint}")
+    runs = {}
+    for frames in ("all", "sampled"):
+        recorded = []
+        report = run_search(replace(cfg, predicted_frames=frames), cache, pipeline,
+                            record=recorded.append, task_ids=fold_ids)
+        runs[frames] = report, recorded
+    (full, all_rec), (lean, lean_rec) = runs["all"], runs["sampled"]
+    assert lean["attempts"] == full["attempts"]
+    assert [r.score for r in lean_rec] == [r.score for r in all_rec]
+    assert all(r.predicted is not None for r in all_rec)
+    made = [r for r in lean_rec if r.predicted is not None]
+    assert len(made) == 2 * 2 and all(r.gt_frames is not None for r in made)
+    by_action = {(r.task_id, tuple(r.action)): r.predicted for r in all_rec}
+    assert all((by_action[(r.task_id, tuple(r.action))] == r.predicted).all() for r in made)
+
+
+def test_a_frame_classifier_refuses_a_batch_without_predicted_frames():
+    from phyre_models.interfaces import check_frameless_request
+    touch = make_classifier("touch")
+    check_frameless_request(touch, 11, None, [11])  # every frame is there
+    with pytest.raises(ValueError, match="touch scores predicted frames"):
+        check_frameless_request(touch, 1, None, [11])
