@@ -31,10 +31,23 @@ def _dilate(mask: np.ndarray, reach: int) -> np.ndarray:
 
 
 def touching(frames: np.ndarray) -> np.ndarray:
-    """K×T×H×W frames → K×T booleans: green within REACH px of blue or purple."""
-    green = _dilate(frames == GREEN, REACH)
-    goal = (frames == BLUE) | (frames == PURPLE)
-    return (green & goal).any(axis=(-2, -1))
+    """K×T×H×W frames → K×T booleans: green within REACH px of blue or purple.
+
+    Only the window around a frame's green pixels (their bounding box, REACH px wider) can hold
+    a touching pixel, so each frame is judged there: the same answer as on the whole frame at a
+    small part of the cost (the ball and the green objects are small)."""
+    frames = np.asarray(frames)
+    flat = frames.reshape(-1, *frames.shape[-2:])
+    green = flat == GREEN
+    green_rows, green_cols = green.any(axis=2), green.any(axis=1)
+    out = np.zeros(len(flat), bool)
+    for n in np.flatnonzero(green_rows.any(axis=1)):
+        rows, cols = np.flatnonzero(green_rows[n]), np.flatnonzero(green_cols[n])
+        top, left = max(rows[0] - REACH, 0), max(cols[0] - REACH, 0)
+        window = flat[n, top:rows[-1] + REACH + 1, left:cols[-1] + REACH + 1]
+        near_green = _dilate(green[n, top:rows[-1] + REACH + 1, left:cols[-1] + REACH + 1], REACH)
+        out[n] = (near_green & ((window == BLUE) | (window == PURPLE))).any()
+    return out.reshape(frames.shape[:-2])
 
 
 def longest_run(flags: np.ndarray) -> np.ndarray:

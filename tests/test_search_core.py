@@ -129,3 +129,45 @@ def test_a_frame_classifier_refuses_a_batch_without_predicted_frames():
     check_frameless_request(touch, 11, None, [11])  # every frame is there
     with pytest.raises(ValueError, match="touch scores predicted frames"):
         check_frameless_request(touch, 1, None, [11])
+
+
+def _touching_on_whole_frames(frames):
+    """The touch rule on every pixel of every frame (what ``touching`` must equal)."""
+    from phyre_bench.constants import BLUE
+    from phyre_models.touch import REACH, _dilate
+    green = _dilate(frames == GREEN, REACH)
+    return (green & ((frames == BLUE) | (frames == PURPLE))).any(axis=(-2, -1))
+
+
+def test_touch_judged_near_green_equals_the_whole_frame_rule():
+    rng = np.random.default_rng(0)
+    from phyre_bench.constants import BLUE
+    frames = np.zeros((40, 6, 32, 32), np.uint8)
+    for frame in frames.reshape(-1, 32, 32):  # small blobs of every colour, some at the edges
+        for color in (GREEN, BLUE, PURPLE, 3):
+            y, x = rng.integers(0, 32, 2)
+            frame[y:y + rng.integers(1, 5), x:x + rng.integers(1, 5)] = color
+    assert (touching(frames) == _touching_on_whole_frames(frames)).all()
+    tasks = load_tasks()
+    task_id = sorted(tasks)[40]
+    actions = np.random.default_rng(1).random((12, 3)).astype(np.float32)
+    _, real, _ = simulate_many(task_id, actions, 12)
+    assert (touching(real) == _touching_on_whole_frames(real)).all()
+    assert touching(real).any() and not touching(real).all()
+
+
+def test_the_oracle_on_its_pool_gives_the_frames_it_makes_alone():
+    from phyre_bench.cache import ActionCache
+    from phyre_models.oracle import POOL_FROM
+    cache = ActionCache.load()
+    task_id = cache.task_ids[3]
+    actions = cache.actions[cache.statuses_for(task_id) != 0][:POOL_FROM]
+    _, context, _ = simulate_many(task_id, actions, 2)
+    oracle = make_forward_model("oracle")
+    task = load_tasks()[task_id]
+    pooled = oracle.rollout(RolloutBatch(task, actions, context, tau_prime=6)).frames
+    alone = np.concatenate([oracle.rollout(RolloutBatch(task, actions[i:i + 1], context[i:i + 1],
+                                                        tau_prime=6)).frames
+                            for i in range(len(actions))])
+    assert oracle._pool is not None and (pooled == alone).all()
+    oracle._pool.terminate()
