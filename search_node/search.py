@@ -125,6 +125,11 @@ class _Batch:
     scores: np.ndarray | None = None  # P×B, one row per τ′
     timings_ms: dict = field(default_factory=dict)  # per action, per stage
 
+    def release(self) -> None:
+        """Drop the arrays once the batch is recorded: a fold's batches would not fit in memory
+        (Dec[Joint]'s latents alone are ~10 MB a batch, ~7 GB a fold)."""
+        self.context = self.truth = self.predicted = self.latents = self.scores = None
+
 
 class _Ranking:
     """The stages of one evaluation (``overlapped`` runs them at the same time on consecutive
@@ -268,6 +273,7 @@ def run_sweep(config: SearchConfig, cache, pipeline: Pipeline, tau_primes: tuple
             for tau_prime, rollout in ranking.rollouts(b, statuses[b.task_id]):
                 record(tau_prime, rollout)
         left[b.task_id] -= 1
+        b.release()
         finish_ready_tasks()
     elapsed = time.perf_counter() - start
     valid_actions = sum(len(b.index) for b in work)

@@ -171,3 +171,38 @@ def test_the_oracle_on_its_pool_gives_the_frames_it_makes_alone():
                             for i in range(len(actions))])
     assert oracle._pool is not None and (pooled == alone).all()
     oracle._pool.terminate()
+
+
+def test_a_long_search_keeps_only_the_batches_under_way_in_memory():
+    """Finished batches are dropped: a fold's latents (~7 GB for Dec[Joint]) would not fit."""
+    import gc
+    import weakref
+
+    from phyre_bench.cache import ActionCache
+
+    class Pipeline:  # what a pipeline returns, with every latents array watched
+        def __init__(self):
+            self.latents = []
+
+        def simulate(self, task_id, actions, frames):
+            return np.ones(len(actions), np.int8), np.zeros((len(actions), frames, 8, 8), np.uint8)
+
+        def rollout(self, task_id, actions, context, tau_prime, frames_for=None):
+            latents = np.zeros((len(actions), 1 + tau_prime, 4))
+            self.latents.append(weakref.ref(latents))
+            return np.zeros((len(actions), tau_prime, 8, 8), np.uint8), latents, "m", "v"
+
+        def score(self, frames, latents, actions, lengths):
+            return np.zeros((len(lengths), len(actions)))
+
+    pipeline, alive = Pipeline(), []
+
+    def progress(done, total, task_id):
+        gc.collect()
+        alive.append(sum(ref() is not None for ref in pipeline.latents))
+
+    cache = ActionCache.load()
+    cfg = SearchConfig(k=200, tau=1, tau_prime=3, batch=10)
+    run_search(cfg, cache, pipeline, progress=progress, task_ids=cache.task_ids[:30])
+    assert len(pipeline.latents) > 200
+    assert max(alive) <= 3 * 2 + 1  # the overlap's window, not every batch so far
