@@ -265,12 +265,13 @@ def replay(config: ReplayConfig) -> dict:
         batch = search_config.get("batch", 50)
         for start in range(0, len(records), batch):
             chunk = records[start:start + batch]
-            # Context and predicted frames where the run made them (a latent classifier's
-            # rollouts may have none: it scores the latents alone).
+            # Context and predicted frames, or the context alone where the run did not make
+            # every rollout's frames (check_replayable let through only a classifier that reads
+            # none of them then).
+            whole = all(r.predicted.count or not r.tau_prime for r in chunk)
             frames = np.stack([np.concatenate([convert.frames_from_msg(r.context),
                                                convert.frames_from_msg(r.predicted)])
-                               if r.predicted.count else convert.frames_from_msg(r.context)
-                               for r in chunk])
+                               if whole else convert.frames_from_msg(r.context) for r in chunk])
             latents = [convert.latents_from_msg(r.latents, r.latent_shape) for r in chunk]
             actions = np.stack([np.asarray(r.action, np.float32) for r in chunk])
             res = call(client, convert.score_request(
