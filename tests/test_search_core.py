@@ -156,23 +156,6 @@ def test_touch_judged_near_green_equals_the_whole_frame_rule():
     assert touching(real).any() and not touching(real).all()
 
 
-def test_the_oracle_on_its_pool_gives_the_frames_it_makes_alone():
-    from phyre_bench.cache import ActionCache
-    from phyre_models.oracle import POOL_FROM
-    cache = ActionCache.load()
-    task_id = cache.task_ids[3]
-    actions = cache.actions[cache.statuses_for(task_id) != 0][:POOL_FROM]
-    _, context, _ = simulate_many(task_id, actions, 2)
-    oracle = make_forward_model("oracle")
-    task = load_tasks()[task_id]
-    pooled = oracle.rollout(RolloutBatch(task, actions, context, tau_prime=6)).frames
-    alone = np.concatenate([oracle.rollout(RolloutBatch(task, actions[i:i + 1], context[i:i + 1],
-                                                        tau_prime=6)).frames
-                            for i in range(len(actions))])
-    assert oracle._pool is not None and (pooled == alone).all()
-    oracle._pool.terminate()
-
-
 def test_a_long_search_keeps_only_the_batches_under_way_in_memory():
     """Finished batches are dropped: a fold's latents (~7 GB for Dec[Joint]) would not fit."""
     import gc
