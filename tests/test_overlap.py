@@ -54,3 +54,22 @@ def test_an_error_reaches_the_consumer_at_its_item_and_stops_the_rest():
             got.append(x)
     assert got == [0, 1, 2]
     assert len(seen) < 20  # nothing started after the consumer stopped but the few under way
+
+
+def test_every_stage_starts_its_items_in_order_though_earlier_ones_finish_out_of_order():
+    item_1_made = threading.Event()
+    started = []
+
+    def make(x):  # item 0 finishes after item 1
+        if x == 0 and not item_1_made.wait(timeout=10):
+            raise TimeoutError("item 1 never ran beside item 0")
+        if x == 1:
+            item_1_made.set()
+        return x
+
+    def use(x):
+        started.append(x)
+        return x
+
+    assert list(overlapped(range(6), [make, use], in_flight=2)) == list(range(6))
+    assert started == list(range(6))
