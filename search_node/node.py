@@ -35,7 +35,7 @@ from phyre_msgs.srv import Rollout, Score, Simulate
 from ros_glue import convert
 from ros_glue.services import call, run_node
 
-from .progress import ProgressLog, read_progress
+from .progress import ProgressLog, to_resume
 from .recording import RECORD_TYPE, ROLLOUT_TOPIC, McapRecorder
 from .search import SearchConfig, run_dir, run_sweep
 
@@ -180,16 +180,9 @@ class SearchNode(Node):
     def _evaluate_into(self, out, config, tau_primes, sweep, goal_handle, result):
         """Evaluate into ``out``, resuming the unfinished evaluation of the same config there."""
         dirs = {t: run_dir(out, t, sweep) for t in tau_primes}
-        identity = json.loads(json.dumps({**asdict(config), "tau_primes": tau_primes}))
-        saved, resumed = read_progress(out)
-        logs = [d / "rollouts.mcap" for d in dirs.values()]
-        finished = all((d / "report.json").exists() for d in dirs.values())
-        resume = saved is not None and not finished and all(log.exists() for log in logs)
-        if resume and saved != identity:
-            raise ValueError(f"{out} holds an unfinished evaluation with another configuration: "
-                             f"give another output directory, or delete it to start over")
-        if not resume:
-            resumed = {}
+        identity = {**asdict(config), "tau_primes": tau_primes}
+        resumed = to_resume(out, dirs.values(), identity)
+        resume = bool(resumed)
         pipeline = GraphPipeline(self)
         recorders = {}
         for tau_prime, directory in dirs.items():

@@ -37,9 +37,21 @@ def read_progress(out: Path | str) -> tuple[dict | None, dict[str, dict[int, np.
     return config, done
 
 
-def finished_count(out: Path | str) -> int:
-    """How many tasks of the evaluation in ``out`` are finished (for a progress bar)."""
-    return len(read_progress(out)[1])
+def to_resume(out: Path | str, run_dirs, config: dict) -> dict[str, dict[int, np.ndarray]]:
+    """The finished tasks (task id → τ′ → scores) of an unfinished evaluation of ``config`` in
+    ``out``, whose logs are in ``run_dirs``; {} when there is none to resume (nothing there, or
+    a finished evaluation, which a new one replaces). Another config's unfinished evaluation is
+    a ValueError: going on from it would mix two evaluations in one report."""
+    saved, done = read_progress(out)
+    run_dirs = [Path(d) for d in run_dirs]
+    if saved is None or all((d / "report.json").exists() for d in run_dirs):
+        return {}
+    if not all((d / "rollouts.mcap").exists() for d in run_dirs):
+        return {}  # its log is gone: nothing of it can be kept
+    if saved != json.loads(json.dumps(config)):
+        raise ValueError(f"{out} holds an unfinished evaluation with another configuration: "
+                         f"give another output directory, or delete it to start over")
+    return done
 
 
 class ProgressLog:
