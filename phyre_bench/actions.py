@@ -34,6 +34,23 @@ def mapping_reasons(actions) -> np.ndarray:
     return reasons
 
 
+def quantised_ball(action) -> tuple[tuple[float, float, float] | None, str]:
+    """Scalar twin of ``mapping_reasons`` then ``quantise`` for one action: ((x, y, r) or None,
+    reason). The same float64 operations in the same order, so the same answers; numpy's per-call
+    cost dominates a single action."""
+    values = np.asarray(action, dtype=np.float64).ravel()
+    if values.size != 3:
+        raise ValueError(f"an action has 3 components (x, y, r), not {values.size}")
+    a0, a1, a2 = values.tolist()
+    if not all(math.isfinite(v) and 0.0 <= v <= 1.0 for v in (a0, a1, a2)):
+        return None, "action components must be finite and in [0, 1]"
+    x, y = a0 * (SCENE_SIZE - 1), a1 * (SCENE_SIZE - 1)
+    r = MIN_RADIUS + a2 * (MAX_RADIUS - MIN_RADIUS)
+    if x < r or x > SCENE_SIZE - r or y < r or y > SCENE_SIZE - r:
+        return None, "ball does not fit inside the scene"
+    return (float(math.trunc(x)), float(math.trunc(y)), float(math.floor(r + 0.5))), ""
+
+
 def quantise(pixels: np.ndarray) -> np.ndarray:
     """Continuous N×3 pixels → integer centre (truncated) and radius (rounded), as float64."""
     return np.stack([np.trunc(pixels[:, 0]), np.trunc(pixels[:, 1]),

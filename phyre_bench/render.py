@@ -23,30 +23,44 @@ class Canvas:
         self.step = SCENE_SIZE // resolution
         self.offset = self.step // 2
         self.image = np.zeros((resolution, resolution), dtype=np.uint8)
+        # The draw rank of the shape that painted each pixel (-1: none), so that shapes drawn later
+        # with lower ranks stay underneath: a scene's static layer is painted once, the moving
+        # shapes into copies of it.
+        self.ranks = np.full((resolution, resolution), -1, dtype=np.int16)
+
+    def copy(self) -> "Canvas":
+        out = Canvas.__new__(Canvas)
+        out.step, out.offset = self.step, self.offset
+        out.image, out.ranks = self.image.copy(), self.ranks.copy()
+        return out
 
     def draw(self, parts, color: int) -> None:
         """Draw world parts (see ``shapes.world_parts``) in ``color``; later draws overwrite."""
         self.draw_all([(parts, color)])
 
-    def draw_all(self, items) -> None:
-        """Draw (parts, color) items in order, as ``draw`` one after the other would, but with the
-        spans of all parts computed together (numpy's per-call cost dominates small shapes)."""
-        polygons: dict[int, list] = {}  # vertex count → [(draw order, vertices)]
-        circles, colors = [], []
-        for parts, color in items:
+    def draw_all(self, items, ranks=None) -> None:
+        """Draw (parts, color) items; where they overlap, the one of highest rank shows, also over
+        what earlier draws left with lower ranks. ``ranks`` (one per item, increasing) defaults to
+        after everything drawn so far, in order: as ``draw`` one after the other would. The spans of
+        all parts are computed together (numpy's per-call cost dominates small shapes)."""
+        if ranks is None:
+            ranks = range(int(self.ranks.max()) + 1, int(self.ranks.max()) + 1 + len(items))
+        polygons: dict[int, list] = {}  # vertex count → [(rank, vertices)]
+        circles, colors = [], {}
+        for (parts, color), rank in zip(items, ranks):
             if color == 0:
                 continue
+            colors[rank] = color
             for kind, pts, radius in parts:
                 if kind == "circle":
-                    circles.append((len(colors), pts, radius))
+                    circles.append((rank, pts, radius))
                 else:
-                    polygons.setdefault(len(pts), []).append((len(colors), pts))
-                colors.append(color)
+                    polygons.setdefault(len(pts), []).append((rank, pts))
         spans = [self._polygon_spans(group) for group in polygons.values()]
         if circles:
             spans.append(self._circle_spans(circles))
         if spans:
-            self._paint([np.concatenate(column) for column in zip(*spans)], np.array(colors, np.uint8))
+            self._paint([np.concatenate(column) for column in zip(*spans)], colors)
 
     def _sampled_rows(self, first: np.ndarray, last: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(which shape, 256-px row) of every sampled row from ``first`` to ``last`` of each shape."""
@@ -57,9 +71,9 @@ class Canvas:
         return shape, first[shape] + self.step * within
 
     def _polygon_spans(self, group):
-        """(draw order, row, start, stop) of each scan line: filled at pixel-centre height, ends
+        """(rank, row, start, stop) of each scan line: filled at pixel-centre height, ends
         rounded half-to-even."""
-        order = np.array([o for o, _ in group])
+        rank = np.array([r for r, _ in group])
         pts = np.stack([p for _, p in group])
         y0 = np.maximum(np.ceil(pts[:, :, 1].min(axis=1) - 0.5), 0).astype(np.int64)
         y1 = np.minimum(np.floor(pts[:, :, 1].max(axis=1) - 0.5), SCENE_SIZE - 1).astype(np.int64)
@@ -75,24 +89,25 @@ class Canvas:
         left = np.where(crosses, xs, np.inf).min(axis=1)
         right = np.where(crosses, xs, -np.inf).max(axis=1)
         ok = np.isfinite(left) & np.isfinite(right)
-        return order[shape[ok]], rows[ok], np.rint(left[ok]), np.rint(right[ok])
+        return rank[shape[ok]], rows[ok], np.rint(left[ok]), np.rint(right[ok])
 
     def _circle_spans(self, circles):
-        """(draw order, row, start, stop): pixels with (x − cx)² + (y − cy)² ≤ r² after shifting the
+        """(rank, row, start, stop): pixels with (x − cx)² + (y − cy)² ≤ r² after shifting the
         centre by −0.5 px."""
-        order = np.array([o for o, _, _ in circles])
+        rank = np.array([r for r, _, _ in circles])
         centres = np.array([c for _, c, _ in circles], dtype=np.float64) - 0.5
         radii = np.array([r for _, _, r in circles], dtype=np.float64)
         cx, cy = centres[:, 0], centres[:, 1]
         shape, rows = self._sampled_rows(np.ceil(cy - radii).astype(np.int64),
                                          np.floor(cy + radii).astype(np.int64))
         half = np.sqrt(np.maximum(radii[shape] ** 2 - (rows - cy[shape]) ** 2, 0.0))
-        return order[shape], rows, np.ceil(cx[shape] - half), np.floor(cx[shape] + half) + 1
+        return rank[shape], rows, np.ceil(cx[shape] - half), np.floor(cx[shape] + half) + 1
 
-    def _paint(self, spans, colors: np.ndarray) -> None:
-        order, rows, start, stop = spans
+    def _paint(self, spans, colors: dict[int, int]) -> None:
+        rank, rows, start, stop = spans
         keep = (rows >= 0) & (rows < SCENE_SIZE) & (stop > start)
-        order, rows, start, stop = order[keep], rows[keep], start[keep], stop[keep]
+        by_rank = np.argsort(rank[keep], kind="stable")
+        rank, rows, start, stop = (a[keep][by_rank] for a in (rank, rows, start, stop))
         size = len(self.image)
         # The sampled columns offset + step·j inside [start, stop): j from ⌈(start − offset) / step⌉.
         first = np.clip(np.ceil((start - self.offset) / self.step), 0, size).astype(np.int64)
@@ -100,11 +115,15 @@ class Canvas:
         lengths = np.maximum(end - first, 0)
         starts = ((rows - self.offset) // self.step) * size + first
         pixels = np.repeat(starts - np.cumsum(lengths) + lengths, lengths) + np.arange(lengths.sum())
-        # The last draw covering a pixel wins: keep the highest draw order per pixel.
-        latest = np.full(size * size, -1, np.int64)
-        np.maximum.at(latest, pixels, np.repeat(order, lengths))
-        painted = latest >= 0
-        self.image.reshape(-1)[painted] = colors[latest[painted]]
+        owners = np.repeat(rank, lengths)
+        # Ranks in increasing order, each painted where nothing of a higher rank lies: the highest
+        # rank covering a pixel wins. Within one rank (one object) every pixel has the same colour.
+        image, ranks = self.image.reshape(-1), self.ranks.reshape(-1)
+        bounds = np.flatnonzero(np.diff(owners)) + 1
+        for segment in np.split(np.arange(len(pixels)), bounds) if len(pixels) else ():
+            here, owner = pixels[segment], owners[segment[0]]
+            here = here[ranks[here] < owner]
+            image[here], ranks[here] = colors[int(owner)], owner
 
 
 def to_rgb(frames: np.ndarray) -> np.ndarray:

@@ -89,6 +89,7 @@ class CompiledScene:
     occluder_boxes: list = field(default_factory=list)  # (left, right, bottom, top) of each occluder
     features: np.ndarray | None = None  # N×14 initial features of the scene objects
     recipes: list = field(default_factory=list)  # how World builds each object (see _recipe)
+    static_layers: dict = field(default_factory=dict)  # resolution → Canvas of the static objects
 
     @property
     def ball_ball_goal(self) -> bool:
@@ -145,11 +146,10 @@ def _recipe(obj: ObjectSpec, geom: shapes.ShapeGeometry, collision_type: int):
 
 def check_action(task: Task, action) -> tuple[np.ndarray | None, str]:
     """(quantised ball x, y, r) or (None, reason) for one action."""
-    reason = act.mapping_reasons(action)[0]
-    if reason:
+    ball, reason = act.quantised_ball(action)
+    if ball is None:
         return None, reason
-    ball = act.quantise(act.to_pixels(action))[0]
-    x, y, r = ball.tolist()
+    x, y, r = ball
     scene = compile_scene(task)
     # Only occluders whose box comes within the radius can overlap the ball: a centre farther than
     # r + 1 px from a box is outside the part and farther than r from all of its edges.
@@ -158,7 +158,7 @@ def check_action(task: Task, action) -> tuple[np.ndarray | None, str]:
             if left - reach < x < right + reach and bottom - reach < y < top + reach]
     if act.occludes_one(x, y, r, near):
         return None, "ball overlaps a scene object"
-    return ball, ""
+    return np.array(ball), ""
 
 
 def valid_mask(task: Task, actions) -> np.ndarray:
@@ -237,25 +237,38 @@ class World:
             red = ObjectSpec("ball", 0.0, True, float(ball[0]), float(ball[1]), 0.0, RED)
             geom = shapes.ShapeGeometry((shapes.Circle(radius),), 2 * radius)
             recipes = recipes + [_recipe(red, geom, 0)]
+        new_poly, new_circle, add_shape = chipmunk.cpPolyShapeNew, chipmunk.cpCircleShapeNew, \
+            chipmunk.cpSpaceAddShape
+        set_friction, set_elasticity = chipmunk.cpShapeSetFriction, chipmunk.cpShapeSetElasticity
+        set_type, set_density = chipmunk.cpShapeSetCollisionType, chipmunk.cpShapeSetDensity
         for obj, geom, ctype, parts in recipes:
-            body = chipmunk.cpBodyNew(0.0, 0.0) if obj.dynamic else chipmunk.cpBodyNewStatic()
+            dynamic = obj.dynamic
+            body = chipmunk.cpBodyNew(0.0, 0.0) if dynamic else chipmunk.cpBodyNewStatic()
             chipmunk.cpBodySetPosition(body, (obj.x, obj.y))
             chipmunk.cpBodySetAngle(body, obj.angle)
             made = []
             for count, vertices, radius, centre in parts:
-                shape = chipmunk.cpPolyShapeNew(body, count, vertices, IDENTITY, 0.0) if count \
-                    else chipmunk.cpCircleShapeNew(body, radius, centre)
-                _set_material(shape, ctype, DENSITY if obj.dynamic else None)
+                shape = new_poly(body, count, vertices, IDENTITY, 0.0) if count \
+                    else new_circle(body, radius, centre)
+                # _set_material, inlined: this loop runs for every shape of every simulation.
+                set_friction(shape, SHAPE_FRICTION)
+                set_elasticity(shape, SHAPE_ELASTICITY)
+                set_type(shape, ctype)
+                if dynamic:
+                    set_density(shape, DENSITY)
                 made.append(shape)
             chipmunk.cpSpaceAddBody(space, body)
             for shape in made:
-                chipmunk.cpSpaceAddShape(space, shape)
+                add_shape(space, shape)
             all_bodies.append(body)
             all_shapes += made
             self.bodies.append(body)
             self.body_shapes.append(made)
             self.specs.append((obj, geom))
-        self.dynamic = [body for body, (obj, _) in zip(self.bodies, self.specs) if obj.dynamic]
+        # Draw ranks (indices into bodies) of the static and the moving objects, for render.
+        self._static_ranks = [i for i, (obj, _) in enumerate(self.specs) if not obj.dynamic]
+        self._dynamic_ranks = [i for i, (obj, _) in enumerate(self.specs) if obj.dynamic]
+        self.dynamic = [self.bodies[i] for i in self._dynamic_ranks]
         if any(chipmunk.cpBodyGetMass(body) <= 0.0 for body in self.dynamic):
             raise ValueError(f"{task.task_id}: a dynamic body has no mass")
         # Box2D's angular damping skips bodies below this kinetic energy (see damp_rotation).
@@ -291,18 +304,29 @@ class World:
             self.touch_events.clear()
         return self.touching > 0
 
-    def run_status_only(self, early_stop: bool, max_steps: int) -> Simulation:
-        """run_world's rule without recording, a block of DAMPING_EVERY steps at a time: the
-        block's first step and the frozen check after it, the rest of the block in a tight loop, then
-        the damping. A contact goal is judged once per block, off the block's contact events (steps
-        taken past the solving step change nothing); a two-ball goal after every step."""
+    def run_blocks(self, early_stop: bool, max_steps: int, record=None,
+                   stride: int = DEFAULT_STRIDE) -> Simulation:
+        """run_world's rule, a block of DAMPING_EVERY steps at a time: the block's first step and
+        the frozen check after it, the rest of the block in a tight loop, then the damping. A contact
+        goal is judged once per block, off the block's contact events (steps taken past the solving
+        step change nothing); a two-ball goal after every step.
+
+        ``record(copies)``, if given, is called after every step whose index is a multiple of
+        ``stride`` (itself a multiple of DAMPING_EVERY, so those are blocks' first steps), with the
+        number of recorded frames this state stands for: more than one once everything is frozen,
+        when the frames up to the last step are copies of it."""
+        if record is not None and stride % DAMPING_EVERY:
+            raise ValueError(f"stride must be a multiple of {DAMPING_EVERY}, not {stride}")
         space, step, streak = self.space, chipmunk.cpSpaceStep, 0
         sleeping, dynamic, each_step = chipmunk.cpBodyIsSleeping, self.dynamic, self.ball_ball
         for start in range(0, max_steps, DAMPING_EVERY):
             count = min(DAMPING_EVERY, max_steps - start)
+            recorded = record is not None and start % stride == 0
             if each_step:
                 streak, solved = self._step_two_balls(1, streak)
                 if solved >= 0:
+                    if recorded:
+                        record(1)
                     return Simulation(SOLVED, steps=start + 1)
             else:
                 step(space, DT)
@@ -310,10 +334,19 @@ class World:
                 if not each_step:
                     streak, solved = self._judge_contacts(1, streak)
                     if solved >= 0:
+                        if recorded:
+                            record(1)
                         return Simulation(SOLVED, steps=start + 1)
                 # Nothing moves any more: the goal keeps its current truth value to the end.
                 solvable = streak and streak + max_steps - 1 - start >= STEPS_FOR_SOLUTION
+                if record is not None:
+                    last = start + STEPS_FOR_SOLUTION - streak if solvable else max_steps - 1
+                    copies = last // stride - start // stride + recorded
+                    if copies:
+                        record(copies)
                 return Simulation(SOLVED if solvable else NOT_SOLVED, steps=start + 1)
+            if recorded:
+                record(1)
             if each_step:
                 streak, solved = self._step_two_balls(count - 1, streak)
                 solved += solved >= 0  # an offset after the block's first step
@@ -400,15 +433,26 @@ class World:
         return np.concatenate(out)
 
     def render(self, resolution: int = SCENE_SIZE) -> np.ndarray:
-        """The frame at ``resolution`` px (a divisor of 256), exactly ``downsample`` of the 256-px one."""
-        canvas = Canvas(resolution)
+        """The frame at ``resolution`` px (a divisor of 256), exactly ``downsample`` of the 256-px one.
+        Objects are drawn in order (later ones on top); the static ones come from a layer painted
+        once per scene, the moving ones are painted into a copy of it at their draw ranks."""
+        layer = self.scene.static_layers.get(resolution)
+        if layer is None:
+            layer = Canvas(resolution)
+            layer.draw_all(self._parts_of(self._static_ranks), self._static_ranks)
+            self.scene.static_layers[resolution] = layer  # complete before another thread sees it
+        canvas = layer.copy()
+        canvas.draw_all(self._parts_of(self._dynamic_ranks), self._dynamic_ranks)
+        return canvas.image
+
+    def _parts_of(self, ranks) -> list:
         items = []
-        for body, (obj, geom) in zip(self.bodies, self.specs):
+        for rank in ranks:
+            body, (obj, geom) = self.bodies[rank], self.specs[rank]
             position = chipmunk.cpBodyGetPosition(body)
             items.append((shapes.world_parts(geom, (position.x, position.y), chipmunk.cpBodyGetAngle(body)),
                           obj.color))
-        canvas.draw_all(items)
-        return canvas.image
+        return items
 
 
 def simulate(task: Task, action=None, *, stride: int = DEFAULT_STRIDE, frames: bool = False,
@@ -431,9 +475,18 @@ def run_world(world: World, *, stride: int = DEFAULT_STRIDE, frames: bool = Fals
     """The step loop: record every ``stride`` steps, stop when solved or (early_stop) frozen."""
     if stride < 1:
         raise ValueError("stride must be >= 1")
-    if not (frames or features) and isinstance(world, World):
-        return world.run_status_only(early_stop, max_steps)
     frame_list, feature_list = [], []
+    if isinstance(world, World) and (not (frames or features) or stride % DAMPING_EVERY == 0):
+        def keep(copies):
+            if frames:
+                frame_list.extend([world.render(resolution)] * copies)
+            if features:
+                feature_list.extend([world.features()] * copies)
+        result = world.run_blocks(early_stop, max_steps, keep if frames or features else None,
+                                  stride)
+        return Simulation(result.status, np.stack(frame_list) if frames else None,
+                          np.stack(feature_list).astype(np.float32) if features else None,
+                          steps=result.steps)
     streak = 0
     status, last_step = NOT_SOLVED, max_steps - 1
     record = frames or features

@@ -13,6 +13,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from phyre_bench import actions as act
 from phyre_bench.cache import ActionCache
 from phyre_bench.constants import INVALID, NOT_SOLVED, SOLVED
 from phyre_bench.taskset import load_tasks
@@ -94,11 +95,16 @@ class StepByStep:
     def __init__(self, world):
         self.step, self.goal_holds = world.step, world.goal_holds
         self.frozen, self.damp_rotation = world.frozen, world.damp_rotation
+        self.render, self.features = world.render, world.features
 
 
-@pytest.mark.parametrize("max_steps,early_stop", [(1000, True), (1000, False), (185, True), (9, True),
-                                                  (11, False), (1, True)])
-def test_block_loop_equals_the_step_by_step_loop(max_steps, early_stop):
+@pytest.mark.parametrize("max_steps,early_stop,recorded,stride", [
+    (1000, True, False, 60), (1000, False, False, 60), (185, True, False, 60), (9, True, False, 60),
+    (11, False, False, 60), (1, True, False, 60), (1000, True, True, 60), (1000, False, True, 60),
+    (721, True, True, 60), (181, True, True, 30), (1, True, True, 60)])
+def test_block_loop_equals_the_step_by_step_loop(max_steps, early_stop, recorded, stride):
+    """Status and steps, and with ``recorded`` the frames and features, of World's block loop
+    equal those of the step-by-step loop."""
     cache = shipped_cache()
     for task_id, action, _ in sample_jobs()[::9]:
         if not isinstance(action, int):
@@ -107,9 +113,14 @@ def test_block_loop_equals_the_step_by_step_loop(max_steps, early_stop):
         ball = check_action(task, cache.actions[action])[0]
         if ball is None:
             continue
-        fast = run_world(World(task, ball), early_stop=early_stop, max_steps=max_steps)
-        slow = run_world(StepByStep(World(task, ball)), early_stop=early_stop, max_steps=max_steps)
+        runs = [run_world(world, early_stop=early_stop, max_steps=max_steps, frames=recorded,
+                          features=recorded, stride=stride)
+                for world in (World(task, ball), StepByStep(World(task, ball)))]
+        fast, slow = runs
         assert (fast.status, fast.steps) == (slow.status, slow.steps), (task_id, action)
+        if recorded:
+            assert np.array_equal(fast.frames, slow.frames), (task_id, action)
+            assert np.array_equal(fast.features, slow.features), (task_id, action)
 
 
 def test_check_action_agrees_with_the_vectorised_validity():
@@ -119,6 +130,24 @@ def test_check_action_agrees_with_the_vectorised_validity():
             task = load_tasks()[task_id]
             single = [check_action(task, a)[0] is not None for a in actions]
             assert single == valid_mask(task, actions).tolist(), task_id
+
+
+def test_the_scalar_ball_mapping_equals_the_vectorised_one():
+    """quantised_ball gives mapping_reasons' reason and quantise's ball, bit for bit, on random,
+    edge and invalid actions."""
+    rng = np.random.default_rng(0)
+    edges = [0.0, 1.0, 1e-9, 1 - 1e-9, 0.5, np.nan, np.inf, -0.0, -1e-12, 1 + 1e-12]
+    actions = np.concatenate([rng.random((3000, 3)), rng.choice(edges, (500, 3)),
+                              rng.uniform(-0.2, 1.2, (500, 3))])
+    reasons = act.mapping_reasons(actions)
+    balls = act.quantise(act.to_pixels(actions))
+    for action, reason, ball in zip(actions, reasons, balls):
+        single, why = act.quantised_ball(action)
+        assert why == reason, action
+        if not reason:
+            assert np.array_equal(np.array(single), ball), action
+    with pytest.raises(ValueError, match="3 components"):
+        act.quantised_ball([0.5, 0.5])
 
 
 def test_rendering_at_a_lower_resolution_equals_downsampling_the_full_frames():
