@@ -1,0 +1,59 @@
+"""The Box2D cross-check: PHYRE's engine settings on our scenes, and the agreement bench."""
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from phyre_bench import box2d_reference as box2d
+from phyre_bench.cache import ActionCache
+from phyre_bench.constants import INVALID, NOT_SOLVED, SOLVED
+from phyre_bench.taskset import load_tasks
+
+ROOT = Path(__file__).resolve().parents[1]
+GRAVITY_PX = 9.8 * box2d.PIXELS_PER_METRE  # px/s²
+
+
+def test_box2d_integrates_as_semi_implicit_euler():
+    """Box2D moves a body with the velocity of the same step: after n steps from rest a falling
+    body has covered g·dt²·n(n+1)/2 (Chipmunk's order would give n(n−1)/2)."""
+    steps = 60
+    expected = GRAVITY_PX * box2d.TIME_STEP ** 2 * steps * (steps + 1) / 2
+    ours_order = GRAVITY_PX * box2d.TIME_STEP ** 2 * steps * (steps - 1) / 2
+    fall = box2d.free_fall(steps)
+    assert fall["box2d_px"] == pytest.approx(expected, abs=0.01)
+    assert fall["ours_px"] == pytest.approx(ours_order, abs=0.01)
+
+
+def test_box2d_statuses_follow_the_actions():
+    """Invalid actions are not simulated; most actions our engine solves, Box2D solves too."""
+    tasks, cache = load_tasks(), ActionCache.load()
+    solved = agreed = 0
+    for task_id in sorted(tasks)[::250]:
+        statuses = cache.statuses_for(task_id)
+        invalid = statuses.tolist().index(INVALID)
+        assert box2d.simulate_status(tasks[task_id], cache.actions[invalid]) == (INVALID, 0)
+        for index in [i for i, s in enumerate(statuses) if s == SOLVED][:3]:
+            status, steps = box2d.simulate_status(tasks[task_id], cache.actions[index])
+            assert status in (SOLVED, NOT_SOLVED)
+            assert status == NOT_SOLVED or steps >= 180
+            solved += 1
+            agreed += status == SOLVED
+    assert solved >= 20 and agreed / solved > 0.6
+
+
+def test_the_agreement_bench_runs_on_a_small_sample(tmp_path):
+    out = tmp_path / "agreement.json"
+    subprocess.run([sys.executable, "bench/box2d_agreement.py", "--per-template", "2", "--random", "2",
+                    "--no-action-tasks", "50", "--workers", "2", "--out", str(out)],
+                   cwd=ROOT, check=True, timeout=300, capture_output=True)
+    summary = json.loads(out.read_text())
+    overall = summary["overall"]
+    assert overall["counts"] == {"solving": 50, "failing": 50, "random": 50, "no_action": 50}
+    assert len(summary["per_template"]) == 25
+    # Far from chance, far from perfect: the bench measures, it does not assume.
+    assert 0.6 < overall["solved_recall"] and 0.9 < overall["fail_recall"]
+    assert 0.9 < overall["no_action_agreement"] <= 1.0
+    assert summary["free_fall"]["box2d_px"] > summary["free_fall"]["ours_px"]
+    assert summary["command"].startswith("python bench/box2d_agreement.py --per-template 2")
