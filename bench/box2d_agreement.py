@@ -1,26 +1,32 @@
 """How closely our pymunk world agrees with PHYRE's engine, Box2D, action by action.
 
-  python bench/box2d_agreement.py [--per-template 100] [--random 100] [--workers N]
-                                  [--out bench/results/box2d_agreement.json]
+  python bench/box2d_agreement.py [--per-template 100] [--random 100] [--candidates 2000]
+                                  [--physics box2d_like | --physics idle_speed=0.06,... | --sweep]
+                                  [--workers N] [--out bench/results/box2d_agreement.json]
 
-Every (task, action) below is simulated by both engines: ours (``phyre_bench.world``; its
-statuses are the shipped action cache's) and Box2D with PHYRE's settings
+Every (task, action) below is simulated by both engines: ours (``phyre_bench.world`` with the
+physics asked for, by default the shipped one) and Box2D with PHYRE's settings
 (``phyre_bench.box2d_reference``). Overall and per template it prints
 
 * **solved-recall**: of the actions our engine solves, the share Box2D solves too, and
-  **fail-recall**: of those we fail, the share Box2D fails. The sample is half solving: per
-  template ``--per-template`` solving and as many failing cached actions of random tasks;
-* **random agreement**: the share of uniformly random valid actions (``--random`` per template,
-  the cache's actions are uniform) on which both engines give the same status;
-* **no-action agreement**: the same, with no ball, on all tasks (``--no-action-tasks`` limits it);
+  **fail-recall**: of those we fail, the share Box2D fails. The sample is half solving: per template
+  up to ``--per-template`` actions our engine solves and as many it fails, taken in order from
+  ``--candidates`` uniformly random valid (task, cached action) pairs of the template. Each physics
+  draws its sample by its own statuses, so variants are compared fairly;
+* **random agreement**: the share of the first ``--random`` candidates per template (uniform
+  valid actions) on which both engines give the same status;
+* **no-action agreement**: the same with no ball, on every task (``--no-action-tasks`` limits it);
 * **free fall**: pixels a ball falls from rest in 60 steps in each engine (the integrator alone).
 
-Sampling is seeded (``--seed``), so a rerun simulates the same pairs. Writes the JSON with every
-disagreeing no-action task listed.
+``--physics`` names one variant: ``shipped``, ``box2d_like`` (``phyre_bench.world.BOX2D_LIKE``) or
+``field=value`` pairs of ``phyre_bench.world.Physics``. ``--sweep`` measures the shipped physics,
+each of BOX2D_LIKE's changes alone, and all of them together, on the same candidates. Sampling is
+seeded (``--seed``). The JSON lists, per variant, every task whose no-action outcome differs.
 """
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import multiprocessing as mp
 import sys
@@ -36,47 +42,130 @@ from phyre_bench.cache import SHIPPED_CACHE, ActionCache
 from phyre_bench.constants import INVALID, NOT_SOLVED, SOLVED
 from phyre_bench.revision import git_revision
 from phyre_bench.taskset import load_tasks
-from phyre_bench.world import simulate
+from phyre_bench.world import BOX2D_LIKE, SHIPPED_PHYSICS, Physics, simulate
 
 FALL_STEPS = 60
+NO_BALL = -1  # the action index of a no-action job
 
 
-def sample(cache: ActionCache, tasks: dict, per_template: int, random: int, seed: int):
-    """{kind: [(task id, action index)]} for the kinds "solving", "failing" and "random"."""
+def parse_physics(text: str) -> Physics:
+    if text == "shipped":
+        return SHIPPED_PHYSICS
+    if text == "box2d_like":
+        return BOX2D_LIKE
+    fields = {f.name: f.type for f in dataclasses.fields(Physics)}
+    values = {}
+    for pair in text.split(","):
+        name, _, value = pair.partition("=")
+        if name not in fields or not value:
+            raise ValueError(f"{pair!r}: expected field=value with a field of Physics "
+                             f"({', '.join(fields)}), or shipped / box2d_like")
+        values[name] = int(value) if fields[name] == "int" else float(value)
+    return dataclasses.replace(SHIPPED_PHYSICS, **values)
+
+
+def sweep() -> dict[str, Physics]:
+    """The shipped physics, each of BOX2D_LIKE's changes alone, and all of them."""
+    variants = {"shipped": SHIPPED_PHYSICS}
+    for field in dataclasses.fields(Physics):
+        value = getattr(BOX2D_LIKE, field.name)
+        if value != getattr(SHIPPED_PHYSICS, field.name):
+            variants[f"{field.name}={value:g}"] = dataclasses.replace(SHIPPED_PHYSICS,
+                                                                      **{field.name: value})
+    variants["box2d_like"] = BOX2D_LIKE
+    return variants
+
+
+def candidates(cache: ActionCache, tasks: dict, per_template: int, seed: int) -> dict:
+    """{template: [(task id, action index)]}: up to ``per_template`` uniformly random valid pairs."""
     rng = np.random.default_rng(seed)
     by_template = defaultdict(list)
-    for task_id in tasks:
+    for task_id in sorted(tasks):
         by_template[tasks[task_id].template_id].append(task_id)
-    jobs = {"solving": [], "failing": [], "random": []}
-    for template_id in sorted(by_template):
-        ids = by_template[template_id]
-        for kind, count, wanted in (("solving", per_template, (SOLVED,)),
-                                    ("failing", per_template, (NOT_SOLVED,)),
-                                    ("random", random, (SOLVED, NOT_SOLVED))):
-            pairs = [(t, int(i)) for t in ids
-                     for i in np.flatnonzero(np.isin(cache.statuses_for(t), wanted))]
-            if not pairs:
-                continue
-            picks = rng.choice(len(pairs), min(count, len(pairs)), replace=False)
-            jobs[kind] += [pairs[p] for p in sorted(picks)]
-    return jobs
+    out = {}
+    for template_id, ids in sorted(by_template.items()):
+        pairs = [(t, int(i)) for t in ids for i in np.flatnonzero(cache.statuses_for(t) != INVALID)]
+        picks = rng.choice(len(pairs), min(per_template, len(pairs)), replace=False)
+        out[template_id] = [pairs[p] for p in picks]
+    return out
 
 
-def _both(job):
-    """(ours, Box2D's) status of one (task id, action or None) job."""
+def _ours(job) -> int:
+    task_id, action, physics = job
+    return int(simulate(load_tasks()[task_id], action, physics=physics).status)
+
+
+def _box2d(job) -> int:
     task_id, action = job
-    task = load_tasks()[task_id]
-    return simulate(task, action).status, box2d.simulate_status(task, action)[0]
+    return int(box2d.simulate_status(load_tasks()[task_id], action)[0])
 
 
-def summarise(results) -> dict:
+class Runner:
+    """Both engines over a pool; Box2D's statuses are kept, as they do not depend on our physics."""
+
+    def __init__(self, pool, cache: ActionCache):
+        self.pool, self.cache, self.box2d = pool, cache, {}
+
+    def action(self, index: int):
+        return None if index == NO_BALL else self.cache.actions[index]
+
+    def ours(self, pairs, physics: Physics, desc: str) -> list[int]:
+        if physics == SHIPPED_PHYSICS and all(i != NO_BALL for _, i in pairs):
+            return [int(self.cache.statuses_for(t)[i]) for t, i in pairs]  # the cache's statuses
+        jobs = [(t, self.action(i), physics) for t, i in pairs]
+        return list(tqdm(self.pool.imap(_ours, jobs, chunksize=16), total=len(jobs), desc=desc,
+                         unit="sim", mininterval=1.0))
+
+    def theirs(self, pairs) -> list[int]:
+        missing = sorted({p for p in pairs if p not in self.box2d})
+        jobs = [(t, self.action(i)) for t, i in missing]
+        done = tqdm(self.pool.imap(_box2d, jobs, chunksize=16), total=len(jobs), desc="Box2D",
+                    unit="sim", mininterval=1.0)
+        self.box2d.update(zip(missing, done))
+        return [self.box2d[p] for p in pairs]
+
+
+def measure(runner: Runner, name: str, physics: Physics, pool_of: dict, no_action: list,
+            per_template: int, random: int) -> dict:
+    """One variant's rates, overall and per template, and its no-action disagreements."""
+    rows = []  # (template, kind, ours, Box2D's)
+    flat = [(template, pair) for template, pairs in pool_of.items() for pair in pairs]
+    statuses = runner.ours([pair for _, pair in flat], physics, f"{name}: ours")
+    by_template = defaultdict(list)
+    for (template, pair), status in zip(flat, statuses):
+        by_template[template].append((pair, status))
+    picked = []  # (template, kind, pair, ours)
+    for template, items in by_template.items():
+        solving = [(p, s) for p, s in items if s == SOLVED][:per_template]
+        failing = [(p, s) for p, s in items if s == NOT_SOLVED][:len(solving)]
+        picked += [(template, "solving", p, s) for p, s in solving]
+        picked += [(template, "failing", p, s) for p, s in failing]
+        picked += [(template, "random", p, s) for p, s in items[:random]]
+    if any(s == INVALID for *_, s in picked):
+        raise SystemExit("an action valid in the cache is invalid here: the cache is stale")
+    theirs = runner.theirs([p for _, _, p, _ in picked])
+    rows += [(t, kind, s, b) for (t, kind, _, s), b in zip(picked, theirs)]
+    tasks = load_tasks()
+    no_action_pairs = [(t, NO_BALL) for t in no_action]
+    ours_none = runner.ours(no_action_pairs, physics, f"{name}: no action")
+    theirs_none = runner.theirs(no_action_pairs)
+    rows += [(tasks[t].template_id, "no_action", o, b)
+             for t, o, b in zip(no_action, ours_none, theirs_none)]
+    summary = summarise(rows)
+    summary["physics"] = dataclasses.asdict(physics)
+    summary["no_action_disagreements"] = [{"task": t, "ours": o, "box2d": b} for t, o, b in
+                                          zip(no_action, ours_none, theirs_none) if o != b]
+    return summary
+
+
+def summarise(rows) -> dict:
     """(template, kind, ours, Box2D's) rows → the rates, overall and per template."""
-    def rates(rows):
+    def rates(part):
         out = {}
-        solving = [b for _, kind, _, b in rows if kind == "solving"]
-        failing = [b for _, kind, _, b in rows if kind == "failing"]
-        random = [o == b for _, kind, o, b in rows if kind == "random"]
-        no_action = [o == b for _, kind, o, b in rows if kind == "no_action"]
+        solving = [b for _, kind, _, b in part if kind == "solving"]
+        failing = [b for _, kind, _, b in part if kind == "failing"]
+        random = [o == b for _, kind, o, b in part if kind == "random"]
+        no_action = [o == b for _, kind, o, b in part if kind == "no_action"]
         if solving:
             out["solved_recall"] = float(np.mean([b == SOLVED for b in solving]))
         if failing:
@@ -88,72 +177,88 @@ def summarise(results) -> dict:
         out["counts"] = {"solving": len(solving), "failing": len(failing), "random": len(random),
                          "no_action": len(no_action)}
         return out
-    templates = sorted({row[0] for row in results})
-    return {"overall": rates(results),
-            "per_template": {t: rates([r for r in results if r[0] == t]) for t in templates}}
+    templates = sorted({row[0] for row in rows})
+    return {"overall": rates(rows),
+            "per_template": {t: rates([r for r in rows if r[0] == t]) for t in templates}}
 
 
 def main(argv=None) -> dict:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--per-template", type=int, default=100,
-                    help="solving and as many failing cached actions per template")
+                    help="solving actions per template, and as many failing")
     ap.add_argument("--random", type=int, default=100, help="random valid actions per template")
+    ap.add_argument("--candidates", type=int, default=2000,
+                    help="uniformly random valid pairs per template to draw the samples from")
     ap.add_argument("--no-action-tasks", type=int, default=0,
                     help="tasks to simulate with no ball (0: all)")
+    which = ap.add_mutually_exclusive_group()
+    which.add_argument("--physics", default="shipped",
+                       help="shipped, box2d_like or field=value,... of phyre_bench.world.Physics")
+    which.add_argument("--sweep", action="store_true",
+                       help="the shipped physics, each of BOX2D_LIKE's changes alone, all of them")
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--workers", type=int, default=mp.cpu_count())
     ap.add_argument("--out", default="bench/results/box2d_agreement.json")
     args = ap.parse_args(argv)
-    if min(args.per_template, args.random, args.no_action_tasks) < 0 or args.workers < 1:
+    if min(args.per_template, args.random, args.candidates, args.no_action_tasks) < 0 \
+            or args.workers < 1:
         ap.error("counts must be >= 0 and --workers >= 1")
+    try:
+        variants = sweep() if args.sweep else {args.physics: parse_physics(args.physics)}
+    except ValueError as err:
+        ap.error(str(err))
     tasks, cache = load_tasks(), ActionCache.load(SHIPPED_CACHE)
-    picked = sample(cache, tasks, args.per_template, args.random, args.seed)
+    pool_of = candidates(cache, tasks, args.candidates, args.seed)
     no_action = sorted(tasks)
     if args.no_action_tasks:
         no_action = no_action[::max(len(no_action) // args.no_action_tasks, 1)][:args.no_action_tasks]
-    kinds = [(kind, task_id, cache.actions[index]) for kind, pairs in picked.items()
-             for task_id, index in pairs] + [("no_action", task_id, None) for task_id in no_action]
     start = time.perf_counter()
     with mp.get_context("spawn").Pool(args.workers) as pool:
-        statuses = list(tqdm(pool.imap(_both, [(t, a) for _, t, a in kinds], chunksize=8),
-                             total=len(kinds), desc="simulate in both engines", unit="sim",
-                             mininterval=1.0))
-    results = [(tasks[t].template_id, kind, int(o), int(b))
-               for (kind, t, _), (o, b) in zip(kinds, statuses)]
-    if any(o == INVALID or b == INVALID for _, kind, o, b in results if kind != "no_action"):
-        raise SystemExit("an action valid in the cache is invalid here: the cache is stale")
-    summary = summarise(results)
-    summary["no_action_disagreements"] = [
-        {"task": t, "ours": int(o), "box2d": int(b)}
-        for (kind, t, _), (o, b) in zip(kinds, statuses) if kind == "no_action" and o != b]
-    summary["free_fall"] = box2d.free_fall(FALL_STEPS)
-    summary.update(command="python bench/box2d_agreement.py " + " ".join(
-                       sys.argv[1:] if argv is None else argv),
-                   git_revision=git_revision(), seconds=time.perf_counter() - start,
-                   settings={k: vars(args)[k] for k in ("per_template", "random", "no_action_tasks",
-                                                        "seed")})
-    print_table(summary)
+        runner = Runner(pool, cache)
+        results = {name: measure(runner, name, physics, pool_of, no_action, args.per_template,
+                                 args.random)
+                   for name, physics in variants.items()}
+    report = {"command": "python bench/box2d_agreement.py " + " ".join(
+                  sys.argv[1:] if argv is None else argv),
+              "git_revision": git_revision(), "seconds": time.perf_counter() - start,
+              "settings": {k: vars(args)[k] for k in ("per_template", "random", "candidates",
+                                                      "no_action_tasks", "seed")},
+              "free_fall": box2d.free_fall(FALL_STEPS), "variants": results}
+    print_tables(report)
     out = Path(args.out)
     out.parent.mkdir(parents=True, exist_ok=True)
-    out.write_text(json.dumps(summary, indent=1))
+    out.write_text(json.dumps(report, indent=1))
     print("wrote", out)
-    return summary
+    return report
 
 
-def _cell(rates: dict, key: str) -> str:
-    return f"{100 * rates[key]:.1f}" if key in rates else "–"
+KEYS = ("solved_recall", "fail_recall", "random_agreement", "no_action_agreement")
+HEADER = "solved-recall % | fail-recall % | random agreement % | no-action agreement % |"
 
 
-def print_table(summary: dict) -> None:
-    keys = ("solved_recall", "fail_recall", "random_agreement", "no_action_agreement")
-    print("| template | solved-recall % | fail-recall % | random agreement % | no-action agreement % |")
-    print("|---|---|---|---|---|")
-    for template, rates in [("all", summary["overall"])] + list(summary["per_template"].items()):
-        print(f"| {template} | " + " | ".join(_cell(rates, k) for k in keys) + " |")
-    fall = summary["free_fall"]
+def _cells(rates: dict) -> str:
+    return " | ".join(f"{100 * rates[k]:.1f}" if k in rates else "–" for k in KEYS) + " |"
+
+
+def print_tables(report: dict) -> None:
+    variants = report["variants"]
+    if len(variants) > 1:
+        print(f"| physics | {HEADER} no-action differences |")
+        print("|---|---|---|---|---|---|")
+        for name, result in variants.items():
+            print(f"| {name} | {_cells(result['overall'])} "
+                  f"{len(result['no_action_disagreements'])} |")
+    else:
+        (name, result), = variants.items()
+        print(f"physics: {name}")
+        print(f"| template | {HEADER}")
+        print("|---|---|---|---|---|")
+        for template, rates in [("all", result["overall"])] + list(result["per_template"].items()):
+            print(f"| {template} | {_cells(rates)}")
+        print(f"no-action differences: {len(result['no_action_disagreements'])} tasks")
+    fall = report["free_fall"]
     print(f"free fall in {fall['steps']} steps: ours {fall['ours_px']:.3f} px, "
           f"Box2D {fall['box2d_px']:.3f} px")
-    print(f"no-action disagreements: {len(summary['no_action_disagreements'])} tasks")
 
 
 if __name__ == "__main__":

@@ -33,6 +33,7 @@ from .constants import (
     INVALID,
     MAX_STEPS,
     NOT_SOLVED,
+    PIXELS_PER_METER,
     RED,
     SCENE_SIZE,
     SHAPE_ELASTICITY,
@@ -46,12 +47,29 @@ from .constants import (
 from .creator import ObjectSpec, Task
 from .render import Canvas
 
-SLEEP_TIME = 0.5  # s, Box2D's time to sleep
-IDLE_SPEED = abs(GRAVITY) * DT  # px/s, Chipmunk's default idle speed for this gravity
-COLLISION_SLOP = 0.05  # px allowed overlap; Box2D's linear slop is 0.03 px
+
+@dataclass(frozen=True)
+class Physics:
+    """Chipmunk's settings of a world. ``SHIPPED_PHYSICS`` is what every task, cache and result
+    here was made with; other values exist to measure, with ``bench/box2d_agreement.py``, how far
+    each setting moves our engine toward PHYRE's Box2D (``BOX2D_LIKE``: Box2D's own tolerances)."""
+
+    iterations: int = SOLVER_ITERATIONS  # velocity iterations (Box2D: 15, plus 20 for positions)
+    sleep_time: float = 0.5  # s idle before a body sleeps (Box2D: 0.5)
+    idle_speed: float = abs(GRAVITY) * DT  # px/s, Chipmunk's default for this gravity (Box2D: 0.06)
+    collision_slop: float = 0.05  # px of overlap allowed (Box2D's linear slop: 0.03)
+    polygon_radius: float = 0.0  # px of skin around polygons (Box2D's b2_polygonRadius: 0.06)
+    bounce_threshold: float = 0.0  # px/s: slower impacts do not bounce (Box2D: 1 m/s = 6)
+
+
+SHIPPED_PHYSICS = Physics()
+BOX2D_LIKE = Physics(idle_speed=0.01 * PIXELS_PER_METER, collision_slop=0.005 * PIXELS_PER_METER,
+                     polygon_radius=0.01 * PIXELS_PER_METER,
+                     bounce_threshold=1.0 * PIXELS_PER_METER)
 DAMPING_EVERY = 10  # steps between angular-damping updates (compounded factor); on the steps
 # in between at phase 0 the loop checks whether everything is asleep
 GOAL_A, GOAL_B = 1, 2  # pymunk collision types of the two goal bodies
+ANY_TYPE = int(ffi.cast("uintptr_t", ~0))  # Chipmunk's CP_WILDCARD_COLLISION_TYPE
 
 
 def _wall_parts():
@@ -193,9 +211,35 @@ def _goal_contact_ends(arbiter, space, events):
     ffi.from_handle(events).append(-chipmunk.cpSpaceGetTimestamp(space))
 
 
-def _free_space(space, bodies, shapes, handle) -> None:
-    # The space first: freeing it wakes its bodies, which touches their shapes. ``handle`` (the
-    # goal's contact events) stays alive until here, as Chipmunk may call back while it frees.
+@ffi.callback("void(cpArbiter *, cpSpace *, void *)")
+def _slow_impacts_do_not_bounce(arbiter, space, threshold):
+    """Box2D's b2_velocityThreshold: a contact whose points approach slower than the threshold
+    (px/s) gets no restitution. Judged when the contact begins, as Chipmunk keeps the arbiter's
+    restitution for the contact's life (Box2D judges every step)."""
+    first, second = ffi.new("cpBody **"), ffi.new("cpBody **")
+    chipmunk.cpArbiterGetBodies(arbiter, first, second)
+    a, b = first[0], second[0]
+    points = chipmunk.cpArbiterGetContactPointSet(arbiter)
+    pa, pb = chipmunk.cpBodyGetPosition(a), chipmunk.cpBodyGetPosition(b)
+    va, vb = chipmunk.cpBodyGetVelocity(a), chipmunk.cpBodyGetVelocity(b)
+    wa, wb = chipmunk.cpBodyGetAngularVelocity(a), chipmunk.cpBodyGetAngularVelocity(b)
+    normal, fastest = points.normal, 0.0
+    for k in range(points.count):
+        point = points.points[k]
+        ra_x, ra_y = point.pointA.x - pa.x, point.pointA.y - pa.y
+        rb_x, rb_y = point.pointB.x - pb.x, point.pointB.y - pb.y
+        # Relative velocity of the two contact points, b's minus a's (v + ω × r for each).
+        dvx = (vb.x - wb * rb_y) - (va.x - wa * ra_y)
+        dvy = (vb.y + wb * rb_x) - (va.y + wa * ra_x)
+        fastest = max(fastest, -(dvx * normal.x + dvy * normal.y))  # approach speed along the normal
+    if fastest < ffi.from_handle(threshold):
+        chipmunk.cpArbiterSetRestitution(arbiter, 0.0)
+
+
+def _free_space(space, bodies, shapes, handles) -> None:
+    # The space first: freeing it wakes its bodies, which touches their shapes. ``handles`` (the
+    # goal's contact events, the bounce threshold) stay alive until here, as Chipmunk may call
+    # back while it frees.
     chipmunk.cpSpaceFree(space)
     for shape in shapes:
         chipmunk.cpShapeFree(shape)
@@ -214,19 +258,21 @@ class World:
     orders from earlier actions, which reorder collision pairs and so change results.
     """
 
-    def __init__(self, task: Task, ball: np.ndarray | None = None):
-        self.task, self.scene = task, compile_scene(task)
+    def __init__(self, task: Task, ball: np.ndarray | None = None,
+                 physics: Physics = SHIPPED_PHYSICS):
+        self.task, self.scene, self.physics = task, compile_scene(task), physics
         space = chipmunk.cpSpaceNew()
         chipmunk.cpSpaceSetGravity(space, (0.0, GRAVITY))
-        chipmunk.cpSpaceSetIterations(space, SOLVER_ITERATIONS)
-        chipmunk.cpSpaceSetSleepTimeThreshold(space, SLEEP_TIME)
-        chipmunk.cpSpaceSetIdleSpeedThreshold(space, IDLE_SPEED)
-        chipmunk.cpSpaceSetCollisionSlop(space, COLLISION_SLOP)
+        chipmunk.cpSpaceSetIterations(space, physics.iterations)
+        chipmunk.cpSpaceSetSleepTimeThreshold(space, physics.sleep_time)
+        chipmunk.cpSpaceSetIdleSpeedThreshold(space, physics.idle_speed)
+        chipmunk.cpSpaceSetCollisionSlop(space, physics.collision_slop)
+        skin = physics.polygon_radius
         walls = chipmunk.cpBodyNewStatic()
         chipmunk.cpSpaceAddBody(space, walls)
         all_bodies, all_shapes = [walls], []
         for vertices in WALL_VERTICES:
-            shape = chipmunk.cpPolyShapeNew(walls, 4, vertices, IDENTITY, 0.0)
+            shape = chipmunk.cpPolyShapeNew(walls, 4, vertices, IDENTITY, skin)
             _set_material(shape, 0, None)
             chipmunk.cpSpaceAddShape(space, shape)
             all_shapes.append(shape)
@@ -248,7 +294,7 @@ class World:
             chipmunk.cpBodySetAngle(body, obj.angle)
             made = []
             for count, vertices, radius, centre in parts:
-                shape = new_poly(body, count, vertices, IDENTITY, 0.0) if count \
+                shape = new_poly(body, count, vertices, IDENTITY, skin) if count \
                     else new_circle(body, radius, centre)
                 # _set_material, inlined: this loop runs for every shape of every simulation.
                 set_friction(shape, SHAPE_FRICTION)
@@ -272,7 +318,8 @@ class World:
         if any(chipmunk.cpBodyGetMass(body) <= 0.0 for body in self.dynamic):
             raise ValueError(f"{task.task_id}: a dynamic body has no mass")
         # Box2D's angular damping skips bodies below this kinetic energy (see damp_rotation).
-        self._idle_energies = [chipmunk.cpBodyGetMass(body) * IDLE_SPEED ** 2 for body in self.dynamic]
+        self._idle_energies = [chipmunk.cpBodyGetMass(body) * physics.idle_speed ** 2
+                               for body in self.dynamic]
         self.touching = 0
         self.touch_events: list[int] = []  # +step / -step (1-based) of each goal contact's begin / end
         self.ball_ball = self.scene.ball_ball_goal
@@ -287,8 +334,13 @@ class World:
             handler = chipmunk.cpSpaceAddCollisionHandler(space, GOAL_A, GOAL_B)
             handler.beginFunc, handler.separateFunc = _goal_contact_begins, _goal_contact_ends
             handler.userData = handle
+        handles = [handle]
+        if physics.bounce_threshold > 0:
+            handles.append(ffi.new_handle(physics.bounce_threshold))
+            handler = chipmunk.cpSpaceAddCollisionHandler(space, ANY_TYPE, ANY_TYPE)
+            handler.beginFunc, handler.userData = _slow_impacts_do_not_bounce, handles[-1]
         self.space = ffi.gc(space, functools.partial(_free_space, bodies=all_bodies, shapes=all_shapes,
-                                                     handle=handle))
+                                                     handles=handles))
 
     def step(self) -> None:
         chipmunk.cpSpaceStep(self.space, DT)
@@ -457,7 +509,7 @@ class World:
 
 def simulate(task: Task, action=None, *, stride: int = DEFAULT_STRIDE, frames: bool = False,
              features: bool = False, early_stop: bool = True, max_steps: int = MAX_STEPS,
-             resolution: int = SCENE_SIZE) -> Simulation:
+             resolution: int = SCENE_SIZE, physics: Physics = SHIPPED_PHYSICS) -> Simulation:
     """Simulate ``task`` with the tier-B ``action`` (None: no ball). Deterministic. Frames are
     ``resolution`` px square (see ``World.render``)."""
     ball = None
@@ -465,7 +517,7 @@ def simulate(task: Task, action=None, *, stride: int = DEFAULT_STRIDE, frames: b
         ball, reason = check_action(task, action)
         if ball is None:
             return Simulation(INVALID, reason=reason)
-    return run_world(World(task, ball), stride=stride, frames=frames, features=features,
+    return run_world(World(task, ball, physics), stride=stride, frames=frames, features=features,
                      early_stop=early_stop, max_steps=max_steps, resolution=resolution)
 
 

@@ -43,17 +43,42 @@ def test_box2d_statuses_follow_the_actions():
     assert solved >= 20 and agreed / solved > 0.6
 
 
-def test_the_agreement_bench_runs_on_a_small_sample(tmp_path):
+def run_bench(tmp_path, *args):
     out = tmp_path / "agreement.json"
-    subprocess.run([sys.executable, "bench/box2d_agreement.py", "--per-template", "2", "--random", "2",
-                    "--no-action-tasks", "50", "--workers", "2", "--out", str(out)],
-                   cwd=ROOT, check=True, timeout=300, capture_output=True)
-    summary = json.loads(out.read_text())
-    overall = summary["overall"]
-    assert overall["counts"] == {"solving": 50, "failing": 50, "random": 50, "no_action": 50}
-    assert len(summary["per_template"]) == 25
+    subprocess.run([sys.executable, "bench/box2d_agreement.py", *args, "--workers", "2",
+                    "--out", str(out)], cwd=ROOT, check=True, timeout=300, capture_output=True)
+    return json.loads(out.read_text())
+
+
+def test_the_agreement_bench_measures_the_shipped_physics(tmp_path):
+    report = run_bench(tmp_path, "--per-template", "2", "--random", "2", "--candidates", "60",
+                       "--no-action-tasks", "50")
+    result = report["variants"]["shipped"]
+    overall = result["overall"]
+    counts = overall["counts"]
+    assert counts["solving"] == counts["failing"] and 20 <= counts["solving"] <= 50
+    assert counts["random"] == 50 and counts["no_action"] == 50
+    assert len(result["per_template"]) == 25
     # Far from chance, far from perfect: the bench measures, it does not assume.
     assert 0.6 < overall["solved_recall"] and 0.9 < overall["fail_recall"]
     assert 0.9 < overall["no_action_agreement"] <= 1.0
-    assert summary["free_fall"]["box2d_px"] > summary["free_fall"]["ours_px"]
-    assert summary["command"].startswith("python bench/box2d_agreement.py --per-template 2")
+    assert report["free_fall"]["box2d_px"] > report["free_fall"]["ours_px"]
+    assert report["command"].startswith("python bench/box2d_agreement.py --per-template 2")
+
+
+def test_the_sweep_measures_every_change_on_the_same_candidates(tmp_path):
+    report = run_bench(tmp_path, "--sweep", "--per-template", "1", "--random", "2",
+                       "--candidates", "12", "--no-action-tasks", "10")
+    names = list(report["variants"])
+    assert names[0] == "shipped" and names[-1] == "box2d_like"
+    changed = [n for n in names[1:-1]]
+    assert len(changed) == 4 and any(n.startswith("bounce_threshold=") for n in changed)
+    assert report["variants"]["box2d_like"]["physics"]["bounce_threshold"] == 6.0
+    for result in report["variants"].values():
+        assert result["overall"]["counts"]["random"] == 50
+
+
+def test_a_bad_physics_is_refused_with_the_fields_named():
+    proc = subprocess.run([sys.executable, "bench/box2d_agreement.py", "--physics", "gravity=1"],
+                          cwd=ROOT, timeout=60, capture_output=True, text=True)
+    assert proc.returncode == 2 and "bounce_threshold" in proc.stderr

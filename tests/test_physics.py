@@ -6,8 +6,8 @@ import sys
 import numpy as np
 import pytest
 
-from phyre_bench.constants import GRAVITY, NOT_SOLVED, SOLVED, STEPS_FOR_SOLUTION
-from phyre_bench.world import run_world, simulate
+from phyre_bench.constants import GRAVITY, NOT_SOLVED, PIXELS_PER_METER, SOLVED, STEPS_FOR_SOLUTION
+from phyre_bench.world import BOX2D_LIKE, SHIPPED_PHYSICS, Physics, run_world, simulate
 
 
 def falling_ball(C):
@@ -127,3 +127,35 @@ def test_simulation_is_bit_identical_across_processes():
     outs = {subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                            check=True).stdout.strip() for _ in range(2)}
     assert outs == {here}
+
+
+def dropped_ball(height):
+    def build(C):
+        floor = C.add("static bar", 1.0, left=0, bottom=0)
+        ball = C.add("dynamic ball", 0.1, center_x=128, bottom=floor.top + height)
+        C.set_goal(ball, floor)
+    return build
+
+
+def highest_rebound(task, physics) -> float:
+    """Pixels the ball's bottom rises above the floor after it first lands (features at every step)."""
+    result = simulate(task, None, features=True, stride=1, max_steps=400, early_stop=False,
+                      physics=physics)
+    y = result.features[:, 1, 1] * 256  # the ball (object 1)
+    landed = int(np.argmax(np.diff(y) >= 0))  # the first step it stops falling
+    return float(y[landed:].max() - y[landed])
+
+
+@pytest.mark.parametrize("height,bounces_with_threshold", [(0.2, False), (40.0, True)])
+def test_the_bounce_threshold_stops_only_slow_impacts(make_task, height, bounces_with_threshold):
+    """Landing at about 5 px/s (a 0.2 px drop) or 69 px/s (40 px): without the threshold both bounce;
+    with Box2D's 1 m/s threshold only the fast one does."""
+    task = make_task(dropped_ball(height))
+    assert highest_rebound(task, SHIPPED_PHYSICS) > 0.001
+    rebound = highest_rebound(task, Physics(bounce_threshold=1.0 * PIXELS_PER_METER))
+    assert (rebound > 0.001) == bounces_with_threshold
+
+
+def test_the_shipped_physics_is_the_default():
+    assert Physics() == SHIPPED_PHYSICS
+    assert BOX2D_LIKE != SHIPPED_PHYSICS and BOX2D_LIKE.bounce_threshold == 6.0
