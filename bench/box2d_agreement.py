@@ -243,18 +243,20 @@ def _cells(rates: dict) -> str:
 def print_tables(report: dict) -> None:
     variants = report["variants"]
     if len(variants) > 1:
-        print(f"| physics | {HEADER} no-action differences |")
-        print("|---|---|---|---|---|---|")
+        print(f"| physics | {HEADER} solving sims | no-action differences |")
+        print("|---|---|---|---|---|---|---|")
         for name, result in variants.items():
-            print(f"| {name} | {_cells(result['overall'])} "
+            print(f"| {name} | {_cells(result['overall'])} {result['overall']['counts']['solving']} | "
                   f"{len(result['no_action_disagreements'])} |")
     else:
         (name, result), = variants.items()
         print(f"physics: {name}")
-        print(f"| template | {HEADER}")
-        print("|---|---|---|---|---|")
+        print(f"| template | {HEADER} solving / failing / random / no-action sims |")
+        print("|---|---|---|---|---|---|")
         for template, rates in [("all", result["overall"])] + list(result["per_template"].items()):
-            print(f"| {template} | {_cells(rates)}")
+            counts = " / ".join(str(rates["counts"][k]) for k in ("solving", "failing", "random",
+                                                                  "no_action"))
+            print(f"| {template} | {_cells(rates)} {counts} |")
         print(f"no-action differences: {len(result['no_action_disagreements'])} tasks")
     fall = report["free_fall"]
     print(f"free fall in {fall['steps']} steps: ours {fall['ours_px']:.3f} px, "
