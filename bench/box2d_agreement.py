@@ -153,6 +153,7 @@ def measure(runner: Runner, name: str, physics: Physics, pool_of: dict, no_actio
              for t, o, b in zip(no_action, ours_none, theirs_none)]
     summary = summarise(rows)
     summary["physics"] = dataclasses.asdict(physics)
+    summary["free_fall_px"] = box2d.free_fall(FALL_STEPS, physics)["ours_px"]
     summary["no_action_disagreements"] = [{"task": t, "ours": o, "box2d": b} for t, o, b in
                                           zip(no_action, ours_none, theirs_none) if o != b]
     return summary
@@ -243,11 +244,11 @@ def _cells(rates: dict) -> str:
 def print_tables(report: dict) -> None:
     variants = report["variants"]
     if len(variants) > 1:
-        print(f"| physics | {HEADER} solving sims | no-action differences |")
-        print("|---|---|---|---|---|---|---|")
+        print(f"| physics | {HEADER} solving sims | no-action differences | free fall (px) |")
+        print("|---|---|---|---|---|---|---|---|")
         for name, result in variants.items():
             print(f"| {name} | {_cells(result['overall'])} {result['overall']['counts']['solving']} | "
-                  f"{len(result['no_action_disagreements'])} |")
+                  f"{len(result['no_action_disagreements'])} | {result['free_fall_px']:.3f} |")
     else:
         (name, result), = variants.items()
         print(f"physics: {name}")
@@ -257,9 +258,10 @@ def print_tables(report: dict) -> None:
             counts = " / ".join(str(rates["counts"][k]) for k in ("solving", "failing", "random",
                                                                   "no_action"))
             print(f"| {template} | {_cells(rates)} {counts} |")
-        print(f"no-action differences: {len(result['no_action_disagreements'])} tasks")
+        print(f"no-action differences: {len(result['no_action_disagreements'])} tasks; free fall "
+              f"in {FALL_STEPS} steps with this physics: {result['free_fall_px']:.3f} px")
     fall = report["free_fall"]
-    print(f"free fall in {fall['steps']} steps: ours {fall['ours_px']:.3f} px, "
+    print(f"free fall in {fall['steps']} steps: ours (shipped) {fall['ours_px']:.3f} px, "
           f"Box2D {fall['box2d_px']:.3f} px")
 
 

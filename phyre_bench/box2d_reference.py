@@ -21,12 +21,11 @@ from __future__ import annotations
 import math
 
 from Box2D import b2
-from pymunk._chipmunk import lib as chipmunk
 
 from . import shapes
 from .constants import GREEN, INVALID, MAX_STEPS, NOT_SOLVED, PURPLE, SCENE_SIZE, SOLVED, STEPS_FOR_SOLUTION
 from .creator import ObjectSpec, Task
-from .world import World, check_action
+from .world import SHIPPED_PHYSICS, Physics, World, check_action
 
 PIXELS_PER_METRE = 6.0
 GRAVITY = -9.8  # m/s²
@@ -115,16 +114,16 @@ def simulate_status(task: Task, action=None, max_steps: int = MAX_STEPS) -> tupl
     return NOT_SOLVED, max_steps
 
 
-def free_fall(steps: int = 60) -> dict:
-    """Pixels a green ball falls from rest in ``steps`` steps with nothing to hit, in our engine and
-    in Box2D: the integrators alone."""
+def free_fall(steps: int = 60, physics: Physics = SHIPPED_PHYSICS) -> dict:
+    """Pixels a green ball falls from rest in ``steps`` steps with nothing to hit, as our engine
+    with ``physics`` reports it and as Box2D does: the integrators alone."""
     task = Task("free-fall", [ObjectSpec("ball", 0.04, True, 128.0, 200.0, 0.0, GREEN),
                               ObjectSpec("bar", 0.5, False, 128.0, 10.0, 0.0, PURPLE)], (0, 1))
-    ours = World(task)
+    ours = World(task, physics=physics)
     for _ in range(steps):
         ours.step()
     theirs, goal = build_world(task)
     for _ in range(steps):
         theirs.Step(TIME_STEP, VELOCITY_ITERATIONS, POSITION_ITERATIONS)
-    return {"steps": steps, "ours_px": 200.0 - chipmunk.cpBodyGetPosition(ours.bodies[0]).y,
+    return {"steps": steps, "ours_px": 200.0 - ours.pose(ours.bodies[0])[1],
             "box2d_px": 200.0 - goal[0].position[1] * PIXELS_PER_METRE}

@@ -60,12 +60,15 @@ class Physics:
     collision_slop: float = 0.05  # px of overlap allowed (Box2D's linear slop: 0.03)
     polygon_radius: float = 0.0  # px of skin around polygons (Box2D's b2_polygonRadius: 0.06)
     bounce_threshold: float = 0.0  # px/s: slower impacts do not bounce (Box2D: 1 m/s = 6)
+    # Report bodies after the position update that opens the next step (see World.pose): Box2D's
+    # order, which moves a body with the velocity of the step just taken.
+    read_ahead: bool = False
 
 
 SHIPPED_PHYSICS = Physics()
 BOX2D_LIKE = Physics(idle_speed=0.01 * PIXELS_PER_METER, collision_slop=0.005 * PIXELS_PER_METER,
                      polygon_radius=0.01 * PIXELS_PER_METER,
-                     bounce_threshold=1.0 * PIXELS_PER_METER)
+                     bounce_threshold=1.0 * PIXELS_PER_METER, read_ahead=True)
 DAMPING_EVERY = 10  # steps between angular-damping updates (compounded factor); on the steps
 # in between at phase 0 the loop checks whether everything is asleep
 GOAL_A, GOAL_B = 1, 2  # pymunk collision types of the two goal bodies
@@ -346,11 +349,24 @@ class World:
         chipmunk.cpSpaceStep(self.space, DT)
 
     # --- state ------------------------------------------------------------------------------
+    def pose(self, body) -> tuple[float, float, float]:
+        """(x, y, angle) of a body as the world reports it. Chipmunk opens each step with the
+        position update, so after a step bodies still stand where the step's old velocities put
+        them; Box2D moves them with the new ones. Contacts are found on the same positions in both
+        engines, but read-outs (frames, features, two-ball distances) lag one update behind Box2D's.
+        With ``physics.read_ahead`` an awake body is reported where that next update will put it
+        (less Chipmunk's bias velocity, which cffi cannot read)."""
+        position, angle = chipmunk.cpBodyGetPosition(body), chipmunk.cpBodyGetAngle(body)
+        if not self.physics.read_ahead or chipmunk.cpBodyIsSleeping(body):
+            return position.x, position.y, angle
+        v = chipmunk.cpBodyGetVelocity(body)
+        return (position.x + v.x * DT, position.y + v.y * DT,
+                angle + chipmunk.cpBodyGetAngularVelocity(body) * DT)
+
     def goal_holds(self) -> bool:
         if self.ball_ball:
-            a = chipmunk.cpBodyGetPosition(self._goal_bodies[0])
-            b = chipmunk.cpBodyGetPosition(self._goal_bodies[1])
-            return math.hypot(a.x - b.x, a.y - b.y) < self._touch_distance
+            (ax, ay, _), (bx, by, _) = (self.pose(body) for body in self._goal_bodies)
+            return math.hypot(ax - bx, ay - by) < self._touch_distance
         if self.touch_events:
             self.touching += sum(1 if event > 0 else -1 for event in self.touch_events)
             self.touch_events.clear()
@@ -418,10 +434,15 @@ class World:
         space, step, position, hypot = self.space, chipmunk.cpSpaceStep, chipmunk.cpBodyGetPosition, \
             math.hypot
         (a_body, b_body), limit = self._goal_bodies, self._touch_distance
+        ahead, pose = self.physics.read_ahead, self.pose
         for offset in range(steps):
             step(space, DT)
-            a, b = position(a_body), position(b_body)
-            if hypot(a.x - b.x, a.y - b.y) < limit:
+            if ahead:
+                (ax, ay, _), (bx, by, _) = pose(a_body), pose(b_body)
+            else:
+                a, b = position(a_body), position(b_body)
+                ax, ay, bx, by = a.x, a.y, b.x, b.y
+            if hypot(ax - bx, ay - by) < limit:
                 streak += 1
                 if streak >= STEPS_FOR_SOLUTION:
                     return streak, offset
@@ -475,9 +496,15 @@ class World:
         for i, (body, (obj, geom)) in enumerate(zip(self.bodies, self.specs)):
             if not obj.dynamic:
                 continue
-            com = chipmunk.cpBodyLocalToWorld(body, chipmunk.cpBodyGetCenterOfGravity(body))
-            row = feature_row(obj.shape, obj.color, (com.x, com.y), chipmunk.cpBodyGetAngle(body),
-                              geom.diameter)
+            centre = chipmunk.cpBodyGetCenterOfGravity(body)
+            if self.physics.read_ahead:
+                x, y, angle = self.pose(body)
+                c, s = math.cos(angle), math.sin(angle)
+                com = (x + c * centre.x - s * centre.y, y + s * centre.x + c * centre.y)
+            else:
+                at = chipmunk.cpBodyLocalToWorld(body, centre)
+                com, angle = (at.x, at.y), chipmunk.cpBodyGetAngle(body)
+            row = feature_row(obj.shape, obj.color, com, angle, geom.diameter)
             if i < len(rows):
                 rows[i] = row
             else:
@@ -501,9 +528,8 @@ class World:
         items = []
         for rank in ranks:
             body, (obj, geom) = self.bodies[rank], self.specs[rank]
-            position = chipmunk.cpBodyGetPosition(body)
-            items.append((shapes.world_parts(geom, (position.x, position.y), chipmunk.cpBodyGetAngle(body)),
-                          obj.color))
+            x, y, angle = self.pose(body)
+            items.append((shapes.world_parts(geom, (x, y), angle), obj.color))
         return items
 
 

@@ -10,6 +10,7 @@ from phyre_bench import box2d_reference as box2d
 from phyre_bench.cache import ActionCache
 from phyre_bench.constants import INVALID, NOT_SOLVED, SOLVED
 from phyre_bench.taskset import load_tasks
+from phyre_bench.world import Physics
 
 ROOT = Path(__file__).resolve().parents[1]
 GRAVITY_PX = 9.8 * box2d.PIXELS_PER_METRE  # px/s²
@@ -24,6 +25,9 @@ def test_box2d_integrates_as_semi_implicit_euler():
     fall = box2d.free_fall(steps)
     assert fall["box2d_px"] == pytest.approx(expected, abs=0.01)
     assert fall["ours_px"] == pytest.approx(ours_order, abs=0.01)
+    # Reported one position update ahead, our engine falls as far as Box2D.
+    ahead = box2d.free_fall(steps, Physics(read_ahead=True))
+    assert ahead["ours_px"] == pytest.approx(fall["box2d_px"], abs=0.01)
 
 
 def test_box2d_statuses_follow_the_actions():
@@ -72,7 +76,7 @@ def test_the_sweep_measures_every_change_on_the_same_candidates(tmp_path):
     names = list(report["variants"])
     assert names[0] == "shipped" and names[-1] == "box2d_like"
     changed = [n for n in names[1:-1]]
-    assert len(changed) == 4 and any(n.startswith("bounce_threshold=") for n in changed)
+    assert len(changed) == 5 and any(n.startswith("bounce_threshold=") for n in changed)
     assert report["variants"]["box2d_like"]["physics"]["bounce_threshold"] == 6.0
     for result in report["variants"].values():
         assert result["overall"]["counts"]["random"] == 50
