@@ -73,6 +73,7 @@ class LaunchResult:
     seconds: float
     report_path: str
     mcap_path: str
+    node_cpu_s: dict  # node name → CPU seconds it used, start to the evaluation's end
 
 
 def graph_overrides(fwd: ModelSpec | None, classifier: ModelSpec | None) -> dict[str, dict]:
@@ -222,12 +223,13 @@ def run_launch(config: LaunchConfig) -> LaunchResult:
                 bar.set_postfix(task=fb.last_task, fwd=fb.forward_model)
                 bar.refresh()
             result = graph.evaluate(goal, feedback)
+            node_cpu_s = graph.launcher.cpu_seconds()
             if bar is not None:
                 bar.close()
         seconds = time.perf_counter() - start
     reports = {t: json.loads((run_dir(out, t, config.sweep) / "report.json").read_text())
                for t in tau_primes}
-    return LaunchResult(reports, seconds, result.report_path, result.mcap_path)
+    return LaunchResult(reports, seconds, result.report_path, result.mcap_path, node_cpu_s)
 
 
 def launch_summary(config: LaunchConfig, result: LaunchResult) -> str:

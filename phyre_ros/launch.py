@@ -90,6 +90,19 @@ class Launcher:
         self._monitor = threading.Thread(target=self._watch, daemon=True)
         self._monitor.start()
 
+    def cpu_seconds(self) -> dict[str, float]:
+        """CPU time (user + system) each running node has used since it started, from /proc: where
+        a graph's time goes. A node restarted mid-run counts from its restart."""
+        tick = os.sysconf("SC_CLK_TCK")
+        out = {}
+        with self._lock:
+            for name, proc in self.procs.items():
+                with contextlib.suppress(OSError, IndexError, ValueError):
+                    # The fields after the command name, which is in parentheses and may hold spaces.
+                    fields = Path(f"/proc/{proc.pid}/stat").read_text().rsplit(")", 1)[1].split()
+                    out[name] = (int(fields[11]) + int(fields[12])) / tick  # utime, stime
+        return out
+
     def start(self, spec: NodeSpec) -> None:
         with self._lock:
             self.specs[spec.name] = spec

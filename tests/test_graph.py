@@ -61,7 +61,13 @@ def _expected_rollouts(graph, task_ids):
 
 
 def test_evaluation_end_to_end_records_every_rollout(graph, tmp_path):
+    cpu_before = graph.launcher.cpu_seconds()
     result = graph.evaluate(_goal(graph, tmp_path / "run"), timeout=600)
+    cpu_after = graph.launcher.cpu_seconds()
+    # Every node's CPU time is read from /proc, and the simulator and forward model worked.
+    assert set(cpu_after) == {s.name for s in graph.specs}
+    assert all(cpu_after[n] >= cpu_before[n] for n in cpu_after)
+    assert cpu_after["sim"] > cpu_before["sim"] and cpu_after["fwd"] > cpu_before["fwd"]
     report = json.loads((tmp_path / "run" / "report.json").read_text())
     assert result.success and report["auccess"] <= report["optimal_auccess"] + 1e-12
     assert sorted(report["attempts"]) == sorted(graph.task_ids)
