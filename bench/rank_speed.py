@@ -9,8 +9,8 @@ templates spread over the 25) and the cache's first K actions:
 * **in-process**: ``run_search`` with the library pipeline and a pool of all cores for simulation,
   recording every rollout to an MCAP log exactly as the search node does;
 * **graph**: ``phyre-ros launch`` on the same tasks (the rate excludes starting the graph, which
-  the wall time includes); its AUCCESS must equal the in-process one. Each node's CPU time over
-  the run's wall time shows where the graph's time goes (busy shares; both cores busy = 2);
+  the wall time includes); its AUCCESS must equal the in-process one. Each node's CPU time during
+  the evaluation over its wall time shows where the graph's time goes (both cores busy = 2);
 * **model alone**: one batch's rollout + score on prepared inputs, its FLOPs per action
   (``torch.utils.flop_counter``) and its GFLOP/s as a fraction of a 2048² float32 matmul measured in
   the same process (the machine's reference rate, taken before and after the agents).
@@ -116,9 +116,10 @@ def through_graph(agent: Agent, config: SearchConfig, tasks, out: Path) -> dict:
     report = result.reports[agent.tau_prime]
     return {"actions_per_s": report["actions_scored_per_s"], "seconds": report["seconds"],
             "wall_s_with_startup": result.seconds, "auccess": report["auccess"],
-            # Where the graph's time goes: each node's CPU seconds over the same wall time.
+            # Where the graph's time goes: each node's CPU seconds during the evaluation, over the
+            # evaluation's wall time.
             "node_cpu_s": result.node_cpu_s,
-            "node_busy": {n: cpu / result.seconds for n, cpu in result.node_cpu_s.items()}}
+            "node_busy": {n: cpu / report["seconds"] for n, cpu in result.node_cpu_s.items()}}
 
 
 def model_alone(pipeline: InProcessPipeline, config: SearchConfig, cache, task_id: str,
@@ -229,7 +230,7 @@ def main():
               f"{row.get('graph_over_in_process_time', float('nan')):.2f} | "
               f"{alone['flops_per_action'] / 1e9:.3f} | {share} | "
               f"{row['projected_full_fold_min']:.1f} |")
-    print("\nCPU time of each node over the graph run's wall time (start-up included; 2 cores = 2.00):")
+    print("\nCPU time of each node during the graph's evaluation over its wall time (2 cores = 2.00):")
     for name, row in results["agents"].items():
         if "graph" in row:
             busy = row["graph"]["node_busy"]

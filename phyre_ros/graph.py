@@ -73,7 +73,7 @@ class LaunchResult:
     seconds: float
     report_path: str
     mcap_path: str
-    node_cpu_s: dict  # node name → CPU seconds it used, start to the evaluation's end
+    node_cpu_s: dict  # node name → CPU seconds it used during the evaluation
 
 
 def graph_overrides(fwd: ModelSpec | None, classifier: ModelSpec | None) -> dict[str, dict]:
@@ -222,8 +222,10 @@ def run_launch(config: LaunchConfig) -> LaunchResult:
                 bar.n = fb.tasks_done
                 bar.set_postfix(task=fb.last_task, fwd=fb.forward_model)
                 bar.refresh()
+            cpu_before = graph.launcher.cpu_seconds()
             result = graph.evaluate(goal, feedback)
-            node_cpu_s = graph.launcher.cpu_seconds()
+            node_cpu_s = {name: cpu - cpu_before.get(name, 0.0)
+                          for name, cpu in graph.launcher.cpu_seconds().items()}
             if bar is not None:
                 bar.close()
         seconds = time.perf_counter() - start
