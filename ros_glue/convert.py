@@ -103,7 +103,9 @@ def latents_to_msg(latents: np.ndarray | None) -> tuple[array, list]:
     if latents is None:
         return array("f"), []
     latents = np.ascontiguousarray(latents, dtype=np.float32)
-    return array("f", latents.tobytes()), list(latents.shape)
+    values = array("f")
+    values.frombytes(memoryview(latents).cast("B"))  # one copy (tobytes() would make two)
+    return values, list(latents.shape)
 
 
 def latents_from_msg(values, shape) -> np.ndarray | None:
