@@ -91,16 +91,24 @@ class Launcher:
         self._monitor.start()
 
     def cpu_seconds(self) -> dict[str, float]:
-        """CPU time (user + system) each running node has used since it started, from /proc: where
-        a graph's time goes. A node restarted mid-run counts from its restart."""
-        tick = os.sysconf("SC_CLK_TCK")
+        """CPU time (user + system) each running node has used since it started, with its worker
+        processes (the simulator's pool), from /proc: where a graph's time goes. A node restarted
+        mid-run counts from its restart."""
+        stats = _process_stats()
+        children: dict[int, list[int]] = {}
+        for pid, (parent, _) in stats.items():
+            children.setdefault(parent, []).append(pid)
         out = {}
         with self._lock:
             for name, proc in self.procs.items():
-                with contextlib.suppress(OSError, IndexError, ValueError):
-                    # The fields after the command name, which is in parentheses and may hold spaces.
-                    fields = Path(f"/proc/{proc.pid}/stat").read_text().rsplit(")", 1)[1].split()
-                    out[name] = (int(fields[11]) + int(fields[12])) / tick  # utime, stime
+                if proc.pid not in stats:
+                    continue
+                total, todo = 0.0, [proc.pid]
+                while todo:
+                    pid = todo.pop()
+                    total += stats[pid][1]
+                    todo += children.get(pid, [])
+                out[name] = total
         return out
 
     def start(self, spec: NodeSpec) -> None:
@@ -146,6 +154,20 @@ class Launcher:
             _signal(proc, signal.SIGINT)
         for proc in procs:
             _escalate(proc, timeout)
+
+
+def _process_stats() -> dict[int, tuple[int, float]]:
+    """pid → (parent pid, CPU seconds used) of every process this user can read in /proc."""
+    tick = os.sysconf("SC_CLK_TCK")
+    out = {}
+    for entry in Path("/proc").iterdir():
+        if not entry.name.isdigit():
+            continue
+        with contextlib.suppress(OSError, IndexError, ValueError):
+            # The fields after the command name, which is in parentheses and may hold spaces.
+            fields = (entry / "stat").read_text().rsplit(")", 1)[1].split()
+            out[int(entry.name)] = (int(fields[1]), (int(fields[11]) + int(fields[12])) / tick)
+    return out
 
 
 def _signal(proc: subprocess.Popen, sig) -> None:
