@@ -16,7 +16,9 @@ physics asked for, by default the shipped one) and Box2D with PHYRE's settings
 * **random agreement**: the share of the first ``--random`` candidates per template (uniform
   valid actions) on which both engines give the same status;
 * **no-action agreement**: the same with no ball, on every task (``--no-action-tasks`` limits it);
-* **free fall**: pixels a ball falls from rest in 60 steps in each engine (the integrator alone).
+* **free fall**: pixels a ball falls from rest in 60 steps in each engine (the integrator alone);
+* **knife edge**: of the solving and failing actions the engines disagree on, the share where moving
+  the ball 1 px (left, right, down or up) changes the outcome in either engine.
 
 ``--physics`` names one variant: ``shipped``, ``box2d_like`` (``phyre_bench.world.BOX2D_LIKE``) or
 ``field=value`` pairs of ``phyre_bench.world.Physics``. ``--sweep`` measures the shipped physics,
@@ -39,7 +41,7 @@ from tqdm import tqdm
 
 from phyre_bench import box2d_reference as box2d
 from phyre_bench.cache import SHIPPED_CACHE, ActionCache
-from phyre_bench.constants import INVALID, NOT_SOLVED, SOLVED
+from phyre_bench.constants import INVALID, NOT_SOLVED, SCENE_SIZE, SOLVED
 from phyre_bench.revision import git_revision
 from phyre_bench.taskset import load_tasks
 from phyre_bench.world import BOX2D_LIKE, SHIPPED_PHYSICS, Physics, simulate
@@ -116,6 +118,26 @@ class Runner:
         return list(tqdm(self.pool.imap(_ours, jobs, chunksize=16), total=len(jobs), desc=desc,
                          unit="sim", mininterval=1.0))
 
+    def knife_edge(self, disagreeing, physics: Physics) -> list[bool]:
+        """For each disagreeing (task id, action index, ours, Box2D's): does moving the ball 1 px
+        (left, right, down or up) change the outcome in either engine? Such actions sit on an edge
+        where no two engines can be expected to agree."""
+        jobs, owners = [], []
+        for k, (task_id, index, _, _) in enumerate(disagreeing):
+            for dx, dy in ((1, 0), (-1, 0), (0, 1), (0, -1)):
+                moved = self.cache.actions[index] + np.array([dx, dy, 0]) / (SCENE_SIZE - 1)
+                if ((moved >= 0) & (moved <= 1)).all():
+                    jobs.append((task_id, moved))
+                    owners.append(k)
+        ours = self.pool.map(_ours, [(t, a, physics) for t, a in jobs], chunksize=16)
+        theirs = self.pool.map(_box2d, jobs, chunksize=16)
+        flips = [False] * len(disagreeing)
+        for k, o, b in zip(owners, ours, theirs):
+            _, _, mine, box = disagreeing[k]
+            if o != INVALID and b != INVALID and (o != mine or b != box):
+                flips[k] = True
+        return flips
+
     def theirs(self, pairs) -> list[int]:
         missing = sorted({p for p in pairs if p not in self.box2d})
         jobs = [(t, self.action(i)) for t, i in missing]
@@ -145,6 +167,8 @@ def measure(runner: Runner, name: str, physics: Physics, pool_of: dict, no_actio
         raise SystemExit("an action valid in the cache is invalid here: the cache is stale")
     theirs = runner.theirs([p for _, _, p, _ in picked])
     rows += [(t, kind, s, b) for (t, kind, _, s), b in zip(picked, theirs)]
+    disagreeing = [(p[0], p[1], s, b) for (_, kind, p, s), b in zip(picked, theirs)
+                   if kind != "random" and s != b]
     tasks = load_tasks()
     no_action_pairs = [(t, NO_BALL) for t in no_action]
     ours_none = runner.ours(no_action_pairs, physics, f"{name}: no action")
@@ -156,6 +180,9 @@ def measure(runner: Runner, name: str, physics: Physics, pool_of: dict, no_actio
     summary["free_fall_px"] = box2d.free_fall(FALL_STEPS, physics)["ours_px"]
     summary["no_action_disagreements"] = [{"task": t, "ours": o, "box2d": b} for t, o, b in
                                           zip(no_action, ours_none, theirs_none) if o != b]
+    flips = runner.knife_edge(disagreeing, physics)
+    summary["knife_edge_share"] = float(np.mean(flips)) if flips else None
+    summary["disagreements"] = len(flips)
     return summary
 
 
@@ -237,6 +264,10 @@ KEYS = ("solved_recall", "fail_recall", "random_agreement", "no_action_agreement
 HEADER = "solved-recall % | fail-recall % | random agreement % | no-action agreement % |"
 
 
+def _share(value) -> str:
+    return "–" if value is None else f"{100 * value:.0f} %"
+
+
 def _cells(rates: dict) -> str:
     return " | ".join(f"{100 * rates[k]:.1f}" if k in rates else "–" for k in KEYS) + " |"
 
@@ -244,11 +275,13 @@ def _cells(rates: dict) -> str:
 def print_tables(report: dict) -> None:
     variants = report["variants"]
     if len(variants) > 1:
-        print(f"| physics | {HEADER} solving sims | no-action differences | free fall (px) |")
-        print("|---|---|---|---|---|---|---|---|")
+        print(f"| physics | {HEADER} solving sims | no-action differences | free fall (px) | "
+              "knife edge |")
+        print("|---|---|---|---|---|---|---|---|---|")
         for name, result in variants.items():
             print(f"| {name} | {_cells(result['overall'])} {result['overall']['counts']['solving']} | "
-                  f"{len(result['no_action_disagreements'])} | {result['free_fall_px']:.3f} |")
+                  f"{len(result['no_action_disagreements'])} | {result['free_fall_px']:.3f} | "
+                  f"{_share(result['knife_edge_share'])} |")
     else:
         (name, result), = variants.items()
         print(f"physics: {name}")
@@ -260,6 +293,9 @@ def print_tables(report: dict) -> None:
             print(f"| {template} | {_cells(rates)} {counts} |")
         print(f"no-action differences: {len(result['no_action_disagreements'])} tasks; free fall "
               f"in {FALL_STEPS} steps with this physics: {result['free_fall_px']:.3f} px")
+        print(f"knife edge: of the {result['disagreements']} solving and failing actions the engines "
+              f"disagree on, a 1-px move of the ball changes the outcome in either engine for "
+              f"{_share(result['knife_edge_share'])}")
     fall = report["free_fall"]
     print(f"free fall in {fall['steps']} steps: ours (shipped) {fall['ours_px']:.3f} px, "
           f"Box2D {fall['box2d_px']:.3f} px")

@@ -68,6 +68,8 @@ def test_the_agreement_bench_measures_the_shipped_physics(tmp_path):
     assert 0.9 < overall["no_action_agreement"] <= 1.0
     assert report["free_fall"]["box2d_px"] > report["free_fall"]["ours_px"]
     assert report["command"].startswith("python bench/box2d_agreement.py --per-template 2")
+    share = result["knife_edge_share"]
+    assert (share is None) == (result["disagreements"] == 0) and (share is None or 0 <= share <= 1)
 
 
 def test_the_sweep_measures_every_change_on_the_same_candidates(tmp_path):
