@@ -62,7 +62,15 @@ def parse_physics(text: str) -> Physics:
         if name not in fields or not value:
             raise ValueError(f"{pair!r}: expected field=value with a field of Physics "
                              f"({', '.join(fields)}), or shipped / box2d_like")
-        values[name] = int(value) if fields[name] == "int" else float(value)
+        if fields[name] == "bool":
+            if value not in ("0", "1", "false", "true"):
+                raise ValueError(f"{pair!r}: {name} is 0/1 or false/true")
+            values[name] = value in ("1", "true")
+        else:
+            try:
+                values[name] = int(value) if fields[name] == "int" else float(value)
+            except ValueError:
+                raise ValueError(f"{pair!r}: {name} takes a number") from None
     return dataclasses.replace(SHIPPED_PHYSICS, **values)
 
 

@@ -44,7 +44,8 @@ class Canvas:
         after everything drawn so far, in order: as ``draw`` one after the other would. The spans of
         all parts are computed together (numpy's per-call cost dominates small shapes)."""
         if ranks is None:
-            ranks = range(int(self.ranks.max()) + 1, int(self.ranks.max()) + 1 + len(items))
+            after = int(self.ranks.max()) + 1
+            ranks = range(after, after + len(items))
         polygons: dict[int, list] = {}  # vertex count → [(rank, vertices)]
         circles, colors = [], {}
         for (parts, color), rank in zip(items, ranks):
