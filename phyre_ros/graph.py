@@ -224,7 +224,8 @@ def run_launch(config: LaunchConfig) -> LaunchResult:
                 bar.refresh()
             cpu_before = graph.launcher.cpu_seconds()
             result = graph.evaluate(goal, feedback)
-            node_cpu_s = {name: cpu - cpu_before.get(name, 0.0)
+            # A node restarted during the evaluation counts from its restart (never below 0).
+            node_cpu_s = {name: max(cpu - cpu_before.get(name, 0.0), 0.0)
                           for name, cpu in graph.launcher.cpu_seconds().items()}
             if bar is not None:
                 bar.close()
@@ -247,6 +248,9 @@ def launch_summary(config: LaunchConfig, result: LaunchResult) -> str:
     if config.sweep:
         lines.append(f"one run per tau' in {Path(config.out).resolve()}/tau_prime_N/, all from one "
                      f"rollout per action")
+    if result.node_cpu_s:
+        lines.append("CPU time of the nodes during the evaluation: " + ", ".join(
+            f"{name} {cpu:.1f} s" for name, cpu in sorted(result.node_cpu_s.items())))
     lines.append(f"report: {result.report_path}\nrollouts: {result.mcap_path} (look at it with "
                  f"`phyre-ros fpa {result.mcap_path}`, the `mcap` CLI, or Foxglove)")
     return "\n".join(lines)
