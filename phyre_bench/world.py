@@ -71,6 +71,7 @@ BOX2D_LIKE = Physics(idle_speed=0.01 * PIXELS_PER_METER, collision_slop=0.005 * 
                      bounce_threshold=1.0 * PIXELS_PER_METER, read_ahead=True)
 DAMPING_EVERY = 10  # steps between angular-damping updates (compounded factor); on the steps
 # in between at phase 0 the loop checks whether everything is asleep
+BLOCK_DAMPING = (1.0 + DT * ANGULAR_DAMPING) ** -DAMPING_EVERY
 GOAL_A, GOAL_B = 1, 2  # pymunk collision types of the two goal bodies
 ANY_TYPE = int(ffi.cast("uintptr_t", ~0))  # Chipmunk's CP_WILDCARD_COLLISION_TYPE
 
@@ -387,6 +388,12 @@ class World:
             raise ValueError(f"stride must be a multiple of {DAMPING_EVERY}, not {stride}")
         space, step, streak = self.space, chipmunk.cpSpaceStep, 0
         sleeping, dynamic, each_step = chipmunk.cpBodyIsSleeping, self.dynamic, self.ball_ball
+        # damp_rotation and _judge_contacts' common case, inlined: Python's work per block is what
+        # separates this loop from bare stepping.
+        energy, get_spin, set_spin = chipmunk.cpBodyKineticEnergy, \
+            chipmunk.cpBodyGetAngularVelocity, chipmunk.cpBodySetAngularVelocity
+        damped, events, rest = list(zip(dynamic, self._idle_energies)), self.touch_events, \
+            range(DAMPING_EVERY - 1)
         for start in range(0, max_steps, DAMPING_EVERY):
             count = min(DAMPING_EVERY, max_steps - start)
             recorded = record is not None and start % stride == 0
@@ -419,13 +426,18 @@ class World:
                 streak, solved = self._step_two_balls(count - 1, streak)
                 solved += solved >= 0  # an offset after the block's first step
             else:
-                for _ in range(count - 1):
+                for _ in (rest if count == DAMPING_EVERY else range(count - 1)):
                     step(space, DT)
-                streak, solved = self._judge_contacts(count, streak)
+                if events or self.touching > 0:
+                    streak, solved = self._judge_contacts(count, streak)
+                else:  # no contact event and the goal not touching: it did not hold
+                    streak, solved = 0, -1
             if solved >= 0:
                 return Simulation(SOLVED, steps=start + 1 + solved)
             if count == DAMPING_EVERY:
-                self.damp_rotation(DAMPING_EVERY)
+                for body, idle_energy in damped:
+                    if not sleeping(body) and energy(body) > idle_energy:
+                        set_spin(body, get_spin(body) * BLOCK_DAMPING)
         return Simulation(NOT_SOLVED, steps=max_steps)
 
     def _step_two_balls(self, steps: int, streak: int) -> tuple[int, int]:
@@ -483,7 +495,7 @@ class World:
     def damp_rotation(self, steps: int) -> None:
         """Box2D's angular damping, compounded over ``steps`` steps. Idle bodies are skipped: setting
         a velocity wakes a body, and a body below the idle speed is about to sleep."""
-        factor = (1.0 + DT * ANGULAR_DAMPING) ** -steps
+        factor = BLOCK_DAMPING if steps == DAMPING_EVERY else (1.0 + DT * ANGULAR_DAMPING) ** -steps
         sleeping, energy = chipmunk.cpBodyIsSleeping, chipmunk.cpBodyKineticEnergy
         get_spin, set_spin = chipmunk.cpBodyGetAngularVelocity, chipmunk.cpBodySetAngularVelocity
         for body, idle_energy in zip(self.dynamic, self._idle_energies):
