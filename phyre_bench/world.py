@@ -8,6 +8,7 @@ such a freeze are copies of the frozen state, so early stopping never changes an
 """
 from __future__ import annotations
 
+import collections
 import functools
 import math
 import weakref
@@ -74,6 +75,7 @@ DAMPING_EVERY = 10  # steps between angular-damping updates (compounded factor);
 BLOCK_DAMPING = (1.0 + DT * ANGULAR_DAMPING) ** -DAMPING_EVERY
 GOAL_A, GOAL_B = 1, 2  # pymunk collision types of the two goal bodies
 ANY_TYPE = int(ffi.cast("uintptr_t", ~0))  # Chipmunk's CP_WILDCARD_COLLISION_TYPE
+cpVect = collections.namedtuple("cpVect", "x y")  # a position as cpBodyGetPosition returns it
 
 
 def _wall_parts():
@@ -446,15 +448,14 @@ class World:
         space, step, position, hypot = self.space, chipmunk.cpSpaceStep, chipmunk.cpBodyGetPosition, \
             math.hypot
         (a_body, b_body), limit = self._goal_bodies, self._touch_distance
-        ahead, pose = self.physics.read_ahead, self.pose
+        if self.physics.read_ahead:  # read-outs through pose(); the loop below is the hot path
+            def position(body, pose=self.pose):
+                x, y, _ = pose(body)
+                return cpVect(x, y)
         for offset in range(steps):
             step(space, DT)
-            if ahead:
-                (ax, ay, _), (bx, by, _) = pose(a_body), pose(b_body)
-            else:
-                a, b = position(a_body), position(b_body)
-                ax, ay, bx, by = a.x, a.y, b.x, b.y
-            if hypot(ax - bx, ay - by) < limit:
+            a, b = position(a_body), position(b_body)
+            if hypot(a.x - b.x, a.y - b.y) < limit:
                 streak += 1
                 if streak >= STEPS_FOR_SOLUTION:
                     return streak, offset
