@@ -323,9 +323,9 @@ class World:
         self.dynamic = [self.bodies[i] for i in self._dynamic_ranks]
         if any(chipmunk.cpBodyGetMass(body) <= 0.0 for body in self.dynamic):
             raise ValueError(f"{task.task_id}: a dynamic body has no mass")
-        # Box2D's angular damping skips bodies below this kinetic energy (see damp_rotation).
-        self._idle_energies = [chipmunk.cpBodyGetMass(body) * physics.idle_speed ** 2
-                               for body in self.dynamic]
+        # (body, kinetic energy below which Box2D's angular damping skips it): see damp_rotation.
+        self._damped = [(body, chipmunk.cpBodyGetMass(body) * physics.idle_speed ** 2)
+                        for body in self.dynamic]
         self.touching = 0
         self.touch_events: list[int] = []  # +step / -step (1-based) of each goal contact's begin / end
         self.ball_ball = self.scene.ball_ball_goal
@@ -394,8 +394,7 @@ class World:
         # separates this loop from bare stepping.
         energy, get_spin, set_spin = chipmunk.cpBodyKineticEnergy, \
             chipmunk.cpBodyGetAngularVelocity, chipmunk.cpBodySetAngularVelocity
-        damped, events, rest = list(zip(dynamic, self._idle_energies)), self.touch_events, \
-            range(DAMPING_EVERY - 1)
+        damped, events, rest = self._damped, self.touch_events, range(DAMPING_EVERY - 1)
         for start in range(0, max_steps, DAMPING_EVERY):
             count = min(DAMPING_EVERY, max_steps - start)
             recorded = record is not None and start % stride == 0
@@ -499,7 +498,7 @@ class World:
         factor = BLOCK_DAMPING if steps == DAMPING_EVERY else (1.0 + DT * ANGULAR_DAMPING) ** -steps
         sleeping, energy = chipmunk.cpBodyIsSleeping, chipmunk.cpBodyKineticEnergy
         get_spin, set_spin = chipmunk.cpBodyGetAngularVelocity, chipmunk.cpBodySetAngularVelocity
-        for body, idle_energy in zip(self.dynamic, self._idle_energies):
+        for body, idle_energy in self._damped:
             if not sleeping(body) and energy(body) > idle_energy:
                 set_spin(body, get_spin(body) * factor)
 
