@@ -42,7 +42,7 @@ from phyre_bench.folds import get_fold
 from phyre_bench.revision import git_revision
 from phyre_bench.taskset import load_tasks
 from phyre_models import ModelSpec
-from phyre_models.registry import scores_predicted_frames
+from phyre_models.registry import context_resolution, scores_predicted_frames
 from phyre_ros.graph import LaunchConfig, run_launch
 from search_node.node import record_message
 from search_node.pipeline import InProcessPipeline
@@ -86,10 +86,12 @@ def matmul_gflops(size: int = 2048, repeats: int = 5) -> float:
 
 
 def search_config(agent: Agent, k: int) -> SearchConfig:
-    frames = scores_predicted_frames(ModelSpec.parse(agent.fwd), ModelSpec.parse(agent.classifier))
+    """The search config ``phyre-ros launch`` would give this agent's search node."""
+    models = ModelSpec.parse(agent.fwd), ModelSpec.parse(agent.classifier)
     return SearchConfig(setup=SETUP, fold=FOLD, k=k, tau=agent.tau, tau_prime=agent.tau_prime,
                         fwd=agent.fwd, classifier=agent.classifier,
-                        predicted_frames="all" if frames else "sampled")
+                        predicted_frames="all" if scores_predicted_frames(*models) else "sampled",
+                        context_resolution=context_resolution(*models))
 
 
 def in_process(agent: Agent, config: SearchConfig, cache, tasks, pool, log: Path):

@@ -4,7 +4,8 @@
 sim:
   kind: sim
   params:
-    workers: 0          # 0: all cores
+    workers: 1          # 1: in the node's process (0: a pool of all cores). On 2 cores the
+                        # pool's copies cost more than it gains (bench/rank_speed.py)
 fwd:
   kind: fwd
   params:

@@ -7,6 +7,7 @@ import signal
 import numpy as np
 
 from .constants import DEFAULT_STRIDE, INVALID, MAX_STEPS, SCENE_SIZE
+from .render import check_resolution
 from .taskset import load_tasks
 from .world import simulate
 
@@ -19,26 +20,29 @@ def padded(frames: np.ndarray, count: int) -> np.ndarray:
 
 
 def _one(job):
-    task_id, action, n_frames, need_features, frames_only = job
+    task_id, action, n_frames, need_features, frames_only, resolution = job
     # The last requested frame is recorded at step (n_frames - 1) * stride.
     steps = (n_frames - 1) * DEFAULT_STRIDE + 1 if frames_only and n_frames else MAX_STEPS
     result = simulate(load_tasks()[task_id], action, frames=n_frames > 0, features=need_features,
-                      max_steps=steps)
+                      max_steps=steps, resolution=resolution)
     if result.status == INVALID:
-        return INVALID, np.zeros((n_frames, SCENE_SIZE, SCENE_SIZE), np.uint8), None
+        return INVALID, np.zeros((n_frames, resolution, resolution), np.uint8), None
     frames = padded(result.frames, n_frames) if n_frames else \
-        np.zeros((0, SCENE_SIZE, SCENE_SIZE), np.uint8)
+        np.zeros((0, resolution, resolution), np.uint8)
     return result.status, frames, result.features
 
 
 def simulate_many(task_id: str, actions: np.ndarray, n_frames: int = 0,
-                  need_features: bool = False, pool=None, frames_only: bool = False):
-    """→ statuses (K int8), frames (K×n_frames×H×W, zeros for invalid), features (list or None).
+                  need_features: bool = False, pool=None, frames_only: bool = False,
+                  resolution: int = SCENE_SIZE):
+    """→ statuses (K int8), frames (K×n_frames×R×R, zeros for invalid), features (list or None).
 
-    ``frames_only``: stop after the last requested frame (statuses then only mark INVALID)."""
+    ``frames_only``: stop after the last requested frame (statuses then only mark INVALID).
+    ``resolution`` R: frames drawn straight at R px (see ``World.render``)."""
     if task_id not in load_tasks():
         raise KeyError(f"unknown task {task_id!r}")
-    jobs = [(task_id, np.asarray(a, np.float64), n_frames, need_features, frames_only)
+    check_resolution(resolution)
+    jobs = [(task_id, np.asarray(a, np.float64), n_frames, need_features, frames_only, resolution)
             for a in actions]
     results = pool.map(_one, jobs) if pool is not None and len(jobs) > 1 else map(_one, jobs)
     statuses, frames, features = zip(*results)

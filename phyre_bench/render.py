@@ -11,6 +11,13 @@ import numpy as np
 from .constants import COLOR_RGB, SCENE_SIZE
 
 
+def check_resolution(resolution: int) -> int:
+    """``resolution`` if it is a frame size this renderer draws (a divisor of 256), else ValueError."""
+    if not isinstance(resolution, (int, np.integer)) or resolution < 1 or SCENE_SIZE % resolution:
+        raise ValueError(f"resolution must divide {SCENE_SIZE}, not {resolution}")
+    return int(resolution)
+
+
 class Canvas:
     """A frame of colour codes at ``resolution`` px (a divisor of 256). Below 256 it holds exactly the
     256-px frame's pixel [step // 2 :: step] of every step × step block (what
@@ -18,8 +25,7 @@ class Canvas:
     and columns."""
 
     def __init__(self, resolution: int = SCENE_SIZE):
-        if resolution < 1 or SCENE_SIZE % resolution:
-            raise ValueError(f"resolution must divide {SCENE_SIZE}, not {resolution}")
+        check_resolution(resolution)
         self.step = SCENE_SIZE // resolution
         self.offset = self.step // 2
         self.image = np.zeros((resolution, resolution), dtype=np.uint8)
@@ -125,6 +131,25 @@ class Canvas:
             here, owner = pixels[segment], owners[segment[0]]
             here = here[ranks[here] < owner]
             image[here], ranks[here] = colors[int(owner)], owner
+
+
+def downsample(frames: np.ndarray, resolution: int) -> np.ndarray:
+    """(…, 256, 256) → (…, R, R), keeping the centre pixel of each block."""
+    size = frames.shape[-1]
+    if size == resolution:
+        return frames
+    if size % resolution:
+        raise ValueError(f"cannot down-sample {size} px frames to {resolution}")
+    step = size // resolution
+    return np.ascontiguousarray(frames[..., step // 2::step, step // 2::step])
+
+
+def upsample(frames: np.ndarray, size: int = SCENE_SIZE) -> np.ndarray:
+    """(…, R, R) → (…, size, size) by pixel repetition."""
+    factor = size // frames.shape[-1]
+    if factor == 1:
+        return frames
+    return np.repeat(np.repeat(frames, factor, axis=-2), factor, axis=-1)
 
 
 def to_rgb(frames: np.ndarray) -> np.ndarray:

@@ -27,11 +27,10 @@ from phyre_bench.batch import padded
 from phyre_bench.cache import SHIPPED_CACHE, ActionCache
 from phyre_bench.constants import DEFAULT_STRIDE, INVALID, NOT_SOLVED, SCENE_SIZE, SOLVED
 from phyre_bench.folds import get_fold
+from phyre_bench.render import downsample
 from phyre_bench.revision import git_revision
 from phyre_bench.taskset import load_tasks
 from phyre_bench.world import simulate
-
-from .frames import downsample
 
 DATA_ROOT = Path(".cache") / "train_data"
 TRAIN, VAL = 0, 1

@@ -1,8 +1,8 @@
 """Frames between the simulator's 256×256 colour codes and a model's resolution and tensors.
 
 Models see a frame as 7 one-hot channels (phyre-fwd's preprocessing). Down-sampling is nearest
-neighbour (the centre pixel of each block), so colour codes stay colour codes; predictions go back
-to 256×256 by repeating each pixel, so every node in the graph exchanges full-size frames.
+neighbour (the centre pixel of each block, ``render.downsample``), so colour codes stay colour codes;
+predictions go back to the context's size by repeating each pixel (``render.upsample``).
 
 Clips: the pixel models always read a 3-frame history (seed paper §4.2). 3f models see seconds 0–2
 and predict from second 3; 1f models see [blank, blank, second 0] (phyre-fwd's two prepended empty
@@ -10,31 +10,11 @@ frames) and predict from second 1.
 """
 from __future__ import annotations
 
-import numpy as np
 import torch
 
-from phyre_bench.constants import NUM_COLORS, SCENE_SIZE
+from phyre_bench.constants import NUM_COLORS
 
 HISTORY = 3  # frames every pixel model reads
-
-
-def downsample(frames: np.ndarray, resolution: int) -> np.ndarray:
-    """(…, 256, 256) → (…, R, R), keeping the centre pixel of each block."""
-    size = frames.shape[-1]
-    if size == resolution:
-        return frames
-    if size % resolution:
-        raise ValueError(f"cannot down-sample {size} px frames to {resolution}")
-    step = size // resolution
-    return np.ascontiguousarray(frames[..., step // 2::step, step // 2::step])
-
-
-def upsample(frames: np.ndarray, size: int = SCENE_SIZE) -> np.ndarray:
-    """(…, R, R) → (…, size, size) by pixel repetition."""
-    factor = size // frames.shape[-1]
-    if factor == 1:
-        return frames
-    return np.repeat(np.repeat(frames, factor, axis=-2), factor, axis=-1)
 
 
 def one_hot(frames):

@@ -81,6 +81,12 @@ class ForwardModel(Protocol):
     def rollout(self, batch: RolloutBatch) -> RolloutResult: ...
 
 
+# The frame side in px a model works at (its ``frame_size``): a number, or FOLLOWS_INPUT (it takes
+# frames of any size and keeps their size), or AT_DATA_RESOLUTION (a learned model: the resolution
+# of the data it was trained on, in its checkpoint). The graph draws context frames at the largest
+# size its two models work at (``registry.context_resolution``).
+FOLLOWS_INPUT, AT_DATA_RESOLUTION = None, "data"
+
 # What a classifier scores: "frames" (context + predicted), "latents" (the forward model's, when it
 # gives them; the frames otherwise) or "first_frame" (the first context frame and the action).
 READS = ("frames", "latents", "first_frame")

@@ -6,7 +6,7 @@ from __future__ import annotations
 import numpy as np
 
 from phyre_bench.batch import padded
-from phyre_bench.constants import DEFAULT_STRIDE
+from phyre_bench.constants import DEFAULT_STRIDE, SCENE_SIZE
 from phyre_bench.world import simulate
 
 from .interfaces import RolloutBatch, RolloutResult
@@ -16,6 +16,8 @@ from .registry import add_backend
 class OracleModel:
     name, version = "oracle", "simulator"
     gives_latents = False
+    frame_size = SCENE_SIZE  # its frames are the truth FPA compares with, at 256 px
+
 
     def rollout(self, batch: RolloutBatch) -> RolloutResult:
         tau = batch.context.shape[1]
@@ -23,7 +25,8 @@ class OracleModel:
         steps = (tau + batch.tau_prime - 1) * DEFAULT_STRIDE + 1
         out = []
         for action in batch.wanted(batch.actions):
-            result = simulate(batch.task, action, frames=True, max_steps=steps)
+            result = simulate(batch.task, action, frames=True, max_steps=steps,
+                              resolution=batch.context.shape[-1])
             if result.frames is None:
                 raise ValueError(f"action {action.tolist()} is invalid: {result.reason}")
             out.append(padded(result.frames, tau + batch.tau_prime)[tau:])

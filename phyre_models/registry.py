@@ -17,7 +17,9 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Callable
 
-from .interfaces import ModelSpec, needs_predicted_frames
+from phyre_bench.constants import SCENE_SIZE
+
+from .interfaces import AT_DATA_RESOLUTION, FOLLOWS_INPUT, ModelSpec, needs_predicted_frames
 
 KINDS = ("forward", "classifier", "joint")
 # Searched in this order; the first needs no torch.
@@ -191,6 +193,31 @@ def gives_latents(forward_model: str) -> bool:
     """Whether the forward model of this name hands latents on with its rollouts."""
     entry = _serving(forward_model, "forward")
     return bool(entry) and _attribute(entry, "gives_latents", False)
+
+
+def frame_size(spec: ModelSpec, role: str) -> int | None:
+    """The frame side in px the ``role`` model ``spec`` works at (``interfaces.FOLLOWS_INPUT``:
+    any); 256 for a model this registry does not know."""
+    entry = _serving(spec.name, role)
+    if entry is None:
+        return SCENE_SIZE
+    size = _attribute(entry, "frame_size", SCENE_SIZE)
+    if size != AT_DATA_RESOLUTION:
+        return size
+    if not spec.checkpoint:
+        return SCENE_SIZE  # make_backend refuses it anyway
+    from phyre_learning.checkpoints import load_checkpoint
+    from phyre_learning.training import TrainConfig
+    return TrainConfig(**load_checkpoint(spec.checkpoint)["config"]).data_config().resolution
+
+
+def context_resolution(fwd: ModelSpec, classifier: ModelSpec) -> int:
+    """The size to draw context frames at: the largest that either model works at (each reads
+    frames of a multiple of its size exactly; smaller ones would lose pixels it reads), 256 if
+    neither has one."""
+    sizes = [s for s in (frame_size(fwd, "forward"), frame_size(classifier, "classifier"))
+             if s is not FOLLOWS_INPUT]
+    return max(sizes, default=SCENE_SIZE)
 
 
 def scores_predicted_frames(fwd: ModelSpec, classifier: ModelSpec) -> bool:

@@ -3,13 +3,14 @@ from __future__ import annotations
 
 import numpy as np
 
-from .interfaces import RolloutBatch, RolloutResult
+from .interfaces import FOLLOWS_INPUT, RolloutBatch, RolloutResult
 from .registry import add_backend
 
 
 class StaticModel:
     name, version = "static", "last-frame"
     gives_latents = False
+    frame_size = FOLLOWS_INPUT
 
     def rollout(self, batch: RolloutBatch) -> RolloutResult:
         last = batch.wanted(batch.context)[:, -1:]

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from phyre_bench.constants import BLUE, GREEN, PURPLE
+from phyre_bench.constants import BLUE, GREEN, PURPLE, SCENE_SIZE
 
 from .interfaces import score_each_prefix
 from .registry import add_backend
@@ -63,9 +63,13 @@ def longest_run(flags: np.ndarray) -> np.ndarray:
 class TouchClassifier:
     name, version = "touch", f"reach{REACH}-frames{FRAMES_NEEDED}"
     reads = "frames"
+    frame_size = SCENE_SIZE  # REACH is in 256-px pixels
 
     def score(self, frames, latents=None, actions=None) -> np.ndarray:
-        flags = touching(np.asarray(frames))
+        frames = np.asarray(frames)
+        if frames.shape[-1] != SCENE_SIZE:
+            raise ValueError(f"touch judges {SCENE_SIZE}-px frames, not {frames.shape[-1]}-px ones")
+        flags = touching(frames)
         run = np.minimum(longest_run(flags), FRAMES_NEEDED) / FRAMES_NEEDED
         return (0.9 * run + 0.1 * flags.mean(axis=1)).astype(np.float32)
 

@@ -21,8 +21,9 @@ from rclpy.executors import MultiThreadedExecutor
 from tqdm import tqdm
 
 from phyre_bench.cache import SHIPPED_CACHE, ActionCache
+from phyre_bench.constants import SCENE_SIZE
 from phyre_models import ModelSpec
-from phyre_models.registry import scores_predicted_frames
+from phyre_models.registry import context_resolution, scores_predicted_frames
 from phyre_msgs.action import Evaluate
 from phyre_msgs.srv import Score
 from ros_glue import convert
@@ -89,18 +90,22 @@ def graph_overrides(fwd: ModelSpec | None, classifier: ModelSpec | None) -> dict
 def frames_policy(specs: list[NodeSpec], all_frames: bool) -> None:
     """Set the search node's ``predicted_frames``: "sampled" (only the FPA samples' frames are
     made) when its classifier reads no predicted frames of its forward model, unless
-    ``all_frames`` or the graph config says otherwise."""
+    ``all_frames`` or the graph config says otherwise; and its ``context_resolution``: the size
+    its two models work at (``registry.context_resolution``), unless the graph config sets it."""
     by_name = {spec.name: spec for spec in specs}
     for search in (s for s in specs if s.kind == "search"):
-        if "predicted_frames" in search.params:
-            continue
         fwd = by_name.get(search.params.get("forward_model", "fwd"))
         classifier = by_name.get(search.params.get("classifier", "classifier"))
-        needed = all_frames or fwd is None or classifier is None or scores_predicted_frames(
+        models = None if fwd is None or classifier is None else (
             ModelSpec(fwd.params.get("model", "oracle"), fwd.params.get("checkpoint", "")),
             ModelSpec(classifier.params.get("classifier", "touch"),
                       classifier.params.get("checkpoint", "")))
-        search.params["predicted_frames"] = "all" if needed else "sampled"
+        if "predicted_frames" not in search.params:
+            needed = all_frames or models is None or scores_predicted_frames(*models)
+            search.params["predicted_frames"] = "all" if needed else "sampled"
+        if "context_resolution" not in search.params:
+            search.params["context_resolution"] = SCENE_SIZE if models is None else \
+                context_resolution(*models)
 
 
 class Graph:
@@ -144,15 +149,18 @@ class Graph:
         self.specs = list(self.specs) + [spec]
         wait_until_ready(self.node, self.launcher, [spec])
 
-    def set_parameter(self, node_name: str, name: str, value: str) -> None:
-        """Set a string parameter of a running node through its set_parameters service."""
+    def set_parameter(self, node_name: str, name: str, value: str | int) -> None:
+        """Set a string or integer parameter of a running node through its set_parameters
+        service."""
         # One client per node, kept: a swap in the middle of a run is then one quick round trip,
         # with discovery done by the first call.
         clients = self._parameter_clients
         if node_name not in clients:
             clients[node_name] = self.node.create_client(SetParameters,
                                                          f"/{node_name}/set_parameters")
-        value_msg = ParameterValue(type=ParameterType.PARAMETER_STRING, string_value=value)
+        value_msg = ParameterValue(type=ParameterType.PARAMETER_INTEGER, integer_value=value) \
+            if isinstance(value, int) else \
+            ParameterValue(type=ParameterType.PARAMETER_STRING, string_value=value)
         res = call(clients[node_name],
                    SetParameters.Request(parameters=[Parameter(name=name, value=value_msg)]), 30)
         if not res.results[0].successful:

@@ -11,6 +11,7 @@ from rclpy.serialization import deserialize_message
 
 from phyre_bench import agents
 from phyre_bench.fpa import fpa
+from phyre_bench.render import upsample
 from phyre_models import ModelSpec
 from phyre_models.registry import classifier_reads, gives_latents
 from phyre_msgs.msg import RolloutRecord
@@ -37,10 +38,12 @@ def fpa_table(path: Path | str) -> dict:
     for rec in read_records(path):
         if rec.gt_frames.count == 0:
             continue
-        pred = convert.frames_from_msg(rec.predicted)
         gt = convert.frames_from_msg(rec.gt_frames)
+        # A run whose models work at fewer pixels draws its context and predictions at that size:
+        # compare them at the truth's size, repeated as the models repeat their predictions.
+        pred = upsample(convert.frames_from_msg(rec.predicted), gt.shape[-1])
         scores = 100 * fpa(pred, gt)
-        last = convert.frames_from_msg(rec.context)[-1:]
+        last = upsample(convert.frames_from_msg(rec.context)[-1:], gt.shape[-1])
         no_motion += (100 * fpa(np.repeat(last, len(gt), axis=0), gt)).tolist()
         for t, value in enumerate(scores):
             while len(per_second) <= t:

@@ -8,7 +8,7 @@ Topics (published when a task is played)
   ~/frames  (phyre_msgs/Frames, one colour-code frame per message)
   ~/objects (phyre_msgs/ObjectStates, one time step per message)
 Parameters
-  workers (int, 0 = all cores), max_batch (int), play_rate_hz (float)
+  workers (int, 0 = all cores, 1 = in the node's own process), max_batch (int), play_rate_hz (float)
 """
 from __future__ import annotations
 
@@ -19,7 +19,7 @@ from rclpy.qos import QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import Image
 
 from phyre_bench.batch import make_pool, simulate_many
-from phyre_bench.constants import FPS, MAX_STEPS
+from phyre_bench.constants import FPS, MAX_STEPS, SCENE_SIZE
 from phyre_bench.render import to_rgb
 from phyre_msgs.msg import Frames, ObjectStates
 from phyre_msgs.srv import Simulate
@@ -36,7 +36,7 @@ class SimNode(Node):
         self.declare_parameter("max_batch", 1000)
         self.declare_parameter("play_rate_hz", 4.0)
         workers = self.get_parameter("workers").value or None
-        self.pool = make_pool(workers)
+        self.pool = None if workers == 1 else make_pool(workers)
         group = ReentrantCallbackGroup()
         self.create_service(Simulate, "~/simulate", self.on_simulate, callback_group=group)
         self.create_service(Simulate, "~/play", self.on_play, callback_group=group)
@@ -56,7 +56,8 @@ class SimNode(Node):
         if request.frames > MAX_FRAMES:
             raise ValueError(f"at most {MAX_FRAMES} frames per action (1 fps over 1000 steps)")
         return simulate_many(request.task_id, actions, request.frames, request.need_features,
-                             pool=self.pool, frames_only=request.frames_only)
+                             pool=self.pool, frames_only=request.frames_only,
+                             resolution=request.resolution or SCENE_SIZE)
 
     def on_simulate(self, request, response):
         try:
@@ -102,7 +103,8 @@ class SimNode(Node):
         self.objects_pub.publish(convert.states_to_msg(states[None]))
 
     def destroy_node(self):
-        self.pool.terminate()
+        if self.pool is not None:
+            self.pool.terminate()
         super().destroy_node()
 
 

@@ -12,6 +12,8 @@ Parameters
   record_latents (bool): also record each rollout's latents (needed to replay latent classifiers)
   predicted_frames (str): "all" (every rollout's predicted frames are made and recorded) or
     "sampled" (only those of the FPA samples, for classifiers that read latents or the first frame)
+  context_resolution (int): side in px of the context frames (256, or the smaller size that the
+    models read; predictions come back at it)
 """
 from __future__ import annotations
 
@@ -29,6 +31,7 @@ from rclpy.node import Node
 from rclpy.serialization import deserialize_message, serialize_message
 
 from phyre_bench.cache import SHIPPED_CACHE, ActionCache
+from phyre_bench.constants import SCENE_SIZE
 from phyre_msgs.action import Evaluate
 from phyre_msgs.msg import RolloutRecord
 from phyre_msgs.srv import Rollout, Score, Simulate
@@ -66,11 +69,11 @@ class GraphPipeline:
             raise RuntimeError(f"{name}: {response.message}")
         return response
 
-    def simulate(self, task_id, actions, frames):
+    def simulate(self, task_id, actions, frames, resolution=SCENE_SIZE):
         name = f"/{self.node.get_parameter('simulator').value}/simulate"
         # Statuses come from the action cache: the frames are all the search needs.
         req = Simulate.Request(task_id=task_id, actions=convert.actions_to_msg(actions), frames=frames,
-                               frames_only=True)
+                               frames_only=True, resolution=resolution)
         res = self._call(Simulate, name, req)
         return (np.array(res.statuses, np.int8),
                 convert.frames_from_msg(res.frames, (len(actions), frames)))
@@ -122,6 +125,7 @@ class SearchNode(Node):
         self.declare_parameter("gt_samples", 4)
         self.declare_parameter("record_latents", False)
         self.declare_parameter("predicted_frames", "all")
+        self.declare_parameter("context_resolution", SCENE_SIZE)
         self.declare_parameter("service_timeout", 60.0)
         self.group = ReentrantCallbackGroup()
         self.cache = ActionCache.load(self.get_parameter("cache").value)
@@ -165,7 +169,8 @@ class SearchNode(Node):
                               classifier=self.get_parameter("classifier").value,
                               gt_samples=self.get_parameter("gt_samples").value,
                               record_latents=self.get_parameter("record_latents").value,
-                              predicted_frames=self.get_parameter("predicted_frames").value)
+                              predicted_frames=self.get_parameter("predicted_frames").value,
+                              context_resolution=self.get_parameter("context_resolution").value)
         sweep = sorted(set(goal.tau_primes))
         tau_primes = sweep or [goal.tau_prime]
         out = Path(goal.out_dir)

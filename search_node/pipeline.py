@@ -6,6 +6,7 @@ It is the reference the ROS graph is measured against (same batches, same code p
 from __future__ import annotations
 
 from phyre_bench.batch import simulate_many
+from phyre_bench.constants import SCENE_SIZE
 from phyre_bench.taskset import load_tasks
 from phyre_models import ModelSpec, RolloutBatch, make_classifier, make_forward_model
 from phyre_models.interfaces import check_frameless_request
@@ -21,8 +22,9 @@ class InProcessPipeline:
         self.classifier = make_classifier(classifier)
         self.pool = pool
 
-    def simulate(self, task_id, actions, frames):
-        statuses, out, _ = simulate_many(task_id, actions, frames, pool=self.pool, frames_only=True)
+    def simulate(self, task_id, actions, frames, resolution=SCENE_SIZE):
+        statuses, out, _ = simulate_many(task_id, actions, frames, pool=self.pool, frames_only=True,
+                                         resolution=resolution)
         return statuses, out
 
     def rollout(self, task_id, actions, context, tau_prime, frames_for=None):

@@ -18,9 +18,10 @@ import numpy as np
 
 from phyre_bench import agents
 from phyre_bench.baselines import per_template
-from phyre_bench.constants import INVALID
+from phyre_bench.constants import INVALID, SCENE_SIZE
 from phyre_bench.folds import get_fold
 from phyre_bench.metrics import auccess, success_at
+from phyre_bench.render import check_resolution
 from phyre_bench.revision import git_revision
 from phyre_bench.taskset import load_tasks
 from phyre_models.interfaces import trim_latents
@@ -46,6 +47,11 @@ class SearchConfig:
     # gt_samples rollouts per task that FPA compares with the truth. "sampled" is for classifiers
     # that score latents or the first frame only; a forward model's decoder is then idle.
     predicted_frames: str = "all"
+    # Side in px of the context frames the simulator draws (a divisor of 256). The forward model
+    # predicts at it and the classifier reads it: the launcher picks the size both models read
+    # (``registry.context_resolution``), so a 64-px model gets no 256-px frames to shrink. The
+    # ground truth for FPA stays at 256 px.
+    context_resolution: int = SCENE_SIZE
 
 
 PREDICTED_FRAMES = ("all", "sampled")
@@ -69,8 +75,10 @@ class Rollout:
 
 
 class Pipeline(Protocol):
-    def simulate(self, task_id: str, actions: np.ndarray, frames: int) -> tuple[np.ndarray, np.ndarray]:
-        """→ (statuses K, K×frames×H×W colour-code frames at 1 fps, padded with the last frame)."""
+    def simulate(self, task_id: str, actions: np.ndarray, frames: int,
+                 resolution: int = SCENE_SIZE) -> tuple[np.ndarray, np.ndarray]:
+        """→ (statuses K, K×frames×R×R colour-code frames at 1 fps, padded with the last frame;
+        R = ``resolution``)."""
 
     def rollout(self, task_id: str, actions: np.ndarray, context: np.ndarray, tau_prime: int,
                 frames_for: np.ndarray | None = None
@@ -116,7 +124,7 @@ class _Batch:
     index: np.ndarray  # indices of the actions among the task's K
     sampled: np.ndarray  # positions in the batch whose ground truth is recorded (for FPA)
     context: np.ndarray | None = None  # B×τ×H×W
-    truth: np.ndarray | None = None  # len(sampled)×τ′×H×W
+    truth: np.ndarray | None = None  # len(sampled)×τ′×256×256
     predicted: np.ndarray | None = None  # B×τ′×H×W, or len(sampled)×… (frames_for = sampled)
     frames_for: np.ndarray | None = None
     latents: np.ndarray | None = None
@@ -150,7 +158,8 @@ class _Ranking:
 
     def simulate(self, b: _Batch) -> _Batch:
         t0 = time.perf_counter()
-        _, b.context = self.pipeline.simulate(b.task_id, self.actions[b.index], self.config.tau)
+        _, b.context = self.pipeline.simulate(b.task_id, self.actions[b.index], self.config.tau,
+                                              self.config.context_resolution)
         b.timings_ms["simulate"] = 1e3 * (time.perf_counter() - t0) / len(b.index)
         if len(b.sampled):  # ground truth for FPA: one extra small call, outside the timings
             _, gt = self.pipeline.simulate(b.task_id, self.actions[b.index[b.sampled]],
@@ -237,6 +246,7 @@ def run_sweep(config: SearchConfig, cache, pipeline: Pipeline, tau_primes: tuple
         raise ValueError("tau must be >= 1 and every tau_prime >= 0")
     if config.predicted_frames not in PREDICTED_FRAMES:
         raise ValueError(f"predicted_frames must be one of {', '.join(PREDICTED_FRAMES)}")
+    check_resolution(config.context_resolution)
     tasks = task_ids if task_ids is not None else select_tasks(config, list(load_tasks()))
     tau_primes = sorted(set(tau_primes))
     statuses = {task_id: cache.statuses_for(task_id)[:config.k] for task_id in tasks}

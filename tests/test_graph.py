@@ -13,6 +13,7 @@ from phyre_bench.cache import build_cache
 from phyre_bench.taskset import load_tasks
 from phyre_ros.graph import DEFAULT_CONFIG, Graph
 from phyre_ros.launch import NodeSpec, load_graph_config
+from ros_glue import convert
 from search_node.search import SearchConfig, select_tasks
 
 pytestmark = pytest.mark.slow  # real node processes
@@ -128,12 +129,15 @@ def test_services_refuse_malformed_requests_and_keep_serving(graph):
     assert not res.success and "empty" in res.message
     res = _call(graph, Score, "/classifier/score", Score.Request(
         rollouts=1, frames=Frames(count=2, height=4, width=4, data=bytes(32))))
+    assert not res.success and "256-px" in res.message  # touch's reach is in 256-px pixels
+    two = Frames(count=2, height=256, width=256, data=bytes(2 * 256 * 256))
+    res = _call(graph, Score, "/classifier/score", Score.Request(rollouts=1, frames=two))
     assert res.success and len(res.scores) == 1
-    res = _call(graph, Score, "/classifier/score", Score.Request(
-        rollouts=1, frames=Frames(count=2, height=4, width=4, data=bytes(32)), prefixes=[1, 2]))
+    res = _call(graph, Score, "/classifier/score", Score.Request(rollouts=1, frames=two,
+                                                                 prefixes=[1, 2]))
     assert res.success and len(res.scores) == 2  # one score per prefix
-    res = _call(graph, Score, "/classifier/score", Score.Request(
-        rollouts=1, frames=Frames(count=2, height=4, width=4, data=bytes(32)), prefixes=[3]))
+    res = _call(graph, Score, "/classifier/score", Score.Request(rollouts=1, frames=two,
+                                                                 prefixes=[3]))
     assert not res.success and "prefixes" in res.message
 
 
@@ -191,7 +195,6 @@ def test_launcher_restarts_a_crashed_node(graph):
 def test_load_swaps_the_model_in_place(graph):
     from phyre_bench.batch import simulate_many
     from phyre_msgs.srv import Load, Rollout
-    from ros_glue import convert
     task = graph.task_ids[0]
     actions = np.array([[0.5, 0.9, 0.3]], np.float32)
     _, frames, _ = simulate_many(task, actions, 2)
@@ -264,10 +267,13 @@ def test_learned_checkpoints_serve_the_graph_like_in_process(graph, tmp_path, jo
     try:
         graph.set_parameter("search", "forward_model", "fwd_joint")
         graph.set_parameter("search", "classifier", "cls_joint")
+        # Context drawn at the models' 32 px, as the launcher would pick; in-process below: 256.
+        graph.set_parameter("search", "context_resolution", 32)
         result = graph.evaluate(goal, timeout=600)
     finally:
         graph.set_parameter("search", "forward_model", "fwd")
         graph.set_parameter("search", "classifier", "classifier")
+        graph.set_parameter("search", "context_resolution", 256)
         graph.launcher.stop("fwd_joint")
         graph.launcher.stop("cls_joint")
     assert result.report_path == str(tmp_path / "learned" / "tau_prime_4" / "report.json")
@@ -288,3 +294,6 @@ def test_learned_checkpoints_serve_the_graph_like_in_process(graph, tmp_path, jo
         assert len(scores[tau_prime]) == len(records) and len(set(scores[tau_prime].values())) > 1
     assert result.auccess == pytest.approx(report["auccess"], abs=1e-12)
     assert scores[1] != scores[4]  # each τ′ is scored on its own prefix
+    assert {convert.frames_from_msg(r.context).shape[-1] for r in records} == {32}
+    from phyre_ros.offline import fpa_table  # compares the 32-px predictions with 256-px truth
+    assert fpa_table(tmp_path / "learned" / "tau_prime_4" / "rollouts.mcap")["rollouts"] == 2 * 4

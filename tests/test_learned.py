@@ -7,11 +7,11 @@ import pytest
 import torch
 
 from phyre_bench.batch import padded
+from phyre_bench.render import downsample
 from phyre_bench.taskset import load_tasks
 from phyre_bench.world import simulate
 from phyre_learning.dataset import TRAIN, VAL, DataConfig, build
 from phyre_learning.devices import resolve_device, to_device
-from phyre_learning.frames import downsample
 from phyre_learning.training import batch_tensors, make_config, train
 from phyre_models import RolloutBatch, make_classifier, make_forward_model
 from phyre_models.registry import learner_class, load_learner

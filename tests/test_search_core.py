@@ -8,15 +8,17 @@ from phyre_bench.batch import simulate_many
 from phyre_bench.cache import build_cache
 from phyre_bench.constants import GREEN, PURPLE
 from phyre_bench.fpa import fpa
+from phyre_bench.render import downsample, upsample
 from phyre_bench.taskset import load_tasks
-from phyre_models import RolloutBatch, make_classifier, make_forward_model
+from phyre_models import ModelSpec, RolloutBatch, make_classifier, make_forward_model
+from phyre_models.registry import context_resolution
 from phyre_models.touch import longest_run, touching
 from search_node.pipeline import InProcessPipeline
 from search_node.search import SearchConfig, run_search, run_sweep, select_tasks
 
 
 def test_touch_detects_adjacent_pixels_and_runs():
-    frames = np.zeros((1, 5, 10, 10), np.uint8)
+    frames = np.zeros((1, 5, 256, 256), np.uint8)
     frames[0, :, 5, 2:5] = PURPLE
     frames[0, 1:4, 6, 3] = GREEN  # right above the purple bar in frames 1..3
     frames[0, 4, 9, 9] = GREEN  # far away in frame 4
@@ -24,6 +26,9 @@ def test_touch_detects_adjacent_pixels_and_runs():
     assert flags.tolist() == [[False, True, True, True, False]]
     assert longest_run(flags).tolist() == [3]
     assert make_classifier("touch").score(frames)[0] == pytest.approx(0.9 + 0.1 * 3 / 5)
+    # Its reach is in 256-px pixels: smaller frames would be judged by another rule.
+    with pytest.raises(ValueError, match="256-px"):
+        make_classifier("touch").score(frames[..., ::4, ::4])
 
 
 def test_unknown_backends_are_errors():
@@ -167,7 +172,7 @@ def test_a_long_search_keeps_only_the_batches_under_way_in_memory():
         def __init__(self):
             self.latents = []
 
-        def simulate(self, task_id, actions, frames):
+        def simulate(self, task_id, actions, frames, resolution=256):
             return np.ones(len(actions), np.int8), np.zeros((len(actions), frames, 8, 8), np.uint8)
 
         def rollout(self, task_id, actions, context, tau_prime, frames_for=None):
@@ -189,3 +194,55 @@ def test_a_long_search_keeps_only_the_batches_under_way_in_memory():
     run_search(cfg, cache, pipeline, progress=progress, task_ids=cache.task_ids[:30])
     assert len(pipeline.latents) > 200
     assert max(alive) <= 3 * 2 + 1  # the overlap's window, not every batch so far
+
+
+def test_context_drawn_at_the_models_size_scores_the_same(tmp_path, joint_checkpoint):
+    """The launcher draws context frames at the size both models work at (32 px for the tiny
+    Dec[Joint]); scores, attempts and the predictions (repeated back up to 256 px) are bit for bit
+    those of 256-px context frames."""
+    joint = ModelSpec("dec_joint", str(joint_checkpoint))
+    latent = ModelSpec("conv3d_latent", str(joint_checkpoint))
+    assert context_resolution(joint, latent) == 32
+    assert context_resolution(ModelSpec("static"), latent) == 32  # static keeps any size
+    assert context_resolution(ModelSpec("oracle"), latent) == 256  # the oracle's frames are truth
+    assert context_resolution(ModelSpec("oracle"), ModelSpec("touch")) == 256
+    cfg = SearchConfig(tasks_per_template=1, k=30, tau=1, tau_prime=4, batch=16, gt_samples=2)
+    fold_ids = select_tasks(cfg, list(load_tasks()))[:2]
+    cache = build_cache(fold_ids, 60, workers=1, work_dir=tmp_path, progress=False)
+    pipeline = InProcessPipeline(joint, latent)
+    runs = {}
+    for size in (256, 32):
+        recorded = []
+        report = run_search(replace(cfg, context_resolution=size), cache, pipeline,
+                            record=recorded.append, task_ids=fold_ids)
+        runs[size] = report, recorded
+    (full, full_rec), (small, small_rec) = runs[256], runs[32]
+    assert small["attempts"] == full["attempts"]
+    assert [r.score for r in small_rec] == [r.score for r in full_rec]
+    assert {r.context.shape[-1] for r in small_rec} == {32}
+    for a, b in zip(small_rec, full_rec):
+        np.testing.assert_array_equal(a.context, downsample(b.context, 32))
+        np.testing.assert_array_equal(upsample(a.predicted, 256), b.predicted)
+        if b.gt_frames is not None:  # the truth for FPA stays at full size
+            np.testing.assert_array_equal(a.gt_frames, b.gt_frames)
+    with pytest.raises(ValueError, match="resolution must divide"):
+        run_search(replace(cfg, context_resolution=100), cache, pipeline, task_ids=fold_ids)
+
+
+def test_the_oracle_and_an_object_model_predict_at_the_contexts_size():
+    tasks = load_tasks()
+    task = tasks[sorted(tasks)[0]]
+    actions = np.array([[0.5, 0.9, 0.3], [0.2, 0.8, 0.6]], np.float32)
+    _, full, _ = simulate_many(task.task_id, actions, 3)
+    _, small, _ = simulate_many(task.task_id, actions, 3, resolution=64)
+    np.testing.assert_array_equal(small, downsample(full, 64))
+    oracle = make_forward_model("oracle")
+    at_full = oracle.rollout(RolloutBatch(task, actions, full[:, :1], tau_prime=2)).frames
+    at_64 = oracle.rollout(RolloutBatch(task, actions, small[:, :1], tau_prime=2)).frames
+    np.testing.assert_array_equal(at_64, downsample(at_full, 64))
+    # An object model draws its predictions from states at 256 px and hands them on at 64.
+    model = make_forward_model("in:checkpoints/in_within_f0.pt")
+    at_full = model.rollout(RolloutBatch(task, actions, full, tau_prime=2)).frames
+    at_64 = model.rollout(RolloutBatch(task, actions, small, tau_prime=2)).frames
+    assert at_full.shape[-1] == 256
+    np.testing.assert_array_equal(at_64, downsample(at_full, 64))

@@ -16,9 +16,9 @@ import pytest
 from phyre_bench import actions as act
 from phyre_bench.cache import ActionCache
 from phyre_bench.constants import INVALID, NOT_SOLVED, SOLVED
+from phyre_bench.render import downsample
 from phyre_bench.taskset import load_tasks
 from phyre_bench.world import World, check_action, initial_frame, run_world, simulate, valid_mask
-from phyre_learning.frames import downsample
 
 FINGERPRINTS = Path(__file__).parent / "data" / "sim_fingerprints.json"
 TASKS_PER_TEMPLATE = 2

@@ -18,9 +18,10 @@ import torch.nn.functional as F
 from torch import nn
 
 from phyre_bench.constants import TAU_PRIME_SWEEP
+from phyre_bench.render import downsample
 from phyre_learning.devices import model_input, to_numpy
 from phyre_learning.encoder import EncoderConfig, FrameEncoder
-from phyre_learning.frames import HISTORY, downsample, history_and_future, one_hot
+from phyre_learning.frames import HISTORY, history_and_future, one_hot
 
 from ..registry import add_learner
 from .learner import Learner

@@ -24,17 +24,10 @@ import torch.nn.functional as F
 from torch import nn
 
 from phyre_bench.constants import NUM_COLORS
+from phyre_bench.render import downsample, upsample
 from phyre_learning.devices import model_input, to_numpy
 from phyre_learning.encoder import EncoderConfig, FrameEncoder
-from phyre_learning.frames import (
-    HISTORY,
-    downsample,
-    first_max,
-    history_and_future,
-    history_from_context,
-    one_hot,
-    upsample,
-)
+from phyre_learning.frames import HISTORY, first_max, history_and_future, history_from_context, one_hot
 from phyre_learning.rollouts import roll
 
 from ..interfaces import RolloutResult

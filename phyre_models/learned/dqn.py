@@ -21,12 +21,13 @@ from torch import nn
 
 from phyre_bench.cache import ActionCache
 from phyre_bench.constants import NOT_SOLVED, NUM_COLORS, SOLVED
+from phyre_bench.render import downsample
 from phyre_bench.taskset import load_tasks
 from phyre_bench.world import initial_frame
 from phyre_learning.dataset import TRAIN, DataConfig, TrainingData
 from phyre_learning.devices import model_input, to_numpy
 from phyre_learning.encoder import BasicBlock
-from phyre_learning.frames import downsample, one_hot
+from phyre_learning.frames import one_hot
 
 from ..registry import add_learner
 from .learner import Learner

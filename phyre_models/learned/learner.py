@@ -15,7 +15,7 @@ import torch
 from phyre_learning.dataset import DataConfig, TrainingData
 from phyre_learning.training import batch_tensors
 
-from ..interfaces import RolloutBatch, RolloutResult, score_each_prefix
+from ..interfaces import AT_DATA_RESOLUTION, RolloutBatch, RolloutResult, score_each_prefix
 
 
 class Learner:
@@ -24,6 +24,9 @@ class Learner:
     PRESETS: dict
     reads = "frames"  # classifiers: what they score (interfaces.READS)
     gives_latents = False  # forward models: whether rollouts come with latents a classifier reads
+    # Frames are read at the data's resolution, and predicted frames made at it and repeated up to
+    # the context's size (interfaces.AT_DATA_RESOLUTION); object models draw their own at 256 px.
+    frame_size: int | str = AT_DATA_RESOLUTION
 
     def __init__(self, model_args: dict, data: DataConfig):
         self.args = dict(self.PRESETS["cpu"]["model"], **model_args)  # the cpu preset fills gaps

@@ -42,9 +42,10 @@ from torch import nn
 
 from phyre_bench.batch import padded
 from phyre_bench.constants import BLACK, DEFAULT_STRIDE, FEATURE_SIZE, PURPLE, SCENE_SIZE
+from phyre_bench.render import downsample
 from phyre_bench.world import simulate
 from phyre_learning.devices import model_input, to_numpy
-from phyre_learning.frames import HISTORY, downsample, history_and_future
+from phyre_learning.frames import HISTORY, history_and_future
 from phyre_learning.rollouts import roll
 
 from ..interfaces import RolloutResult
@@ -275,6 +276,7 @@ class ObjectForwardLearner(Learner):
 
     kind = "forward"
     gives_latents = True  # the history and rolled-out object states
+    frame_size = SCENE_SIZE  # predictions are drawn from states at 256 px (FPA compares them there)
 
     @property
     def version(self) -> str:
@@ -315,6 +317,7 @@ class ObjectForwardLearner(Learner):
         wanted = range(len(predicted)) if batch.frames_for is None else batch.frames_for
         frames = [render_states(task_objects(batch.task, red_ball_radius(batch.task, batch.actions[i])),
                                 predicted[i]) for i in wanted]
-        frames = np.stack(frames) if frames else \
-            np.zeros((0, batch.tau_prime, SCENE_SIZE, SCENE_SIZE), np.uint8)
+        size = batch.context.shape[-1]  # predictions come back at the context's size
+        frames = downsample(np.stack(frames), size) if frames else \
+            np.zeros((0, batch.tau_prime, size, size), np.uint8)
         return RolloutResult(frames, np.concatenate([history, predicted], 1).astype(np.float32))

@@ -43,17 +43,10 @@ import torch.nn.functional as F
 from torch import nn
 
 from phyre_bench.constants import BLACK, BLUE, GRAY, GREEN, NUM_COLORS, PURPLE, RED, WHITE
+from phyre_bench.render import downsample, upsample
 from phyre_learning.devices import model_input, to_numpy
 from phyre_learning.encoder import EncoderConfig, FrameEncoder
-from phyre_learning.frames import (
-    HISTORY,
-    downsample,
-    first_max,
-    history_and_future,
-    history_from_context,
-    one_hot,
-    upsample,
-)
+from phyre_learning.frames import HISTORY, first_max, history_and_future, history_from_context, one_hot
 
 from ..interfaces import RolloutResult
 from ..registry import add_learner
