@@ -47,90 +47,123 @@ class Canvas:
     def draw_all(self, items, ranks=None) -> None:
         """Draw (parts, color) items; where they overlap, the one of highest rank shows, also over
         what earlier draws left with lower ranks. ``ranks`` (one per item, increasing) defaults to
-        after everything drawn so far, in order: as ``draw`` one after the other would. The spans of
-        all parts are computed together (numpy's per-call cost dominates small shapes)."""
+        after everything drawn so far, in order: as ``draw`` one after the other would."""
         if ranks is None:
             after = int(self.ranks.max()) + 1
             ranks = range(after, after + len(items))
-        polygons: dict[int, list] = {}  # vertex count → [(rank, vertices)]
-        circles, colors = [], {}
+        _paint_frames(self.image[None], self.ranks, self.step, self.offset, [items], ranks,
+                      update_ranks=True)
+
+    def draw_frames(self, frames_items, ranks) -> np.ndarray:
+        """F frames, each this canvas with the items of one entry of ``frames_items`` drawn over it
+        at ``ranks`` (as ``draw_all`` on a copy would draw them) → F×R×R colour codes. The spans of
+        all frames are computed and painted together: numpy's per-call cost, not the pixels,
+        dominates a frame of a few small shapes."""
+        images = np.repeat(self.image[None], len(frames_items), axis=0)
+        _paint_frames(images, self.ranks, self.step, self.offset, frames_items, ranks)
+        return images
+
+
+def _paint_frames(images, ranks_map, step: int, offset: int, frames_items, ranks,
+                  update_ranks: bool = False) -> None:
+    """Paint each frame's (parts, color) items, one rank per item, into ``images[f]`` (F×R×R,
+    changed in place) where no pixel of a higher rank lies in ``ranks_map``: the R×R ranks of what
+    every frame already holds. ``update_ranks`` (one frame only): record what is painted in it."""
+    polygons: dict[int, list] = {}  # vertex count → [(frame, rank, vertices)]
+    circles, colors = [], {}
+    for frame, items in enumerate(frames_items):
         for (parts, color), rank in zip(items, ranks):
             if color == 0:
                 continue
             colors[rank] = color
             for kind, pts, radius in parts:
                 if kind == "circle":
-                    circles.append((rank, pts, radius))
+                    circles.append((frame, rank, pts, radius))
                 else:
-                    polygons.setdefault(len(pts), []).append((rank, pts))
-        spans = [self._polygon_spans(group) for group in polygons.values()]
-        if circles:
-            spans.append(self._circle_spans(circles))
-        if spans:
-            self._paint([np.concatenate(column) for column in zip(*spans)], colors)
+                    polygons.setdefault(len(pts), []).append((frame, rank, pts))
+    spans = [_polygon_spans(group, step, offset) for group in polygons.values()]
+    if circles:
+        spans.append(_circle_spans(circles, step, offset))
+    if spans:
+        _paint([np.concatenate(column) for column in zip(*spans)], colors, images, ranks_map,
+               step, offset, update_ranks)
 
-    def _sampled_rows(self, first: np.ndarray, last: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """(which shape, 256-px row) of every sampled row from ``first`` to ``last`` of each shape."""
-        first = first + (self.offset - first) % self.step
-        counts = np.maximum((last - first) // self.step + 1, 0)
-        shape = np.repeat(np.arange(len(first)), counts)
-        within = np.arange(len(shape)) - np.repeat(np.cumsum(counts) - counts, counts)
-        return shape, first[shape] + self.step * within
 
-    def _polygon_spans(self, group):
-        """(rank, row, start, stop) of each scan line: filled at pixel-centre height, ends
-        rounded half-to-even."""
-        rank = np.array([r for r, _ in group])
-        pts = np.stack([p for _, p in group])
-        y0 = np.maximum(np.ceil(pts[:, :, 1].min(axis=1) - 0.5), 0).astype(np.int64)
-        y1 = np.minimum(np.floor(pts[:, :, 1].max(axis=1) - 0.5), SCENE_SIZE - 1).astype(np.int64)
-        shape, rows = self._sampled_rows(y0, y1)
-        yc = (rows + 0.5)[:, None]
-        a, b = pts[shape], np.roll(pts, -1, axis=1)[shape]
-        lo, hi = np.minimum(a[:, :, 1], b[:, :, 1]), np.maximum(a[:, :, 1], b[:, :, 1])
-        dy = b[:, :, 1] - a[:, :, 1]
-        with np.errstate(divide="ignore", invalid="ignore"):
-            t = (yc - a[:, :, 1]) / dy
-        xs = a[:, :, 0] + t * (b[:, :, 0] - a[:, :, 0])
-        crosses = (yc >= lo) & (yc <= hi) & (dy != 0)
-        left = np.where(crosses, xs, np.inf).min(axis=1)
-        right = np.where(crosses, xs, -np.inf).max(axis=1)
-        ok = np.isfinite(left) & np.isfinite(right)
-        return rank[shape[ok]], rows[ok], np.rint(left[ok]), np.rint(right[ok])
+def _sampled_rows(first: np.ndarray, last: np.ndarray, step: int, offset: int):
+    """(which shape, 256-px row) of every sampled row from ``first`` to ``last`` of each shape."""
+    first = first + (offset - first) % step
+    counts = np.maximum((last - first) // step + 1, 0)
+    shape = np.repeat(np.arange(len(first)), counts)
+    within = np.arange(len(shape)) - np.repeat(np.cumsum(counts) - counts, counts)
+    return shape, first[shape] + step * within
 
-    def _circle_spans(self, circles):
-        """(rank, row, start, stop): pixels with (x − cx)² + (y − cy)² ≤ r² after shifting the
-        centre by −0.5 px."""
-        rank = np.array([r for r, _, _ in circles])
-        centres = np.array([c for _, c, _ in circles], dtype=np.float64) - 0.5
-        radii = np.array([r for _, _, r in circles], dtype=np.float64)
-        cx, cy = centres[:, 0], centres[:, 1]
-        shape, rows = self._sampled_rows(np.ceil(cy - radii).astype(np.int64),
-                                         np.floor(cy + radii).astype(np.int64))
-        half = np.sqrt(np.maximum(radii[shape] ** 2 - (rows - cy[shape]) ** 2, 0.0))
-        return rank[shape], rows, np.ceil(cx[shape] - half), np.floor(cx[shape] + half) + 1
 
-    def _paint(self, spans, colors: dict[int, int]) -> None:
-        rank, rows, start, stop = spans
-        keep = (rows >= 0) & (rows < SCENE_SIZE) & (stop > start)
-        by_rank = np.argsort(rank[keep], kind="stable")
-        rank, rows, start, stop = (a[keep][by_rank] for a in (rank, rows, start, stop))
-        size = len(self.image)
-        # The sampled columns offset + step·j inside [start, stop): j from ⌈(start − offset) / step⌉.
-        first = np.clip(np.ceil((start - self.offset) / self.step), 0, size).astype(np.int64)
-        end = np.clip(np.ceil((stop - self.offset) / self.step), 0, size).astype(np.int64)
-        lengths = np.maximum(end - first, 0)
-        starts = ((rows - self.offset) // self.step) * size + first
-        pixels = np.repeat(starts - np.cumsum(lengths) + lengths, lengths) + np.arange(lengths.sum())
-        owners = np.repeat(rank, lengths)
-        # Ranks in increasing order, each painted where nothing of a higher rank lies: the highest
-        # rank covering a pixel wins. Within one rank (one object) every pixel has the same colour.
-        image, ranks = self.image.reshape(-1), self.ranks.reshape(-1)
-        bounds = np.flatnonzero(np.diff(owners)) + 1
-        for segment in np.split(np.arange(len(pixels)), bounds) if len(pixels) else ():
-            here, owner = pixels[segment], owners[segment[0]]
-            here = here[ranks[here] < owner]
-            image[here], ranks[here] = colors[int(owner)], owner
+def _polygon_spans(group, step: int, offset: int):
+    """(frame, rank, row, start, stop) of each scan line: filled at pixel-centre height, ends
+    rounded half-to-even."""
+    frame = np.array([f for f, _, _ in group])
+    rank = np.array([r for _, r, _ in group])
+    pts = np.stack([p for _, _, p in group])
+    y0 = np.maximum(np.ceil(pts[:, :, 1].min(axis=1) - 0.5), 0).astype(np.int64)
+    y1 = np.minimum(np.floor(pts[:, :, 1].max(axis=1) - 0.5), SCENE_SIZE - 1).astype(np.int64)
+    shape, rows = _sampled_rows(y0, y1, step, offset)
+    yc = (rows + 0.5)[:, None]
+    a, b = pts[shape], np.roll(pts, -1, axis=1)[shape]
+    lo, hi = np.minimum(a[:, :, 1], b[:, :, 1]), np.maximum(a[:, :, 1], b[:, :, 1])
+    dy = b[:, :, 1] - a[:, :, 1]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        t = (yc - a[:, :, 1]) / dy
+    xs = a[:, :, 0] + t * (b[:, :, 0] - a[:, :, 0])
+    crosses = (yc >= lo) & (yc <= hi) & (dy != 0)
+    left = np.where(crosses, xs, np.inf).min(axis=1)
+    right = np.where(crosses, xs, -np.inf).max(axis=1)
+    ok = np.isfinite(left) & np.isfinite(right)
+    return frame[shape[ok]], rank[shape[ok]], rows[ok], np.rint(left[ok]), np.rint(right[ok])
+
+
+def _circle_spans(circles, step: int, offset: int):
+    """(frame, rank, row, start, stop): pixels with (x − cx)² + (y − cy)² ≤ r² after shifting the
+    centre by −0.5 px."""
+    frame = np.array([f for f, _, _, _ in circles])
+    rank = np.array([r for _, r, _, _ in circles])
+    centres = np.array([c for _, _, c, _ in circles], dtype=np.float64) - 0.5
+    radii = np.array([r for _, _, _, r in circles], dtype=np.float64)
+    cx, cy = centres[:, 0], centres[:, 1]
+    shape, rows = _sampled_rows(np.ceil(cy - radii).astype(np.int64),
+                                np.floor(cy + radii).astype(np.int64), step, offset)
+    half = np.sqrt(np.maximum(radii[shape] ** 2 - (rows - cy[shape]) ** 2, 0.0))
+    return frame[shape], rank[shape], rows, np.ceil(cx[shape] - half), \
+        np.floor(cx[shape] + half) + 1
+
+
+def _paint(spans, colors: dict[int, int], images, ranks_map, step: int, offset: int,
+           update_ranks: bool) -> None:
+    frame, rank, rows, start, stop = spans
+    keep = (rows >= 0) & (rows < SCENE_SIZE) & (stop > start)
+    by_rank = np.argsort(rank[keep], kind="stable")
+    frame, rank, rows, start, stop = (a[keep][by_rank] for a in (frame, rank, rows, start, stop))
+    size = images.shape[-1]
+    # The sampled columns offset + step·j inside [start, stop): j from ⌈(start − offset) / step⌉.
+    first = np.clip(np.ceil((start - offset) / step), 0, size).astype(np.int64)
+    end = np.clip(np.ceil((stop - offset) / step), 0, size).astype(np.int64)
+    lengths = np.maximum(end - first, 0)
+    starts = (frame * size + (rows - offset) // step) * size + first
+    pixels = np.repeat(starts - np.cumsum(lengths) + lengths, lengths) + np.arange(lengths.sum())
+    owners = np.repeat(rank, lengths)
+    # Ranks in increasing order, each painted where nothing of a higher rank lies: the highest
+    # rank covering a pixel wins. Within one rank (one object) every pixel has the same colour;
+    # frames never share a pixel, so one pass paints them all. What this call paints needs no
+    # rank map of its own: a later rank is always higher, so only what was there before (the
+    # same for every frame) can hold a higher one.
+    image, before, area = images.reshape(-1), ranks_map.reshape(-1), ranks_map.size
+    single = len(images) == 1  # pixel indices are then the map's own
+    bounds = np.flatnonzero(np.diff(owners)) + 1
+    for segment in np.split(np.arange(len(pixels)), bounds) if len(pixels) else ():
+        here, owner = pixels[segment], owners[segment[0]]
+        here = here[before[here if single else here % area] < owner]
+        image[here] = colors[int(owner)]
+        if update_ranks:
+            before[here] = owner
 
 
 def downsample(frames: np.ndarray, resolution: int) -> np.ndarray:

@@ -6,6 +6,7 @@ centre, a jar's base centre); the featurised position of a body is its centre of
 """
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 
@@ -32,6 +33,12 @@ class Polygon:
 class ShapeGeometry:
     parts: tuple[Circle | Polygon, ...]
     diameter: float  # the featurised "diameter" (spec §6.1)
+
+    @functools.cached_property
+    def local_points(self) -> tuple[np.ndarray, ...]:
+        """Each part's points as an array (a circle's centre as 1×2): built once, not per frame."""
+        return tuple(np.array([p.centre] if isinstance(p, Circle) else p.vertices, dtype=np.float64)
+                     for p in self.parts)
 
 
 def _rect(width: float, height: float, cx: float = 0.0, cy: float = 0.0):
@@ -81,21 +88,29 @@ def standingsticks(scale: float) -> ShapeGeometry:
 GEOMETRY = {"ball": ball, "bar": bar, "jar": jar, "standingsticks": standingsticks}
 
 
+def rotation(angle: float) -> np.ndarray:
+    """The 2×2 matrix that turns row vectors counter-clockwise by ``angle`` radians."""
+    c, s = math.cos(angle), math.sin(angle)
+    return np.array([[c, s], [-s, c]])
+
+
 def rotate(points: np.ndarray, angle: float) -> np.ndarray:
     """Rotate N×2 points counter-clockwise by ``angle`` radians about the origin."""
-    c, s = math.cos(angle), math.sin(angle)
-    return points @ np.array([[c, s], [-s, c]])
+    return points @ rotation(angle)
 
 
 def world_parts(geometry: ShapeGeometry, position, angle: float):
     """Parts moved to world coordinates: ('circle', centre(2,), radius) or ('poly', vertices(N,2))."""
-    pos = np.asarray(position, dtype=np.float64)
+    pos = np.array(position, dtype=np.float64)  # a copy: a circle's centre may be this array
+    turn = rotation(angle)
     out = []
-    for part in geometry.parts:
+    for part, points in zip(geometry.parts, geometry.local_points):
         if isinstance(part, Circle):
-            out.append(("circle", rotate(np.array([part.centre]), angle)[0] + pos, part.radius))
+            # A centred circle turns into ±0, which leaves the position as it is: skip the product.
+            centre = pos if part.centre == (0.0, 0.0) else (points @ turn)[0] + pos
+            out.append(("circle", centre, part.radius))
         else:
-            out.append(("poly", rotate(np.array(part.vertices), angle) + pos, None))
+            out.append(("poly", points @ turn + pos, None))
     return out
 
 

@@ -527,14 +527,20 @@ class World:
         """The frame at ``resolution`` px (a divisor of 256), exactly ``downsample`` of the 256-px one.
         Objects are drawn in order (later ones on top); the static ones come from a layer painted
         once per scene, the moving ones are painted into a copy of it at their draw ranks."""
+        return self.render_poses([self.moving_parts()], resolution)[0]
+
+    def moving_parts(self) -> list:
+        """What ``render_poses`` needs of the moving objects' present poses."""
+        return self._parts_of(self._dynamic_ranks)
+
+    def render_poses(self, poses: list, resolution: int = SCENE_SIZE) -> np.ndarray:
+        """F frames from F ``moving_parts()`` taken along a run, drawn together (F×R×R)."""
         layer = self.scene.static_layers.get(resolution)
         if layer is None:
             layer = Canvas(resolution)
             layer.draw_all(self._parts_of(self._static_ranks), self._static_ranks)
             self.scene.static_layers[resolution] = layer  # complete before another thread sees it
-        canvas = layer.copy()
-        canvas.draw_all(self._parts_of(self._dynamic_ranks), self._dynamic_ranks)
-        return canvas.image
+        return layer.draw_frames(poses, self._dynamic_ranks)
 
     def _parts_of(self, ranks) -> list:
         items = []
@@ -567,14 +573,19 @@ def run_world(world: World, *, stride: int = DEFAULT_STRIDE, frames: bool = Fals
         raise ValueError("stride must be >= 1")
     frame_list, feature_list = [], []
     if isinstance(world, World) and (not (frames or features) or stride % DAMPING_EVERY == 0):
+        poses, copies_of = [], []  # frames are drawn together at the end: see render_poses
+
         def keep(copies):
             if frames:
-                frame_list.extend([world.render(resolution)] * copies)
+                poses.append(world.moving_parts())
+                copies_of.append(copies)
             if features:
                 feature_list.extend([world.features()] * copies)
         result = world.run_blocks(early_stop, max_steps, keep if frames or features else None,
                                   stride)
-        return Simulation(result.status, np.stack(frame_list) if frames else None,
+        drawn = np.repeat(world.render_poses(poses, resolution), copies_of, axis=0) if frames \
+            else None
+        return Simulation(result.status, drawn,
                           np.stack(feature_list).astype(np.float32) if features else None,
                           steps=result.steps)
     streak = 0

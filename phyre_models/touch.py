@@ -36,16 +36,23 @@ def touching(frames: np.ndarray) -> np.ndarray:
     Only the window around a frame's green pixels (their bounding box, REACH px wider) can hold
     a touching pixel, so each frame is judged there: the same answer as on the whole frame at a
     small part of the cost (the ball and the green objects are small)."""
-    frames = np.asarray(frames)
+    frames = np.ascontiguousarray(frames, dtype=np.uint8)
     flat = frames.reshape(-1, *frames.shape[-2:])
-    green = flat == GREEN
-    green_rows, green_cols = green.any(axis=2), green.any(axis=1)
+    height, width = flat.shape[1:]
+    area, raw, green_byte = height * width, flat.tobytes(), bytes([GREEN])
     out = np.zeros(len(flat), bool)
-    for n in np.flatnonzero(green_rows.any(axis=1)):
-        rows, cols = np.flatnonzero(green_rows[n]), np.flatnonzero(green_cols[n])
-        top, left = max(rows[0] - REACH, 0), max(cols[0] - REACH, 0)
-        window = flat[n, top:rows[-1] + REACH + 1, left:cols[-1] + REACH + 1]
-        near_green = _dilate(green[n, top:rows[-1] + REACH + 1, left:cols[-1] + REACH + 1], REACH)
+    for n in range(len(flat)):
+        # The first and last green pixel (memchr over the frame's bytes, not a numpy pass over the
+        # whole frame) bound the rows that hold green; the columns come from those rows alone.
+        first = raw.find(green_byte, n * area, (n + 1) * area)
+        if first < 0:
+            continue
+        last = raw.rfind(green_byte, n * area, (n + 1) * area)
+        top_row, bottom_row = (first - n * area) // width, (last - n * area) // width
+        cols = np.flatnonzero((flat[n, top_row:bottom_row + 1] == GREEN).any(axis=0))
+        top, left = max(top_row - REACH, 0), max(cols[0] - REACH, 0)
+        window = flat[n, top:bottom_row + REACH + 1, left:cols[-1] + REACH + 1]
+        near_green = _dilate(window == GREEN, REACH)
         out[n] = (near_green & ((window == BLUE) | (window == PURPLE))).any()
     return out.reshape(frames.shape[:-2])
 

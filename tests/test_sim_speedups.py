@@ -172,3 +172,42 @@ if __name__ == "__main__":
     FINGERPRINTS.parent.mkdir(exist_ok=True)
     FINGERPRINTS.write_text("[\n" + ",\n".join(json.dumps(row) for row in compute_all()) + "\n]\n")
     print("wrote", FINGERPRINTS)
+
+
+def shifted(items, offset):
+    """``World.moving_parts`` items moved by ``offset`` px."""
+    move = np.asarray(offset, np.float64)
+    return [([(kind, pts + move, radius) for kind, pts, radius in parts], color)
+            for parts, color in items]
+
+
+def test_frames_drawn_together_equal_frames_drawn_one_by_one():
+    """``Canvas.draw_frames`` paints a run's frames in one pass; each must be what drawing that
+    frame's moving objects into its own copy of the static layer gives, static objects of a higher
+    draw rank staying on top of moving ones."""
+    tasks, cache = load_tasks(), shipped_cache()
+    firsts = {}
+    for task_id in tasks:
+        firsts.setdefault(task_id.split(":")[0], task_id)
+    static_on_top = 0
+    for task_id in firsts.values():
+        task = tasks[task_id]
+        action = cache.actions[int(np.flatnonzero(cache.statuses_for(task_id) != INVALID)[0])]
+        world = World(task, check_action(task, action)[0])
+        static_on_top += max(world._static_ranks, default=-1) > min(world._dynamic_ranks)
+        poses = []
+        for _ in range(6):
+            poses.append(world.moving_parts())
+            for _ in range(40):
+                world.step()
+        # The moving objects shifted over the whole scene as well, so that they cross static ones.
+        start = world.moving_parts()
+        poses += [shifted(start, (dx, dy)) for dx in range(-200, 201, 50) for dy in range(-200, 201, 50)]
+        for resolution in (256, 64):
+            together = world.render_poses(poses, resolution)
+            layer = world.scene.static_layers[resolution]
+            for frame, parts in zip(together, poses):
+                alone = layer.copy()
+                alone.draw_all(parts, world._dynamic_ranks)
+                assert np.array_equal(frame, alone.image), (task_id, resolution)
+    assert static_on_top >= 5  # the rank rule is exercised, not only plain overpainting
