@@ -21,6 +21,21 @@ def to_pixels(actions) -> np.ndarray:
                      MIN_RADIUS + a[:, 2] * (MAX_RADIUS - MIN_RADIUS)], axis=1)
 
 
+def action_space(n: int, seed: int) -> np.ndarray:
+    """PHYRE's discrete action space (``build_discrete_action_space``): uniform draws from [0, 1]³,
+    kept when the ball fits inside the scene, the first ``n`` of them, float32 n×3. Each draw is
+    judged as float32, the precision actions cross the graph in; drawing in blocks consumes the
+    random stream exactly as PHYRE's one-at-a-time loop."""
+    rng = np.random.RandomState(seed)
+    kept, total = [], 0
+    while total < n:
+        block = rng.random_sample((max(1024, n), 3)).astype(np.float32)
+        block = block[mapping_reasons(block) == ""]
+        kept.append(block)
+        total += len(block)
+    return np.concatenate(kept)[:n]
+
+
 def mapping_reasons(actions) -> np.ndarray:
     """Per action: '' when range and in-scene checks pass, else the reason it is invalid."""
     a = np.asarray(actions, dtype=np.float64).reshape(-1, 3)

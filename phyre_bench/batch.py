@@ -24,7 +24,7 @@ def _one(job):
     # The last requested frame is recorded at step (n_frames - 1) * stride.
     steps = (n_frames - 1) * DEFAULT_STRIDE + 1 if frames_only and n_frames else MAX_STEPS
     result = simulate(load_tasks()[task_id], action, frames=n_frames > 0, features=need_features,
-                      max_steps=steps, resolution=resolution)
+                      max_steps=steps, resolution=resolution, max_frames=n_frames)
     if result.status == INVALID:
         return INVALID, np.zeros((n_frames, resolution, resolution), np.uint8), None
     frames = padded(result.frames, n_frames) if n_frames else \

@@ -30,14 +30,7 @@ WORK_DIR = Path(".cache") / "action_cache"
 
 def cache_actions(n: int) -> np.ndarray:
     """The first ``n`` cached actions, float32 n×3."""
-    rng = np.random.RandomState(ACTION_SEED)
-    kept, total = [], 0
-    while total < n:
-        block = rng.random_sample((max(1024, n), 3)).astype(np.float32)
-        block = block[act.mapping_reasons(block) == ""]
-        kept.append(block)
-        total += len(block)
-    return np.concatenate(kept)[:n]
+    return act.action_space(n, ACTION_SEED)
 
 
 def task_digest(task) -> str:

@@ -553,22 +553,27 @@ class World:
 
 def simulate(task: Task, action=None, *, stride: int = DEFAULT_STRIDE, frames: bool = False,
              features: bool = False, early_stop: bool = True, max_steps: int = MAX_STEPS,
-             resolution: int = SCENE_SIZE, physics: Physics = SHIPPED_PHYSICS) -> Simulation:
+             resolution: int = SCENE_SIZE, max_frames: int | None = None,
+             physics: Physics = SHIPPED_PHYSICS) -> Simulation:
     """Simulate ``task`` with the tier-B ``action`` (None: no ball). Deterministic. Frames are
-    ``resolution`` px square (see ``World.render``)."""
+    ``resolution`` px square (see ``World.render``); ``max_frames``: draw only the first ones (the
+    run still goes on to its status)."""
     ball = None
     if action is not None:
         ball, reason = check_action(task, action)
         if ball is None:
             return Simulation(INVALID, reason=reason)
     return run_world(World(task, ball, physics), stride=stride, frames=frames, features=features,
-                     early_stop=early_stop, max_steps=max_steps, resolution=resolution)
+                     early_stop=early_stop, max_steps=max_steps, resolution=resolution,
+                     max_frames=max_frames)
 
 
 def run_world(world: World, *, stride: int = DEFAULT_STRIDE, frames: bool = False,
               features: bool = False, early_stop: bool = True, max_steps: int = MAX_STEPS,
-              resolution: int = SCENE_SIZE) -> Simulation:
-    """The step loop: record every ``stride`` steps, stop when solved or (early_stop) frozen."""
+              resolution: int = SCENE_SIZE, max_frames: int | None = None) -> Simulation:
+    """The step loop: record every ``stride`` steps, stop when solved or (early_stop) frozen;
+    at most ``max_frames`` frames are drawn."""
+    room = max_steps if max_frames is None else max_frames  # frames still to draw
     if stride < 1:
         raise ValueError("stride must be >= 1")
     frame_list, feature_list = [], []
@@ -576,9 +581,11 @@ def run_world(world: World, *, stride: int = DEFAULT_STRIDE, frames: bool = Fals
         poses, copies_of = [], []  # frames are drawn together at the end: see render_poses
 
         def keep(copies):
-            if frames:
+            nonlocal room
+            if frames and room > 0:
                 poses.append(world.moving_parts())
-                copies_of.append(copies)
+                copies_of.append(min(copies, room))
+                room -= copies_of[-1]
             if features:
                 feature_list.extend([world.features()] * copies)
         result = world.run_blocks(early_stop, max_steps, keep if frames or features else None,
@@ -595,7 +602,7 @@ def run_world(world: World, *, stride: int = DEFAULT_STRIDE, frames: bool = Fals
     for step in range(max_steps):
         world.step()
         if record and step % stride == 0:
-            if frames:
+            if frames and len(frame_list) < room:
                 frame_list.append(world.render(resolution))
             if features:
                 feature_list.append(world.features())
@@ -612,8 +619,8 @@ def run_world(world: World, *, stride: int = DEFAULT_STRIDE, frames: bool = Fals
             if streak and streak + remaining >= STEPS_FOR_SOLUTION:
                 status, last_step = SOLVED, step + STEPS_FOR_SOLUTION - streak
             copies = sum(1 for s in range(step + 1, last_step + 1) if s % stride == 0)
-            if frames and copies:
-                frame_list += [world.render(resolution)] * copies
+            if frames and copies and len(frame_list) < room:
+                frame_list += [world.render(resolution)] * min(copies, room - len(frame_list))
             if features and copies:
                 feature_list += [world.features()] * copies
             break

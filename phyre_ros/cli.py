@@ -19,6 +19,7 @@ from phyre_bench.taskset import load_tasks
 from phyre_bench.templates import TEMPLATES
 from phyre_bench.world import check_action, initial_frame, simulate
 from phyre_models import ModelSpec, registry
+from search_node.search import action_mode
 
 from .graph import LaunchConfig, ReplayConfig, launch_summary, replay, run_launch
 from .offline import fpa_table, plot_fpa
@@ -211,10 +212,15 @@ def cmd_launch(args):
         raise UsageError("--tau-prime takes N, a list N,M,… or 'sweep'") from None
     if args.k < 1 or args.tau < 1 or min(tau_primes) < 0:
         raise UsageError("--k and --tau must be positive and --tau-prime >= 0")
+    try:
+        action_mode(args.actions)
+    except ValueError as err:
+        raise UsageError(f"--actions: {err}") from None
     task_ids = tuple(parse_task_spec(args.tasks, list(_tasks()))) if args.tasks else ()
     config = LaunchConfig(
         out=Path(args.out), setup=args.setup, fold=args.fold,
-        tasks_per_template=args.tasks_per_template, task_ids=task_ids, k=args.k, tau=args.tau,
+        tasks_per_template=args.tasks_per_template, task_ids=task_ids, k=args.k,
+        actions=args.actions, tau=args.tau,
         tau_primes=tau_primes, sweep=len(set(tau_primes)) > 1, fwd=_spec(args.fwd),
         classifier=_spec(args.classifier),
         **({"graph_config": Path(args.config)} if args.config else {}),
@@ -366,6 +372,11 @@ def build_parser() -> Parser:
     s.add_argument("--tasks-per-template", type=int, default=2, help="0: all test tasks")
     s.add_argument("--tasks", metavar="SPEC", help="an explicit task subset instead, e.g. 00003,00007:012")
     s.add_argument("--k", type=int, default=100, help="actions ranked per task")
+    s.add_argument("--actions", default="cache", metavar="cache|uniform:SEED|refine:SEED",
+                   help="which K actions: the action cache's first K (default; statuses from the "
+                        "cache); K drawn by PHYRE's action generator with SEED (statuses from "
+                        "the simulator); or refine: the first half of those, then as many "
+                        "rollouts again drawn around the best-scored")
     s.add_argument("--fwd", metavar="NAME[:CHECKPOINT]",
                    help="forward model: {forward} (default: oracle)")
     s.add_argument("--classifier", metavar="NAME[:CHECKPOINT]",

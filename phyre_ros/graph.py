@@ -47,6 +47,7 @@ class LaunchConfig:
     tasks_per_template: int = 2  # 0: every test task
     task_ids: tuple = ()  # an explicit subset instead of the fold's test tasks
     k: int = 100
+    actions: str = "cache"  # or "uniform:SEED" (search_node.search.SearchConfig.actions)
     tau: int = 3
     tau_primes: tuple = (10,)
     sweep: bool = False  # one DIR/tau_prime_N/ per τ′ (also when only some of a sweep's τ′ run)
@@ -215,7 +216,8 @@ def run_launch(config: LaunchConfig) -> LaunchResult:
     tau_primes = sorted(set(config.tau_primes))
     goal = Evaluate.Goal(setup=config.setup, fold=config.fold,
                          tasks_per_template=config.tasks_per_template, tasks=list(config.task_ids),
-                         k=config.k, tau=config.tau, tau_prime=tau_primes[-1],
+                         k=config.k, actions=config.actions, tau=config.tau,
+                         tau_prime=tau_primes[-1],
                          tau_primes=tau_primes if config.sweep else [], out_dir=str(out))
     with domain_id() as domain:
         start = time.perf_counter()
@@ -248,7 +250,8 @@ def launch_summary(config: LaunchConfig, result: LaunchResult) -> str:
     last = result.reports[max(result.reports)]
     where = "the given tasks" if config.task_ids else f"{config.setup} fold {config.fold}"
     agent = f"{config.fwd or 'oracle'} + {config.classifier or 'touch'}"
-    lines = [f"{last['num_tasks']} tasks of {where}, K={config.k}, tau={config.tau} "
+    drawn = "" if config.actions == "cache" else f" ({config.actions} actions)"
+    lines = [f"{last['num_tasks']} tasks of {where}, K={config.k}{drawn}, tau={config.tau} "
              f"({result.seconds:.0f} s)",
              f"| tau' | {agent} AUCCESS | OPTIMAL({config.k}) | RAND |\n|---|---|---|---|"]
     lines += [f"| {tau_prime} | {100 * rep['auccess']:.1f} | {100 * rep['optimal_auccess']:.1f} "

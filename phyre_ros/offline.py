@@ -121,9 +121,17 @@ def replay_attempts(records, scores: np.ndarray) -> dict[str, list[int]]:
 
 def replay_report(records, scores, cache, search_config: dict, source: Path | str,
                   classifier: str) -> dict:
-    """The run's report again, from recorded rollouts and new scores; OPTIMAL/RAND from the cache."""
+    """The run's report again, from recorded rollouts and new scores; OPTIMAL/RAND as the run
+    had them: from the cache, or, for sampled actions, from the recorded statuses in order."""
     config = dict(search_config, classifier=classifier, replayed_from=str(source))
-    return ranking_report(config, replay_attempts(records, scores), cache, search_config["k"])
+    if search_config.get("actions", "cache") == "cache":
+        statuses = {task_id: cache.statuses_for(task_id) for task_id in {r.task_id for r in records}}
+    else:  # every valid sampled action is recorded, in the order it was sampled
+        statuses = defaultdict(list)
+        for rec in records:
+            statuses[rec.task_id].append(rec.gt_status)
+        statuses = {task_id: np.array(s, np.int8) for task_id, s in statuses.items()}
+    return ranking_report(config, replay_attempts(records, scores), statuses, search_config["k"])
 
 
 def write_json(obj: dict, path: Path) -> Path:

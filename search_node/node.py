@@ -69,11 +69,11 @@ class GraphPipeline:
             raise RuntimeError(f"{name}: {response.message}")
         return response
 
-    def simulate(self, task_id, actions, frames, resolution=SCENE_SIZE):
+    def simulate(self, task_id, actions, frames, resolution=SCENE_SIZE, to_end=False):
         name = f"/{self.node.get_parameter('simulator').value}/simulate"
-        # Statuses come from the action cache: the frames are all the search needs.
+        # The cache's actions have their statuses there: the frames are then all the search needs.
         req = Simulate.Request(task_id=task_id, actions=convert.actions_to_msg(actions), frames=frames,
-                               frames_only=True, resolution=resolution)
+                               frames_only=not to_end, resolution=resolution)
         res = self._call(Simulate, name, req)
         return (np.array(res.statuses, np.int8),
                 convert.frames_from_msg(res.frames, (len(actions), frames)))
@@ -163,7 +163,7 @@ class SearchNode(Node):
     def _evaluate(self, goal_handle, goal, result):
         config = SearchConfig(setup=goal.setup, fold=goal.fold,
                               tasks_per_template=goal.tasks_per_template, tasks=tuple(goal.tasks),
-                              k=goal.k, tau=goal.tau,
+                              k=goal.k, actions=goal.actions or "cache", tau=goal.tau,
                               tau_prime=goal.tau_prime, batch=self.get_parameter("batch").value,
                               fwd=self.get_parameter("forward_model").value,
                               classifier=self.get_parameter("classifier").value,

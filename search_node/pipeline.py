@@ -22,9 +22,9 @@ class InProcessPipeline:
         self.classifier = make_classifier(classifier)
         self.pool = pool
 
-    def simulate(self, task_id, actions, frames, resolution=SCENE_SIZE):
-        statuses, out, _ = simulate_many(task_id, actions, frames, pool=self.pool, frames_only=True,
-                                         resolution=resolution)
+    def simulate(self, task_id, actions, frames, resolution=SCENE_SIZE, to_end=False):
+        statuses, out, _ = simulate_many(task_id, actions, frames, pool=self.pool,
+                                         frames_only=not to_end, resolution=resolution)
         return statuses, out
 
     def rollout(self, task_id, actions, context, tau_prime, frames_for=None):

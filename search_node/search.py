@@ -1,22 +1,26 @@
-"""Rank-by-forward-prediction evaluation (the seed paper's agent, §3): for every test task, take the
-cache's first K actions, simulate the τ context frames, roll the forward model out for τ′ seconds, score
-each rollout with the classifier, and attempt the actions in score order.
+"""Rank-by-forward-prediction evaluation (the seed paper's agent, §3): for every test task, take K
+actions (the cache's first K, or K sampled like PHYRE's action generator with another seed),
+simulate the τ context frames, roll the forward model out for τ′ seconds, score each rollout with
+the classifier, and attempt the actions in score order.
 
 The loop is written against a ``Pipeline`` (simulate → rollout → score, each on a batch), so the same
 code runs in-process and through the ROS graph; only the pipeline differs. The three stages work at
 the same time on consecutive batches (``overlap.py``). Statuses of the attempts come
-from the action cache. The report extends ``phyre-ros eval``'s with OPTIMAL(K) and RAND on the same
-tasks.
+from the action cache, or, for sampled actions, from the simulator, which then runs each context
+simulation on to its end. The report extends ``phyre-ros eval``'s with OPTIMAL(K) and RAND on the
+same tasks and actions.
 """
 from __future__ import annotations
 
 import time
+import zlib
 from dataclasses import asdict, dataclass, field, replace
 from typing import Callable, Protocol
 
 import numpy as np
 
 from phyre_bench import agents
+from phyre_bench.actions import action_space
 from phyre_bench.baselines import per_template
 from phyre_bench.constants import INVALID, SCENE_SIZE
 from phyre_bench.folds import get_fold
@@ -24,6 +28,7 @@ from phyre_bench.metrics import auccess, success_at
 from phyre_bench.render import check_resolution
 from phyre_bench.revision import git_revision
 from phyre_bench.taskset import load_tasks
+from phyre_bench.world import valid_mask
 from phyre_models.interfaces import trim_latents
 
 from .overlap import overlapped
@@ -52,9 +57,16 @@ class SearchConfig:
     # (``registry.context_resolution``), so a 64-px model gets no 256-px frames to shrink. The
     # ground truth for FPA stays at 256 px.
     context_resolution: int = SCENE_SIZE
+    # "cache": the cache's first K; "uniform:SEED": K from PHYRE's action generator with SEED;
+    # "refine:SEED": the first half of those, then as many again drawn around the best-scored.
+    actions: str = "cache"
 
 
 PREDICTED_FRAMES = ("all", "sampled")
+UNKNOWN = 2  # a sampled action's status before the simulator gives it (never a real status)
+REFINE_TOP = 10  # refine: the first round's best-scored actions the second round is drawn around
+REFINE_STEP = 0.05  # refine: the Gaussian step per action coordinate (5 % of the range)
+REFINE_TRIES = 100  # refine: rounds of draws before giving up on finding enough valid ones
 
 
 @dataclass
@@ -76,9 +88,11 @@ class Rollout:
 
 class Pipeline(Protocol):
     def simulate(self, task_id: str, actions: np.ndarray, frames: int,
-                 resolution: int = SCENE_SIZE) -> tuple[np.ndarray, np.ndarray]:
+                 resolution: int = SCENE_SIZE, to_end: bool = False
+                 ) -> tuple[np.ndarray, np.ndarray]:
         """→ (statuses K, K×frames×R×R colour-code frames at 1 fps, padded with the last frame;
-        R = ``resolution``)."""
+        R = ``resolution``). The statuses are final only ``to_end`` (each run goes on past its
+        frames); otherwise they only tell INVALID apart."""
 
     def rollout(self, task_id: str, actions: np.ndarray, context: np.ndarray, tau_prime: int,
                 frames_for: np.ndarray | None = None
@@ -91,6 +105,18 @@ class Pipeline(Protocol):
         """K×T×H×W frames (context + rollout, or the context alone when the latents are all the
         classifier reads), the forward model's latents, K×3 actions → P×K scores: each rollout
         scored on its first n frames for every n of the P ``lengths``."""
+
+
+def action_mode(actions: str) -> tuple[str, int | None]:
+    """``SearchConfig.actions`` → ("cache", None), ("uniform", SEED) or ("refine", SEED); else
+    ValueError."""
+    if actions == "cache":
+        return "cache", None
+    kind, _, seed = actions.partition(":")
+    if kind not in ("uniform", "refine") or not seed.isdigit() or int(seed) >= 2 ** 32:
+        raise ValueError(f"actions must be 'cache', 'uniform:SEED' or 'refine:SEED' (SEED in "
+                         f"0..2^32-1), not {actions!r}")
+    return kind, int(seed)
 
 
 def run_dir(out, tau_prime: int, sweep: bool):
@@ -123,6 +149,7 @@ class _Batch:
     task_id: str
     index: np.ndarray  # indices of the actions among the task's K
     sampled: np.ndarray  # positions in the batch whose ground truth is recorded (for FPA)
+    statuses: np.ndarray | None = None  # B, from the simulator (sampled actions only)
     context: np.ndarray | None = None  # B×τ×H×W
     truth: np.ndarray | None = None  # len(sampled)×τ′×256×256
     predicted: np.ndarray | None = None  # B×τ′×H×W, or len(sampled)×… (frames_for = sampled)
@@ -143,26 +170,34 @@ class _Ranking:
     """The stages of one evaluation (``overlapped`` runs them at the same time on consecutive
     batches) and what they need: the config, the pipeline, the K actions and the τ′ values."""
 
-    def __init__(self, config: SearchConfig, pipeline: Pipeline, actions: np.ndarray,
+    def __init__(self, config: SearchConfig, pipeline: Pipeline, actions: dict[str, np.ndarray],
                  tau_primes: list[int], recording: bool):
-        self.config, self.pipeline, self.actions = config, pipeline, actions
+        self.config, self.pipeline, self.actions = config, pipeline, actions  # task id → K×3
         self.tau_primes, self.horizon = tau_primes, tau_primes[-1]
         self.recording = recording
+        self.to_end = config.actions != "cache"  # no cached statuses
 
-    def batches(self, task_id: str, statuses: np.ndarray) -> list[_Batch]:
+    def batches(self, task_id: str, statuses: np.ndarray, start: int = 0) -> list[_Batch]:
+        """The valid actions from index ``start`` on, in batches; the FPA samples are the task's
+        first valid actions."""
         valid = np.flatnonzero(statuses != INVALID)
-        sampled = valid[:self.config.gt_samples] if self.recording else valid[:0]
+        sampled = valid[:self.config.gt_samples] if self.recording and start == 0 else valid[:0]
+        valid = valid[valid >= start]
         return [_Batch(task_id, idx, np.flatnonzero(np.isin(idx, sampled)))
                 for idx in (valid[i:i + self.config.batch]
                             for i in range(0, len(valid), self.config.batch))]
 
     def simulate(self, b: _Batch) -> _Batch:
         t0 = time.perf_counter()
-        _, b.context = self.pipeline.simulate(b.task_id, self.actions[b.index], self.config.tau,
-                                              self.config.context_resolution)
+        statuses, b.context = self.pipeline.simulate(
+            b.task_id, self.actions[b.task_id][b.index], self.config.tau,
+            self.config.context_resolution,
+            self.to_end)
+        if self.to_end:
+            b.statuses = statuses
         b.timings_ms["simulate"] = 1e3 * (time.perf_counter() - t0) / len(b.index)
         if len(b.sampled):  # ground truth for FPA: one extra small call, outside the timings
-            _, gt = self.pipeline.simulate(b.task_id, self.actions[b.index[b.sampled]],
+            _, gt = self.pipeline.simulate(b.task_id, self.actions[b.task_id][b.index[b.sampled]],
                                            self.config.tau + self.horizon)
             b.truth = gt[:, self.config.tau:]
         return b
@@ -172,7 +207,7 @@ class _Ranking:
         seconds before it only, so the first τ′ seconds of a longer rollout are the τ′ rollout
         (tested for every model), and each shorter τ′ is scored on that prefix."""
         t0 = time.perf_counter()
-        actions = self.actions[b.index]
+        actions = self.actions[b.task_id][b.index]
         frames_for = b.sampled if self.config.predicted_frames == "sampled" else None
         b.predicted, b.latents, b.model, b.version = self.pipeline.rollout(
             b.task_id, actions, b.context, self.horizon, frames_for)
@@ -192,7 +227,7 @@ class _Ranking:
         t0 = time.perf_counter()
         frames = b.context if b.frames_for is not None else \
             np.concatenate([b.context, b.predicted], axis=1)
-        b.scores = self.pipeline.score(frames, b.latents, self.actions[b.index],
+        b.scores = self.pipeline.score(frames, b.latents, self.actions[b.task_id][b.index],
                                        [self.config.tau + t for t in self.tau_primes])
         b.timings_ms["score"] = 1e3 * (time.perf_counter() - t0) / len(b.index)
         return b
@@ -208,7 +243,7 @@ class _Ranking:
                 latents = kept[j] if self.config.record_latents and kept is not None else None
                 predicted = b.predicted[rows[j], :tau_prime] if j in rows else None
                 gt_frames = truth[j][:tau_prime] if j in truth else None
-                yield tau_prime, Rollout(b.task_id, self.actions[i], b.model, b.version,
+                yield tau_prime, Rollout(b.task_id, self.actions[b.task_id][i], b.model, b.version,
                                          b.context[j], predicted, float(batch_scores[j]),
                                          int(statuses[i]), gt_frames, b.timings_ms, latents)
 
@@ -238,8 +273,9 @@ def run_sweep(config: SearchConfig, cache, pipeline: Pipeline, tau_primes: tuple
 
     Each task's K actions go through simulate → rollout → score in batches, the three stages
     overlapping (``overlap.overlapped``); invalid actions get -inf and are never rolled out.
-    ``record(τ′, rollout)`` sees every rollout, task by task in order; timings in the records are
-    per action and shared by the τ′s."""
+    ``record(τ′, rollout)`` sees every rollout, task by task in order (with ``refine``, all
+    tasks' first round before the second); timings in the records are per action and shared by
+    the τ′s."""
     if not 1 <= config.k <= cache.num_actions:
         raise ValueError(f"k must be in 1..{cache.num_actions} (the cache's actions)")
     if config.tau < 1 or min(tau_primes, default=-1) < 0:
@@ -247,20 +283,36 @@ def run_sweep(config: SearchConfig, cache, pipeline: Pipeline, tau_primes: tuple
     if config.predicted_frames not in PREDICTED_FRAMES:
         raise ValueError(f"predicted_frames must be one of {', '.join(PREDICTED_FRAMES)}")
     check_resolution(config.context_resolution)
+    kind, seed = action_mode(config.actions)
     tasks = task_ids if task_ids is not None else select_tasks(config, list(load_tasks()))
     tau_primes = sorted(set(tau_primes))
-    statuses = {task_id: cache.statuses_for(task_id)[:config.k] for task_id in tasks}
-    ranking = _Ranking(config, pipeline, cache.actions[:config.k], tau_primes, record is not None)
     done = done or {}
-    plan = {task_id: [] if task_id in done else ranking.batches(task_id, statuses[task_id])
-            for task_id in tasks}
-    scores = {task_id: done.get(task_id) or {t: np.full(config.k, -np.inf) for t in tau_primes}
-              for task_id in tasks}
+    actions, statuses = {}, {}
+    if kind == "cache":
+        for task_id in tasks:
+            actions[task_id] = cache.actions[:config.k]
+            statuses[task_id] = cache.statuses_for(task_id)[:config.k]
+    else:
+        uniform = action_space(config.k, seed)
+        first = uniform if kind == "uniform" else uniform[:config.k - config.k // 2]
+        for task_id in tasks:
+            actions[task_id], statuses[task_id] = first, unknown_statuses(task_id, first)
+        for task_id in done:  # a resumed task: its actions again, simulated to their statuses
+            if kind == "refine":
+                actions[task_id] = refined(task_id, first, done[task_id][tau_primes[-1]],
+                                           uniform[len(first):], seed)
+                statuses[task_id] = unknown_statuses(task_id, actions[task_id])
+            valid = np.flatnonzero(statuses[task_id] != INVALID)
+            statuses[task_id][valid] = pipeline.simulate(
+                task_id, actions[task_id][valid], 0, to_end=True)[0]
+    ranking = _Ranking(config, pipeline, actions, tau_primes, record is not None)
+    scores = {task_id: done.get(task_id) or {t: np.full(len(actions[task_id]), -np.inf)
+                                             for t in tau_primes} for task_id in tasks}
     ranked = {tau_prime: {} for tau_prime in tau_primes}
-    left = {task_id: len(plan[task_id]) for task_id in tasks}
     finished = 0
 
-    def finish_ready_tasks():
+    def finish_ready_tasks(left):
+        """Report, in task order, every task none of whose batches is left."""
         nonlocal finished
         while finished < len(tasks) and left[tasks[finished]] == 0:
             task_id = tasks[finished]
@@ -273,33 +325,98 @@ def run_sweep(config: SearchConfig, cache, pipeline: Pipeline, tau_primes: tuple
             if progress:
                 progress(finished, len(tasks), task_id)
 
+    def rank(plan, last_round: bool) -> int:
+        """Rank every batch of ``plan`` (task id → batches); → the actions ranked."""
+        left = {task_id: len(plan.get(task_id, ())) for task_id in tasks}
+        if last_round:
+            finish_ready_tasks(left)  # tasks without a valid action
+        work = [b for task_id in tasks for b in plan.get(task_id, ())]
+        for b in overlapped(work, [ranking.simulate, ranking.rollout, ranking.score]):
+            if b.statuses is not None:
+                statuses[b.task_id][b.index] = b.statuses
+            for tau_prime, batch_scores in zip(tau_primes, b.scores):
+                scores[b.task_id][tau_prime][b.index] = batch_scores
+            if record is not None:
+                for tau_prime, rollout in ranking.rollouts(b, statuses[b.task_id]):
+                    record(tau_prime, rollout)
+            left[b.task_id] -= 1
+            b.release()
+            if last_round:
+                finish_ready_tasks(left)
+        return sum(len(b.index) for b in work)
+
     start = time.perf_counter()
-    finish_ready_tasks()  # tasks without a valid action
-    work = [b for task_id in tasks for b in plan[task_id]]
-    for b in overlapped(work, [ranking.simulate, ranking.rollout, ranking.score]):
-        for tau_prime, batch_scores in zip(tau_primes, b.scores):
-            scores[b.task_id][tau_prime][b.index] = batch_scores
-        if record is not None:
-            for tau_prime, rollout in ranking.rollouts(b, statuses[b.task_id]):
-                record(tau_prime, rollout)
-        left[b.task_id] -= 1
-        b.release()
-        finish_ready_tasks()
+    todo = [task_id for task_id in tasks if task_id not in done]
+    ranked_actions = rank({task_id: ranking.batches(task_id, statuses[task_id]) for task_id in todo},
+                          last_round=kind != "refine")
+    if kind == "refine":  # the second round: around each task's best-scored actions
+        second = {}
+        for task_id in todo:
+            ones = len(actions[task_id])
+            actions[task_id] = refined(task_id, actions[task_id], scores[task_id][tau_primes[-1]],
+                                       uniform[len(first):], seed)
+            statuses[task_id] = np.concatenate(
+                [statuses[task_id], unknown_statuses(task_id, actions[task_id][ones:])])
+            for tau_prime in tau_primes:
+                scores[task_id][tau_prime] = np.concatenate(
+                    [scores[task_id][tau_prime], np.full(len(actions[task_id]) - ones, -np.inf)])
+            second[task_id] = ranking.batches(task_id, statuses[task_id], start=ones)
+        ranked_actions += rank(second, last_round=True)
     elapsed = time.perf_counter() - start
-    valid_actions = sum(len(b.index) for b in work)
+    # OPTIMAL(K) and RAND over the ranked actions: for the cache's, from the whole cache row as
+    # `phyre-ros eval` reports them; for sampled ones, from the K simulated here.
+    reference = {task_id: cache.statuses_for(task_id) for task_id in tasks} if kind == "cache" \
+        else statuses
     return {tau_prime: {
-        **ranking_report(asdict(replace(config, tau_prime=tau_prime)), attempts, cache, config.k),
+        **ranking_report(asdict(replace(config, tau_prime=tau_prime)), attempts, reference,
+                         config.k),
         # a sweep's time is shared by its τ′ values: the rollout is made once, for the largest
-        "seconds": elapsed, "actions_scored_per_s": valid_actions / elapsed if elapsed else None,
+        "seconds": elapsed, "actions_scored_per_s": ranked_actions / elapsed if elapsed else None,
         "sweep": tau_primes} for tau_prime, attempts in ranked.items()}
 
 
-def ranking_report(config: dict, attempts: dict[str, list[int]], cache, k: int) -> dict:
-    """The report of an agent that ranks each task's first K cached actions: AUCCESS and
-    success@10 of its ``attempts`` (task id → statuses in order), next to OPTIMAL(K) and RAND on
-    the same tasks, and every attempt list, so anyone can recompute the metrics."""
+def refined(task_id: str, first: np.ndarray, first_scores: np.ndarray, rest: np.ndarray,
+            seed: int) -> np.ndarray:
+    """The actions of ``refine``: the first round's, then as many valid actions drawn around its
+    REFINE_TOP best-scored ones as ``rest`` (the uniform sample's second half) has valid ones, so
+    both ways roll out the same number of actions. Each is a best action moved by a Gaussian step
+    of REFINE_STEP per coordinate, clipped to [0, 1]; drawn from a generator seeded by ``seed``
+    and the task, so a resumed run draws them again. With no valid first-round action, the
+    uniform second half."""
+    task = load_tasks()[task_id]
+    wanted = int(valid_mask(task, rest).sum())
+    scored = np.flatnonzero(np.isfinite(first_scores[:len(first)]))
+    if not len(scored) or not wanted:
+        return np.concatenate([first, rest])
+    best = scored[np.argsort(-first_scores[scored], kind="stable")[:REFINE_TOP]]
+    rng = np.random.RandomState((seed + zlib.crc32(task_id.encode())) % 2 ** 32)
+    children = []
+    for _ in range(REFINE_TRIES):
+        parents = first[best[rng.randint(len(best), size=wanted)]].astype(np.float64)
+        draws = np.clip(parents + rng.normal(0.0, REFINE_STEP, size=parents.shape), 0.0, 1.0)
+        draws = draws.astype(np.float32)
+        children += list(draws[valid_mask(task, draws)])
+        if len(children) >= wanted:
+            break
+    return np.concatenate([first, np.array(children[:wanted], np.float32).reshape(-1, 3)])
+
+
+def unknown_statuses(task_id: str, actions: np.ndarray) -> np.ndarray:
+    """K statuses of sampled actions before they are simulated: INVALID where the ball does not
+    fit or overlaps the scene (judged here, as the simulator judges it), UNKNOWN elsewhere."""
+    valid = valid_mask(load_tasks()[task_id], actions)
+    return np.where(valid, UNKNOWN, INVALID).astype(np.int8)
+
+
+def ranking_report(config: dict, attempts: dict[str, list[int]], statuses_by_task: dict,
+                   k: int) -> dict:
+    """The report of an agent that ranks each task's K actions: AUCCESS and success@10 of its
+    ``attempts`` (task id → statuses in order), next to OPTIMAL(K) and RAND (in order) of the same
+    tasks' ``statuses_by_task``, and every attempt list, so anyone can recompute the metrics."""
     lists = list(attempts.values())
-    statuses = [cache.statuses_for(task_id) for task_id in attempts]
+    statuses = [statuses_by_task[task_id] for task_id in attempts]
+    if any((s == UNKNOWN).any() for s in statuses):
+        raise RuntimeError("a ranked action was never simulated")  # a bug, never bad input
     return {"config": config, "git_revision": git_revision(), "num_tasks": len(lists),
             "auccess": auccess(lists), "success_at_10": success_at(lists, 10),
             "optimal_auccess": auccess([agents.optimal_attempts(s, k) for s in statuses]),

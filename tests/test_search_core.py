@@ -172,7 +172,7 @@ def test_a_long_search_keeps_only_the_batches_under_way_in_memory():
         def __init__(self):
             self.latents = []
 
-        def simulate(self, task_id, actions, frames, resolution=256):
+        def simulate(self, task_id, actions, frames, resolution=256, to_end=False):
             return np.ones(len(actions), np.int8), np.zeros((len(actions), frames, 8, 8), np.uint8)
 
         def rollout(self, task_id, actions, context, tau_prime, frames_for=None):
@@ -246,3 +246,92 @@ def test_the_oracle_and_an_object_model_predict_at_the_contexts_size():
     at_64 = model.rollout(RolloutBatch(task, actions, small, tau_prime=2)).frames
     assert at_full.shape[-1] == 256
     np.testing.assert_array_equal(at_64, downsample(at_full, 64))
+
+
+def test_the_action_space_is_phyres_generator():
+    """PHYRE's build_discrete_action_space: one uniform draw of 3 numbers at a time, kept when the
+    ball fits inside the scene (judged here on the float32 action the graph carries)."""
+    from phyre_bench.actions import action_space, mapping_reasons
+    from phyre_bench.cache import ACTION_SEED, cache_actions
+    rng, expected = np.random.RandomState(7), []
+    while len(expected) < 300:
+        action = rng.uniform(size=3).astype(np.float32)
+        if mapping_reasons(action)[0] == "":
+            expected.append(action)
+    np.testing.assert_array_equal(action_space(300, 7), np.array(expected))
+    np.testing.assert_array_equal(action_space(50, ACTION_SEED), cache_actions(50))
+
+
+def test_sampled_actions_get_their_statuses_from_the_simulator(tmp_path):
+    """``uniform:42`` samples the cache's own actions, so every status the simulator gives must be
+    the cache's and the attempts the same; another seed ranks other actions, and the report's
+    OPTIMAL(K) and RAND come from their simulated statuses."""
+    cfg = SearchConfig(tasks_per_template=1, k=40, tau=1, tau_prime=3, batch=16, gt_samples=2)
+    fold_ids = select_tasks(cfg, list(load_tasks()))[:3]
+    cache = build_cache(fold_ids, 60, workers=1, work_dir=tmp_path, progress=False)
+    pipeline = InProcessPipeline("oracle", "touch")
+    runs = {}
+    for actions in ("cache", "uniform:42", "uniform:7"):
+        recorded = []
+        report = run_search(replace(cfg, actions=actions), cache, pipeline, record=recorded.append,
+                            task_ids=fold_ids)
+        runs[actions] = report, recorded
+    (cached, cached_rec), (same, same_rec) = runs["cache"], runs["uniform:42"]
+    assert same["attempts"] == cached["attempts"] and same["auccess"] == cached["auccess"]
+    assert [r.gt_status for r in same_rec] == [r.gt_status for r in cached_rec]
+    other, other_rec = runs["uniform:7"]
+    assert {tuple(r.action) for r in other_rec}.isdisjoint({tuple(r.action) for r in cached_rec})
+    for rec in other_rec[:12]:
+        truth = simulate_many(rec.task_id, rec.action[None], 0)[0][0]
+        assert rec.gt_status == truth
+    solved = {t: any(r.gt_status == 1 for r in other_rec if r.task_id == t) for t in fold_ids}
+    assert other["optimal_auccess"] == pytest.approx(np.mean(list(solved.values())))
+    for bad in ("uniform", "uniform:x", "random:3", "uniform:-1", "refine"):
+        with pytest.raises(ValueError, match="actions must be"):
+            run_search(replace(cfg, actions=bad), cache, pipeline, task_ids=fold_ids)
+
+
+@pytest.mark.parametrize("actions", ["uniform:5", "refine:5"])
+def test_a_resumed_sampled_run_simulates_the_statuses_of_its_finished_tasks(tmp_path, actions):
+    cfg = SearchConfig(tasks_per_template=1, k=30, tau=1, tau_prime=2, batch=16, actions=actions)
+    fold_ids = select_tasks(cfg, list(load_tasks()))[:3]
+    cache = build_cache(fold_ids, 30, workers=1, work_dir=tmp_path, progress=False)
+    pipeline = InProcessPipeline("oracle", "touch")
+    finished = {}
+    whole = run_sweep(cfg, cache, pipeline, (2,), task_ids=fold_ids,
+                      on_task=lambda task_id, scores: finished.setdefault(task_id, scores))[2]
+    resumed = run_sweep(cfg, cache, pipeline, (2,), task_ids=fold_ids,
+                        done={fold_ids[0]: finished[fold_ids[0]]})[2]
+    assert resumed["attempts"] == whole["attempts"]
+    assert resumed["optimal_auccess"] == whole["optimal_auccess"]
+
+
+def test_refine_rolls_out_as_many_actions_as_uniform_drawn_near_the_best(tmp_path):
+    """refine:SEED ranks the first half of uniform:SEED, then as many valid actions as the second
+    half holds, each near one of the first round's best-scored; the same budget of rollouts."""
+    from search_node.search import REFINE_STEP, REFINE_TOP
+    cfg = SearchConfig(tasks_per_template=1, k=60, tau=1, tau_prime=3, batch=16, gt_samples=1)
+    fold_ids = select_tasks(cfg, list(load_tasks()))[:4]
+    cache = build_cache(fold_ids, 60, workers=1, work_dir=tmp_path, progress=False)
+    pipeline = InProcessPipeline("oracle", "touch")
+    runs = {}
+    for actions in ("uniform:3", "refine:3", "refine:3"):
+        recorded = []
+        report = run_search(replace(cfg, actions=actions), cache, pipeline,
+                            record=recorded.append, task_ids=fold_ids)
+        runs.setdefault(actions, []).append((report, recorded))
+    (uniform, uniform_rec), = runs["uniform:3"]
+    (refine, refine_rec), (again, again_rec) = runs["refine:3"]
+    assert [r.action.tolist() for r in refine_rec] == [r.action.tolist() for r in again_rec]
+    assert refine["attempts"] == again["attempts"]
+    for task_id in fold_ids:
+        mine = [r for r in refine_rec if r.task_id == task_id]
+        theirs = [r for r in uniform_rec if r.task_id == task_id]
+        assert len(mine) == len(theirs)  # the same number of rollouts
+        first = theirs[:sum(1 for r in theirs if tuple(r.action) in {tuple(m.action) for m in mine})]
+        children = mine[len(first):]
+        best = sorted(first, key=lambda r: -r.score)[:REFINE_TOP]
+        for child in children:  # within 6 steps of some best action in every coordinate
+            assert min(np.abs(child.action - b.action).max() for b in best) < 6 * REFINE_STEP
+        assert all(r.gt_status == simulate_many(task_id, r.action[None], 0)[0][0]
+                   for r in children[:5])
