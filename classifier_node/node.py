@@ -4,7 +4,9 @@ Services
   ~/score (phyre_msgs/srv/Score)  K rollouts → K scores (or P×K: each on P prefixes)
   ~/load  (phyre_msgs/srv/Load)   swap the classifier in place
 Parameters
-  classifier (str), checkpoint (str), max_batch (int)
+  classifier (str), checkpoint (str): what serves; setting them (together, in one call, to change
+    both) loads that classifier in place, or is refused with the reason and the old one goes on
+  max_batch (int)
 """
 from __future__ import annotations
 
@@ -21,13 +23,12 @@ from ros_glue.services import SwappableBackend, run_node
 
 class ClassifierNode(Node):
     def __init__(self):
-        super().__init__("classifier")
+        super().__init__("classifier", start_parameter_services=False)  # SwappableBackend starts them
         self.declare_parameter("classifier", "touch")
         self.declare_parameter("checkpoint", "")
         self.declare_parameter("max_batch", 1000)
-        spec = ModelSpec(self.get_parameter("classifier").value,
-                         self.get_parameter("checkpoint").value)
-        self.classifier = SwappableBackend(self, make_classifier, spec, "classifier")
+        self.classifier = SwappableBackend(self, make_classifier, ModelSpec, "classifier",
+                                           "classifier")
         self.create_service(Score, "~/score", self.on_score,
                             callback_group=MutuallyExclusiveCallbackGroup())
         self.get_logger().info(f"classifier {self.classifier.backend.name} ready")

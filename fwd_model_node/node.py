@@ -4,7 +4,9 @@ Services
   ~/rollout (phyre_msgs/srv/Rollout)  a batch of K rollouts of one task
   ~/load    (phyre_msgs/srv/Load)     swap the model or its weights in place ("NAME[:CHECKPOINT]")
 Parameters
-  model (str), checkpoint (str), tau (int: context frames the model needs, 0 = any),
+  model (str), checkpoint (str): what serves; setting them (together, in one call, to change both)
+    loads that model in place, or is refused with the reason and the old model goes on serving
+  tau (int: context frames the model needs, 0 = any),
   tau_prime (int: the longest horizon it serves), max_batch (int)
 """
 from __future__ import annotations
@@ -22,15 +24,14 @@ from ros_glue.services import SwappableBackend, run_node
 
 class ForwardModelNode(Node):
     def __init__(self):
-        super().__init__("fwd")
+        super().__init__("fwd", start_parameter_services=False)  # SwappableBackend starts them
         self.declare_parameter("model", "oracle")
         self.declare_parameter("checkpoint", "")
         self.declare_parameter("tau", 0)
         self.declare_parameter("tau_prime", 20)
         self.declare_parameter("max_batch", 1000)
         self.tasks = load_tasks()
-        spec = ModelSpec(self.get_parameter("model").value, self.get_parameter("checkpoint").value)
-        self.model = SwappableBackend(self, make_forward_model, spec, "forward model")
+        self.model = SwappableBackend(self, make_forward_model, ModelSpec, "model", "forward model")
         # A group of its own: a rollout and a load never run at the same time (a lock also guards).
         self.create_service(Rollout, "~/rollout", self.on_rollout,
                             callback_group=MutuallyExclusiveCallbackGroup())

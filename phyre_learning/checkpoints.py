@@ -33,9 +33,14 @@ def load_checkpoint(path: Path | str) -> dict:
         path = path / "checkpoint.pt"
     if not path.exists():
         raise FileNotFoundError(f"no checkpoint at {path}")
-    payload = torch.load(path, map_location="cpu", weights_only=True)
-    if payload.get("format") != CHECKPOINT_FORMAT:
-        raise ValueError(f"{path} is not a phyre-ros checkpoint (format {payload.get('format')})")
+    try:
+        payload = torch.load(path, map_location="cpu", weights_only=True)
+    except Exception as err:  # torch's unpickler raises whatever it trips on in a foreign file
+        raise ValueError(f"{path} is not a phyre-ros checkpoint (torch cannot read it: "
+                         f"{type(err).__name__})") from err
+    if not isinstance(payload, dict) or payload.get("format") != CHECKPOINT_FORMAT:
+        found = payload.get("format") if isinstance(payload, dict) else type(payload).__name__
+        raise ValueError(f"{path} is not a phyre-ros checkpoint (format {found})")
     return payload
 
 

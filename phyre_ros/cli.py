@@ -220,7 +220,28 @@ def cmd_launch(args):
         **({"graph_config": Path(args.config)} if args.config else {}),
         cache=Path(args.cache) if args.cache else None, all_frames=args.all_frames,
         record_latents=args.record_latents)
-    print(launch_summary(config, run_launch(config)))
+    print(launch_summary(config, run_launch(config, _announce_graph)))
+
+
+def _announce_graph(description: dict, path: Path) -> None:
+    # Flushed: the line is for someone who reads the output while the run goes on.
+    print(f"graph up in ROS domain {description['domain_id']} ({path}); change its models with "
+          f"`phyre-ros swap {path.parent} --fwd NAME[:CHECKPOINT]`", flush=True)
+
+
+def cmd_swap(args):
+    from .swap import find_target, swap_models
+    changes = {role: ModelSpec.parse(text) for role, text in
+               (("fwd", args.fwd), ("classifier", args.classifier)) if text is not None}
+    if not changes:
+        raise UsageError("nothing to swap: give --fwd NAME[:CHECKPOINT] and/or "
+                         "--classifier NAME[:CHECKPOINT]")
+    if args.wait <= 0 or args.timeout <= 0:
+        raise UsageError("--wait and --timeout must be positive")
+    target = find_target(args.graph)
+    for served in swap_models(target, changes, args.wait, args.timeout).values():
+        print(f"/{served.node} (ROS domain {target.domain_id}) now serves {served.name} "
+              f"({served.version})")
 
 
 def cmd_fpa(args):
@@ -386,6 +407,18 @@ def build_parser() -> Parser:
                         "classifier such as conv3d_latent)")
     s.add_argument("--out", required=True, metavar="DIR")
     s.set_defaults(func=cmd_launch)
+
+    s = sub.add_parser("swap", help="change the forward model or classifier of a running graph")
+    s.add_argument("graph", metavar="OUT_OR_DOMAIN",
+                   help="the OUT of a running `phyre-ros launch` (its graph.json names the domain "
+                        "and nodes), or a ROS domain id (nodes fwd and classifier)")
+    s.add_argument("--fwd", metavar="NAME[:CHECKPOINT]", help="forward model: {forward}")
+    s.add_argument("--classifier", metavar="NAME[:CHECKPOINT]", help="classifier: {classifier}")
+    s.add_argument("--wait", type=float, default=5.0,
+                   help="seconds to look for the graph's nodes (default 5)")
+    s.add_argument("--timeout", type=float, default=120.0,
+                   help="seconds to wait for a node's answer (default 120)")
+    s.set_defaults(func=cmd_swap)
 
     s = sub.add_parser("fpa", help="forward-prediction accuracy of a run's recorded rollouts")
     s.add_argument("log", metavar="LOG.mcap")

@@ -87,6 +87,34 @@ def graph_overrides(fwd: ModelSpec | None, classifier: ModelSpec | None) -> dict
     return out
 
 
+# The parameter that names a node's model, and the node's default for it (fwd_model_node,
+# classifier_node).
+MODEL_PARAMETER = {"fwd": ("model", "oracle"), "classifier": ("classifier", "touch")}
+GRAPH_FILE = "graph.json"  # OUT/graph.json: where a running launch's graph is (phyre-ros swap)
+
+
+def model_of(spec: NodeSpec) -> ModelSpec:
+    """The model a forward-model or classifier node starts with."""
+    name, default = MODEL_PARAMETER[spec.kind]
+    return ModelSpec(spec.params.get(name, default), spec.params.get("checkpoint", ""))
+
+
+def describe_graph(specs: list[NodeSpec], domain: int) -> dict:
+    """What OUT/graph.json holds: the domain, the launcher's pid (a file left by a launcher that
+    is gone names no graph, even if its domain id is taken again), and every node's name and kind,
+    the model of each forward-model and classifier node, and the nodes each search node calls."""
+    nodes = []
+    for spec in specs:
+        entry = {"name": spec.name, "kind": spec.kind}
+        if spec.kind in MODEL_PARAMETER:
+            entry["model"] = str(model_of(spec))
+        if spec.kind == "search":
+            entry["forward_model"] = spec.params.get("forward_model", "fwd")
+            entry["classifier"] = spec.params.get("classifier", "classifier")
+        nodes.append(entry)
+    return {"domain_id": domain, "launcher_pid": os.getpid(), "nodes": nodes}
+
+
 def frames_policy(specs: list[NodeSpec], all_frames: bool) -> None:
     """Set the search node's ``predicted_frames``: "sampled" (only the FPA samples' frames are
     made) when its classifier reads no predicted frames of its forward model, unless
@@ -96,16 +124,33 @@ def frames_policy(specs: list[NodeSpec], all_frames: bool) -> None:
     for search in (s for s in specs if s.kind == "search"):
         fwd = by_name.get(search.params.get("forward_model", "fwd"))
         classifier = by_name.get(search.params.get("classifier", "classifier"))
-        models = None if fwd is None or classifier is None else (
-            ModelSpec(fwd.params.get("model", "oracle"), fwd.params.get("checkpoint", "")),
-            ModelSpec(classifier.params.get("classifier", "touch"),
-                      classifier.params.get("checkpoint", "")))
+        models = None if fwd is None or classifier is None else (model_of(fwd), model_of(classifier))
         if "predicted_frames" not in search.params:
             needed = all_frames or models is None or scores_predicted_frames(*models)
             search.params["predicted_frames"] = "all" if needed else "sampled"
         if "context_resolution" not in search.params:
             search.params["context_resolution"] = SCENE_SIZE if models is None else \
                 context_resolution(*models)
+
+
+@contextlib.contextmanager
+def client_node(domain: int, name: str):
+    """A node of this process in a graph's private domain (with the graph's discovery range and
+    transports), spun by an executor on a thread of its own; gone when the block ends."""
+    os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+    os.environ.setdefault(DDS_PROFILES, str(FASTDDS_PROFILE))
+    context = rclpy.Context()
+    rclpy.init(context=context, domain_id=domain)
+    node = rclpy.create_node(name, context=context)
+    executor = MultiThreadedExecutor(context=context)
+    executor.add_node(node)
+    threading.Thread(target=executor.spin, daemon=True).start()
+    try:
+        yield node
+    finally:
+        executor.shutdown()
+        node.destroy_node()
+        rclpy.try_shutdown(context=context)
 
 
 class Graph:
@@ -116,17 +161,9 @@ class Graph:
         self._parameter_clients: dict = {}
 
     def __enter__(self):
-        # The client joins the graph's private domain; discovery stays on this host, with the
-        # nodes' transports.
-        os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
-        os.environ.setdefault(DDS_PROFILES, str(FASTDDS_PROFILE))
+        self._client = client_node(self.domain_id, "phyre_ros_cli")
+        self.node = self._client.__enter__()
         self.launcher = Launcher(self.out_dir / "logs", self.domain_id)
-        self.context = rclpy.Context()
-        rclpy.init(context=self.context, domain_id=self.domain_id)
-        self.node = rclpy.create_node("phyre_ros_cli", context=self.context)
-        self.executor = MultiThreadedExecutor(context=self.context)
-        self.executor.add_node(self.node)
-        threading.Thread(target=self.executor.spin, daemon=True).start()
         try:
             for spec in self.specs:
                 self.launcher.start(spec)
@@ -137,9 +174,7 @@ class Graph:
         return self
 
     def __exit__(self, *exc):
-        self.executor.shutdown()
-        self.node.destroy_node()
-        rclpy.try_shutdown(context=self.context)
+        self._client.__exit__(None, None, None)
         self.launcher.shutdown()
         return False
 
@@ -201,9 +236,11 @@ class Graph:
         return result
 
 
-def run_launch(config: LaunchConfig) -> LaunchResult:
+def run_launch(config: LaunchConfig, on_graph_up=None) -> LaunchResult:
     """One evaluation of ``config.tau_primes`` through a running graph: a single τ′ writes DIR/,
-    a sweep one goal that writes DIR/tau_prime_N/ for each."""
+    a sweep one goal that writes DIR/tau_prime_N/ for each. Once the graph is up, DIR/graph.json
+    says where it is (``describe_graph``) until the run ends, and ``on_graph_up(description,
+    path)`` is called."""
     overrides = graph_overrides(config.fwd, config.classifier)
     if config.cache:
         overrides.setdefault("search", {})["cache"] = str(Path(config.cache).resolve())
@@ -219,7 +256,10 @@ def run_launch(config: LaunchConfig) -> LaunchResult:
                          tau_primes=tau_primes if config.sweep else [], out_dir=str(out))
     with domain_id() as domain:
         start = time.perf_counter()
-        with Graph(out, specs, domain) as graph:
+        with Graph(out, specs, domain) as graph, graph_file(out, describe_graph(specs, domain)) \
+                as path:
+            if on_graph_up:
+                on_graph_up(json.loads(path.read_text()), path)
             bar = None
 
             def feedback(fb):
@@ -241,6 +281,26 @@ def run_launch(config: LaunchConfig) -> LaunchResult:
     reports = {t: json.loads((run_dir(out, t, config.sweep) / "report.json").read_text())
                for t in tau_primes}
     return LaunchResult(reports, seconds, result.report_path, result.mcap_path, node_cpu_s)
+
+
+@contextlib.contextmanager
+def graph_file(out: Path, description: dict):
+    """OUT/graph.json while the block runs, removed after it (a killed launcher leaves it, with
+    its pid, which names it stale)."""
+    path = write_json_atomically(description, out / GRAPH_FILE)
+    try:
+        yield path
+    finally:
+        path.unlink(missing_ok=True)
+
+
+def write_json_atomically(obj: dict, path: Path) -> Path:
+    """Write ``path`` whole or not at all: ``phyre-ros swap`` may read it at any moment."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
+    tmp.write_text(json.dumps(obj, indent=1))
+    tmp.replace(path)
+    return path
 
 
 def launch_summary(config: LaunchConfig, result: LaunchResult) -> str:

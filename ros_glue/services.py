@@ -1,5 +1,5 @@
 """Small rclpy helpers shared by the node adapters: running a node, calling a service and waiting
-for its answer, and a model that ``~/load`` swaps in place."""
+for its answer, and a model that its parameters or ``~/load`` swap in place."""
 from __future__ import annotations
 
 import contextlib
@@ -10,8 +10,11 @@ import threading
 import time
 
 import rclpy
-from rclpy.callback_groups import MutuallyExclusiveCallbackGroup
+from rcl_interfaces.msg import SetParametersResult
+from rcl_interfaces.srv import SetParameters
 from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
+from rclpy.parameter import Parameter
+from rclpy.parameter_service import ParameterService
 
 from phyre_msgs.srv import Load
 
@@ -77,33 +80,88 @@ def call(client, request, timeout: float = 60.0, patience: float = 10.0):
             patience *= 2  # a slow batch, perhaps: give the next try longer
 
 
-class SwappableBackend:
-    """A node's model (a forward model or a classifier) and the ``~/load`` service
-    (``phyre_msgs/srv/Load``) that swaps it in place. ``use()`` holds a lock for one batch, so a
-    swap never lands in the middle of one."""
+class SpecParameterService(ParameterService):
+    """The node's parameter services, with one change: ``set_parameters`` sets the parameters of a
+    request that are named in ``together`` at once (one parameter callback for all of them), the
+    others one by one as rclpy does. rclpy's own ``set_parameters`` sets every parameter alone, so a
+    request with a new ``model`` and its ``checkpoint`` would first try the new model with the old
+    checkpoint, fail, and never load the pair that was asked for."""
 
-    def __init__(self, node, make, spec, label: str):
-        """``make(spec)`` builds a backend from a ``NAME[:CHECKPOINT]``; ``label`` names its role
-        in the log."""
-        self._node, self._make, self._label = node, make, label
+    def __init__(self, node, together):
+        self._together = frozenset(together)
+        super().__init__(node)
+
+    def _set_parameters_callback(self, request, response):
+        joint = [Parameter.from_parameter_msg(p) for p in request.parameters
+                 if p.name in self._together]
+        joint_result = self._get_node().set_parameters_atomically(joint) if joint else None
+        rest = SetParameters.Request(parameters=[p for p in request.parameters
+                                                 if p.name not in self._together])
+        separate = iter(super()._set_parameters_callback(rest, SetParameters.Response()).results)
+        response.results = [joint_result if p.name in self._together else next(separate)
+                            for p in request.parameters]
+        return response
+
+
+class SwappableBackend:
+    """A node's model (a forward model or a classifier), the two parameters that name it
+    (``name_parameter``, e.g. ``model``, and ``checkpoint``), and the ``~/load`` service
+    (``phyre_msgs/srv/Load``). Setting either parameter, or calling ``~/load``, builds the backend
+    they name and swaps it in place; a backend that fails to build is refused with its reason, and
+    the old one keeps serving, so the parameters always name what serves. ``use()`` holds a lock
+    for one batch, so a swap never lands in the middle of one.
+
+    The node declares both parameters and is created with ``start_parameter_services=False``: this
+    starts its parameter services (``SpecParameterService``), which set the two together."""
+
+    def __init__(self, node, make, spec_type, name_parameter: str, label: str):
+        """``make(spec)`` builds a backend from a ``spec_type`` (``phyre_models.ModelSpec``, passed
+        in because this layer sits below the models); ``label`` names its role in the log."""
+        if any(s.srv_name.endswith("/set_parameters") for s in node.services):
+            raise ValueError("create the node with start_parameter_services=False: "
+                             "SwappableBackend starts them")
+        self._node, self._make, self._spec_type, self._label = node, make, spec_type, label
+        self._parameters = (name_parameter, "checkpoint")
         self._lock = threading.Lock()
-        self.backend = make(spec)
-        node.create_service(Load, "~/load", self._on_load,
-                            callback_group=MutuallyExclusiveCallbackGroup())
+        self.backend = make(spec_type(*(node.get_parameter(n).value for n in self._parameters)))
+        node.add_on_set_parameters_callback(self._on_set_parameters)
+        SpecParameterService(node, self._parameters)
+        # The node's default callback group, which its parameter services share: a load and a
+        # parameter set never run at the same time, so what serves and the parameters stay one.
+        node.create_service(Load, "~/load", self._on_load)
 
     @contextlib.contextmanager
     def use(self):
         with self._lock:
             yield self.backend
 
-    def _on_load(self, request, response):
+    def _on_set_parameters(self, parameters) -> SetParametersResult:
+        new = {p.name: p.value for p in parameters if p.name in self._parameters}
+        if not new:
+            return SetParametersResult(successful=True)
+        spec = self._spec_type(*(new.get(n, self._node.get_parameter(n).value)
+                                 for n in self._parameters))
         try:
-            backend = self._make(request.spec)
+            backend = self._make(spec)
         except (ValueError, OSError) as err:
-            response.success, response.message = False, str(err)
-            return response
+            return SetParametersResult(successful=False, reason=str(err))
         with self._lock:
             self.backend = backend
-        response.success, response.name, response.version = True, backend.name, backend.version
         self._node.get_logger().info(f"loaded {self._label} {backend.name} ({backend.version})")
+        return SetParametersResult(successful=True)
+
+    def _on_load(self, request, response):
+        try:
+            spec = self._spec_type.parse(request.spec)
+        except ValueError as err:
+            response.success, response.message = False, str(err)
+            return response
+        values = (spec.name, spec.checkpoint)
+        result = self._node.set_parameters_atomically(
+            [Parameter(n, Parameter.Type.STRING, v) for n, v in zip(self._parameters, values)])
+        if not result.successful:
+            response.success, response.message = False, result.reason
+            return response
+        response.success = True
+        response.name, response.version = self.backend.name, self.backend.version
         return response

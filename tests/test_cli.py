@@ -54,6 +54,11 @@ def test_render_png(tmp_path):
     (["launch", "--k", "0", "--out", "/tmp/x"], "--k"),
     (["fpa", "/nonexistent/rollouts.mcap"], "no MCAP log"),
     (["replay", "/nonexistent/rollouts.mcap", "--out", "/tmp/x"], "no MCAP log"),
+    (["swap", "7"], "nothing to swap"),
+    (["swap", "7", "--fwd", ":x.pt"], "names no model"),
+    (["swap", "999", "--fwd", "static"], "0 to 232"),
+    (["swap", "/nonexistent", "--fwd", "static"], "graph.json"),
+    (["swap", "7", "--fwd", "static", "--wait", "0"], "--wait"),
 ])
 def test_bad_input_gives_one_line_and_nonzero_exit(args, fragment):
     proc = run(*args, check=False)
@@ -65,3 +70,20 @@ def test_bad_input_gives_one_line_and_nonzero_exit(args, fragment):
 def test_simulate_invalid_action_reports_invalid():
     out = json.loads(run("simulate", "--task", TASK, "--action", "0", "0", "1", "--json").stdout)
     assert out["status"] == "INVALID" and out["features"] == [] and "scene" in out["reason"]
+
+
+def test_swap_refuses_the_graph_json_of_a_launch_that_has_ended(tmp_path):
+    ended = subprocess.run([sys.executable, "-c", "import os; print(os.getpid())"],
+                           capture_output=True, text=True, check=True)
+    (tmp_path / "graph.json").write_text(json.dumps({
+        "domain_id": 7, "launcher_pid": int(ended.stdout), "nodes": []}))
+    proc = run("swap", str(tmp_path), "--fwd", "static", check=False)
+    assert proc.returncode == 2 and "has ended" in proc.stderr
+
+
+def test_swap_finds_no_graph_in_an_empty_domain():
+    from domain_coordinator import domain_id
+    with domain_id() as domain:  # a domain no other test's graph uses
+        proc = run("swap", str(domain), "--classifier", "touch", "--wait", "1", check=False)
+    assert proc.returncode == 2
+    assert f"no node /classifier in ROS domain {domain} within 1 s" in proc.stderr

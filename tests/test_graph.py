@@ -297,3 +297,80 @@ def test_learned_checkpoints_serve_the_graph_like_in_process(graph, tmp_path, jo
     assert {convert.frames_from_msg(r.context).shape[-1] for r in records} == {32}
     from phyre_ros.offline import fpa_table  # compares the 32-px predictions with 256-px truth
     assert fpa_table(tmp_path / "learned" / "tau_prime_4" / "rollouts.mcap")["rollouts"] == 2 * 4
+
+
+def _set_parameters(graph, node, **values):
+    """One set_parameters request with every given string parameter → the results."""
+    from rcl_interfaces.msg import Parameter, ParameterType, ParameterValue
+    from rcl_interfaces.srv import SetParameters
+    request = SetParameters.Request(parameters=[
+        Parameter(name=name, value=ParameterValue(type=ParameterType.PARAMETER_STRING,
+                                                  string_value=value))
+        for name, value in values.items()])
+    return _call(graph, SetParameters, f"/{node}/set_parameters", request).results
+
+
+def _parameters(graph, node, *names):
+    from rcl_interfaces.srv import GetParameters
+    res = _call(graph, GetParameters, f"/{node}/get_parameters", GetParameters.Request(names=names))
+    return tuple(v.string_value for v in res.values)
+
+
+def _rollout_model(graph):
+    """The model that serves the fwd node's next rollout (3 context frames: the shipped Dec's)."""
+    from phyre_bench.batch import simulate_many
+    from phyre_msgs.srv import Rollout
+    task = graph.task_ids[0]
+    actions = np.array([[0.5, 0.9, 0.3]], np.float32)
+    _, frames, _ = simulate_many(task, actions, 3)
+    res = _call(graph, Rollout, "/fwd/rollout", Rollout.Request(
+        task_id=task, actions=actions.ravel().tolist(),
+        context=convert.frames_to_msg(frames[:, :3]), tau_prime=1))
+    assert res.success, res.message
+    return res.model
+
+
+def test_a_refused_parameter_set_says_why_and_keeps_the_old_model(graph, tmp_path, capsys):
+    from phyre_ros.cli import main
+    garbage = tmp_path / "garbage.pt"
+    garbage.write_text("not a checkpoint")
+    [alone] = _set_parameters(graph, "fwd", model="dec")
+    assert not alone.successful and "needs a checkpoint" in alone.reason
+    pair = _set_parameters(graph, "fwd", model="dec", checkpoint=str(garbage))
+    assert [r.successful for r in pair] == [False, False]
+    assert "not a phyre-ros checkpoint" in pair[0].reason
+    [unknown] = _set_parameters(graph, "classifier", classifier="nonsense")
+    assert not unknown.successful and "unknown classifier" in unknown.reason
+    assert _parameters(graph, "fwd", "model", "checkpoint") == ("oracle", "")
+    assert _parameters(graph, "classifier", "classifier") == ("touch",)
+    assert _rollout_model(graph) == "oracle"
+    # The same refusals from the command line: exit 2, one line with the node's reason.
+    capsys.readouterr()
+    for args, reason in ((["--fwd", "nonsense"], "unknown forward model"),
+                         (["--fwd", f"dec:{garbage}"], "not a phyre-ros checkpoint"),
+                         (["--classifier", "touch:x.pt"], "takes no checkpoint")):
+        assert main(["swap", str(graph.domain_id), *args]) == 2
+        lines = capsys.readouterr().err.strip().splitlines()
+        assert len(lines) == 1 and reason in lines[0] and "old model" in lines[0]
+    assert _parameters(graph, "fwd", "model", "checkpoint") == ("oracle", "")
+    assert _rollout_model(graph) == "oracle"
+
+
+def test_model_and_checkpoint_set_in_one_call_load_together(graph):
+    from phyre_msgs.srv import Load
+    from phyre_ros.graph import DEFAULT_CONFIG
+    checkpoint = str(DEFAULT_CONFIG.parent.parent / "checkpoints" / "dec_within_f0.pt")
+    try:
+        # dec alone needs a checkpoint: set one by one, the first would be refused.
+        assert all(r.successful for r in _set_parameters(graph, "fwd", model="dec",
+                                                         checkpoint=checkpoint))
+        assert _parameters(graph, "fwd", "model", "checkpoint") == ("dec", checkpoint)
+        assert _rollout_model(graph) == "dec"
+        # ~/load sets the parameters to what it loaded.
+        assert _call(graph, Load, "/fwd/load", Load.Request(spec="static")).success
+        assert _parameters(graph, "fwd", "model", "checkpoint") == ("static", "")
+        assert _rollout_model(graph) == "static"
+    finally:
+        assert all(r.successful for r in _set_parameters(graph, "fwd", model="oracle",
+                                                         checkpoint=""))
+    assert _rollout_model(graph) == "oracle"

@@ -7,13 +7,14 @@ import os
 import signal
 import subprocess
 import sys
-import time
 
 import pytest
 
 from phyre_bench.cache import build_cache
 from phyre_bench.taskset import load_tasks
 from search_node.search import SearchConfig, select_tasks
+
+from .waiting import until
 
 pytestmark = pytest.mark.slow  # real node processes
 
@@ -33,14 +34,6 @@ def _children(pid: int) -> list[int]:
         except (OSError, ValueError, IndexError):
             continue
     return found
-
-
-def _until(condition, timeout: float, what: str):
-    deadline = time.monotonic() + timeout
-    while not condition():
-        if time.monotonic() > deadline:
-            raise TimeoutError(what)
-        time.sleep(0.05)  # polling the file system for a state change, bounded by the deadline
 
 
 def _rollouts(path):
@@ -64,12 +57,12 @@ def test_a_killed_launch_resumes_where_it_stopped(tmp_path):
                                 stderr=subprocess.DEVNULL)
     progress = out / "progress.jsonl"
     try:
-        _until(lambda: progress.exists() and len(progress.read_text().splitlines()) >= 3, 240,
-               "no task finished")
+        until(lambda: progress.exists() and len(progress.read_text().splitlines()) >= 3, 240,
+              "no task finished")
     finally:
         launcher.send_signal(signal.SIGKILL)
         launcher.wait()
-    _until(lambda: not _children(launcher.pid), 30, "the nodes outlived their launcher")
+    until(lambda: not _children(launcher.pid), 30, "the nodes outlived their launcher")
     assert not (out / "report.json").exists()
 
     subprocess.run(_launch(out, tasks, cache), check=True, capture_output=True, timeout=300)
