@@ -6,7 +6,7 @@ import signal
 
 import numpy as np
 
-from .constants import DEFAULT_STRIDE, INVALID, MAX_STEPS, SCENE_SIZE
+from .constants import DEFAULT_STRIDE, FEATURE_SIZE, INVALID, MAX_STEPS, SCENE_SIZE
 from .render import check_resolution
 from .taskset import load_tasks
 from .world import simulate
@@ -17,6 +17,21 @@ def padded(frames: np.ndarray, count: int) -> np.ndarray:
     if count == 0:
         return np.zeros((0,) + frames.shape[1:], np.uint8)
     return frames[np.minimum(np.arange(count), len(frames) - 1)]
+
+
+def context_states(features: list, count: int, rows: int | None = None) -> np.ndarray:
+    """Per-action object states at 1 fps (T×N×14 as ``simulate_many`` gives them; None or empty for
+    an invalid action) → K×count×N×14 float32: the first ``count`` seconds, padded with the last
+    one like the frames (a run solved early stops early); zeros for invalid actions. ``rows`` N:
+    the task's objects + 1 (the red ball); None: read from the runs."""
+    runs = [None if run is None or not len(run) else np.asarray(run, np.float32) for run in features]
+    if rows is None:
+        rows = next((run.shape[1] for run in runs if run is not None), 0)
+    out = np.zeros((len(runs), count, rows, FEATURE_SIZE), np.float32)
+    for k, run in enumerate(runs):
+        if run is not None and count:
+            out[k] = padded(run, count)
+    return out
 
 
 def _one(job):

@@ -18,13 +18,12 @@ from pathlib import Path
 import numpy as np
 
 from . import actions as act
-from .constants import INVALID
-from .taskset import DATA_DIR, load_tasks
+from .constants import INVALID, SHIPPED_CACHE
+from .taskset import load_tasks
 from .world import simulate, valid_mask
 
 ACTION_SEED = 42
 DEFAULT_ACTIONS = 1000
-SHIPPED_CACHE = DATA_DIR / "action_cache_1000.npz"
 WORK_DIR = Path(".cache") / "action_cache"
 
 

@@ -3,6 +3,7 @@
 We work in pixel units throughout: 256 px scene, y up, gravity 9.8 m/s² at 6 px/m.
 """
 import math
+from pathlib import Path
 
 SCENE_SIZE = 256
 PIXELS_PER_METER = 6.0
@@ -55,3 +56,8 @@ FEATURE_SIZE = 14
 
 # The seed paper's τ′ sweep: seconds of rollout an agent may look ahead (Fig. 2, 3).
 TAU_PRIME_SWEEP = (0, 1, 2, 3, 5, 7, 10)
+
+# The shipped data (task set, action cache), named here so that modules which only name the
+# files (a training config's default cache) need not import the simulator to do so.
+DATA_DIR = Path(__file__).resolve().parent.parent / "data"
+SHIPPED_CACHE = DATA_DIR / "action_cache_1000.npz"

@@ -6,10 +6,10 @@ import json
 from functools import lru_cache
 from pathlib import Path
 
+from .constants import DATA_DIR
 from .creator import Skip, Task, Template
 from .world import initial_overlaps
 
-DATA_DIR = Path(__file__).resolve().parent.parent / "data"
 TASKS_FILE = DATA_DIR / "tasks.json.gz"
 TASKSET_VERSION = 1
 

@@ -20,17 +20,24 @@ import json
 import multiprocessing as mp
 from dataclasses import asdict, dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
-from phyre_bench.batch import padded
-from phyre_bench.cache import SHIPPED_CACHE, ActionCache
-from phyre_bench.constants import DEFAULT_STRIDE, INVALID, NOT_SOLVED, SCENE_SIZE, SOLVED
+from phyre_bench.constants import (
+    DEFAULT_STRIDE,
+    INVALID,
+    NOT_SOLVED,
+    SCENE_SIZE,
+    SHIPPED_CACHE,
+    SOLVED,
+)
 from phyre_bench.folds import get_fold
 from phyre_bench.render import downsample
 from phyre_bench.revision import git_revision
-from phyre_bench.taskset import load_tasks
-from phyre_bench.world import simulate
+
+if TYPE_CHECKING:
+    from phyre_bench.cache import ActionCache
 
 DATA_ROOT = Path(".cache") / "train_data"
 TRAIN, VAL = 0, 1
@@ -114,12 +121,18 @@ def plan(config: DataConfig, cache: ActionCache) -> Plan:
 
 
 def max_objects(task_ids) -> int:
+    from phyre_bench.taskset import load_tasks
+
     tasks = load_tasks()
     return max(len(tasks[t].objects) for t in task_ids) + 1  # + the red ball
 
 
 def _simulate_job(job):
     """One task's items → frames (n×T×R×R uint8), states (n×T×N×14 float32), object count."""
+    from phyre_bench.batch import padded
+    from phyre_bench.taskset import load_tasks
+    from phyre_bench.world import simulate
+
     task_id, actions, n_frames, resolution, n_max = job
     task = load_tasks()[task_id]
     frames = np.zeros((len(actions), n_frames, resolution, resolution), np.uint8)
@@ -179,6 +192,8 @@ def build(config: DataConfig, root: Path | None = None, workers: int | None = No
           progress: bool = True) -> TrainingData:
     """Build (or finish building) the set for ``config``; returns it memory-mapped."""
     from tqdm import tqdm
+
+    from phyre_bench.cache import ActionCache
 
     cache = ActionCache.load(config.cache)
     if SCENE_SIZE % config.resolution:

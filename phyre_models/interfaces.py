@@ -7,6 +7,11 @@ K×τ′×H×W predicted frames (and, for learned models, latents). A classifier
 (context + predicted frames, the latents, the actions). No torch here: the nodes that serve only the
 simulator or the touch classifier never load it.
 
+Object models (IN, Tx) roll out from the object states of the context seconds, which the simulator
+sends with the context frames: a batch's ``states`` (K×τ×N×14 float32, ``World.features`` rows at
+1 fps, padded with the last second like the frames). Such a model needs nothing else: not the
+task, not the simulator. Other models ignore them; a batch without them is refused by object models.
+
 Frames nobody reads are not made. A batch's ``frames_for`` lists the rollouts whose predicted frames
 the caller wants (None: all of them); a classifier that ``reads`` latents scores the rest from the
 latents alone, so a learned model skips decoding them (more than half its work).
@@ -18,6 +23,7 @@ from typing import Protocol
 
 import numpy as np
 
+from phyre_bench.constants import FEATURE_SIZE
 from phyre_bench.creator import Task
 
 
@@ -41,11 +47,14 @@ class ModelSpec:
 
 @dataclass
 class RolloutBatch:
-    task: Task
+    task: Task | None  # None: a server without the task set (object models read no task)
     actions: np.ndarray  # K×3 in [0,1]
     context: np.ndarray  # K×τ×H×W uint8, the first τ frames at 1 fps
     tau_prime: int  # seconds to predict
     frames_for: np.ndarray | None = None  # indices of the rollouts whose frames to return; None: all
+    # K×τ×N×14 float32 object states of the context seconds (rows: the task's objects, then the
+    # red ball), padded with the last second like the context; None: not sent
+    states: np.ndarray | None = None
 
     def __post_init__(self):
         self.actions = np.asarray(self.actions, dtype=np.float32).reshape(-1, 3)
@@ -62,6 +71,13 @@ class RolloutBatch:
             if len(self.frames_for) and not (0 <= self.frames_for.min()
                                              and self.frames_for.max() < len(self.actions)):
                 raise ValueError(f"frames_for must index the {len(self.actions)} actions")
+        if self.states is not None:
+            self.states = np.asarray(self.states, dtype=np.float32)
+            want = (len(self.actions), self.context.shape[1])
+            if self.states.ndim != 4 or self.states.shape[:2] != want or \
+                    self.states.shape[3] != FEATURE_SIZE or self.states.shape[2] < 1:
+                raise ValueError(f"states must be K×τ×N×{FEATURE_SIZE} for K={want[0]} actions and "
+                                 f"τ={want[1]} context frames, got shape {self.states.shape}")
 
     def wanted(self, per_action: np.ndarray) -> np.ndarray:
         """The rows of a K×… array that ``frames_for`` asks for."""

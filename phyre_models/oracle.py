@@ -5,9 +5,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from phyre_bench.batch import padded
 from phyre_bench.constants import DEFAULT_STRIDE, SCENE_SIZE
-from phyre_bench.world import simulate
 
 from .interfaces import RolloutBatch, RolloutResult
 from .registry import add_backend
@@ -20,6 +18,13 @@ class OracleModel:
 
 
     def rollout(self, batch: RolloutBatch) -> RolloutResult:
+        # Imported here, not with the module: the registry imports every backend module, and a
+        # forward-model node serving a learned model needs no simulator.
+        from phyre_bench.batch import padded
+        from phyre_bench.world import simulate
+
+        if batch.task is None:
+            raise ValueError("the oracle simulates the task, and the batch names none")
         tau = batch.context.shape[1]
         # Only the first τ + τ′ frames are needed: stop each run after the last of them.
         steps = (tau + batch.tau_prime - 1) * DEFAULT_STRIDE + 1

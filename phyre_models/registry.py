@@ -142,6 +142,7 @@ class LearnedBackend:
         self.name, self.learner = name, learner
         self.version = f"{learner.version}-step{learner.checkpoint['step']}"
         self.reads, self.gives_latents = learner.reads, learner.gives_latents
+        self.reads_states = getattr(learner, "reads_states", False)
 
     def rollout(self, batch):
         return self.learner.rollout(batch)
@@ -193,6 +194,13 @@ def gives_latents(forward_model: str) -> bool:
     """Whether the forward model of this name hands latents on with its rollouts."""
     entry = _serving(forward_model, "forward")
     return bool(entry) and _attribute(entry, "gives_latents", False)
+
+
+def reads_states(forward_model: str) -> bool:
+    """Whether the forward model of this name rolls out from the context's object states
+    (``RolloutBatch.states``), which the simulator must then send with the context frames."""
+    entry = _serving(forward_model, "forward")
+    return bool(entry) and _attribute(entry, "reads_states", False)
 
 
 def frame_size(spec: ModelSpec, role: str) -> int | None:

@@ -30,6 +30,7 @@ from rclpy.callback_groups import ReentrantCallbackGroup
 from rclpy.node import Node
 from rclpy.serialization import deserialize_message, serialize_message
 
+from phyre_bench.batch import context_states
 from phyre_bench.cache import SHIPPED_CACHE, ActionCache
 from phyre_bench.constants import SCENE_SIZE
 from phyre_msgs.action import Evaluate
@@ -48,7 +49,14 @@ class Cancelled(Exception):
 
 
 class GraphPipeline:
-    """The search pipeline over ROS services; one client per (service, node name)."""
+    """The search pipeline over ROS services; one client per (service, node name).
+
+    ``reads_states`` is False: Rollout requests carry no object states, so an object forward
+    model (IN, Tx) is refused through the graph. ``simulate(states=True)`` already gets them
+    (Simulate's ``need_features``); ``rollout`` takes them and sends them once Rollout has a field
+    for them."""
+
+    reads_states = False
 
     def __init__(self, node: "SearchNode"):
         self.node = node
@@ -69,16 +77,23 @@ class GraphPipeline:
             raise RuntimeError(f"{name}: {response.message}")
         return response
 
-    def simulate(self, task_id, actions, frames, resolution=SCENE_SIZE, to_end=False):
+    def simulate(self, task_id, actions, frames, resolution=SCENE_SIZE, to_end=False,
+                 states=False):
         name = f"/{self.node.get_parameter('simulator').value}/simulate"
         # The cache's actions have their statuses there: the frames are then all the search needs.
         req = Simulate.Request(task_id=task_id, actions=convert.actions_to_msg(actions), frames=frames,
-                               frames_only=not to_end, resolution=resolution)
+                               frames_only=not to_end, resolution=resolution,
+                               need_features=states)
         res = self._call(Simulate, name, req)
-        return (np.array(res.statuses, np.int8),
-                convert.frames_from_msg(res.frames, (len(actions), frames)))
+        out = (np.array(res.statuses, np.int8),
+               convert.frames_from_msg(res.frames, (len(actions), frames)))
+        if not states:
+            return out
+        # unpadded per action (a run may go on past the context, or stop early): the first
+        # frames seconds, padded like the frames
+        return out + (context_states([convert.states_from_msg(f) for f in res.features], frames),)
 
-    def rollout(self, task_id, actions, context, tau_prime, frames_for=None):
+    def rollout(self, task_id, actions, context, tau_prime, frames_for=None, states=None):
         name = f"/{self.node.get_parameter('forward_model').value}/rollout"
         req = Rollout.Request(task_id=task_id, actions=convert.actions_to_msg(actions),
                               context=convert.frames_to_msg(context), tau_prime=tau_prime,

@@ -5,7 +5,7 @@ It is the reference the ROS graph is measured against (same batches, same code p
 """
 from __future__ import annotations
 
-from phyre_bench.batch import simulate_many
+from phyre_bench.batch import context_states, simulate_many
 from phyre_bench.constants import SCENE_SIZE
 from phyre_bench.taskset import load_tasks
 from phyre_models import ModelSpec, RolloutBatch, make_classifier, make_forward_model
@@ -22,14 +22,24 @@ class InProcessPipeline:
         self.classifier = make_classifier(classifier)
         self.pool = pool
 
-    def simulate(self, task_id, actions, frames, resolution=SCENE_SIZE, to_end=False):
-        statuses, out, _ = simulate_many(task_id, actions, frames, pool=self.pool,
-                                         frames_only=not to_end, resolution=resolution)
-        return statuses, out
+    @property
+    def reads_states(self) -> bool:
+        """Whether the forward model rolls out from the context's object states."""
+        return bool(getattr(self.model, "reads_states", False))
 
-    def rollout(self, task_id, actions, context, tau_prime, frames_for=None):
+    def simulate(self, task_id, actions, frames, resolution=SCENE_SIZE, to_end=False,
+                 states=False):
+        statuses, out, features = simulate_many(task_id, actions, frames, need_features=states,
+                                                pool=self.pool, frames_only=not to_end,
+                                                resolution=resolution)
+        if not states:
+            return statuses, out
+        return statuses, out, context_states(features, frames,
+                                             len(self.tasks[task_id].objects) + 1)
+
+    def rollout(self, task_id, actions, context, tau_prime, frames_for=None, states=None):
         result = self.model.rollout(RolloutBatch(self.tasks[task_id], actions, context, tau_prime,
-                                                 frames_for))
+                                                 frames_for, states))
         return result.frames, result.latents, self.model.name, self.model.version
 
     def score(self, frames, latents, actions, lengths):

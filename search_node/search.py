@@ -87,18 +87,25 @@ class Rollout:
 
 
 class Pipeline(Protocol):
+    """A pipeline whose forward model rolls out from object states (IN, Tx) says so with a true
+    ``reads_states`` attribute; the search then asks ``simulate`` for the context's states and
+    hands them to ``rollout``. A pipeline without the attribute is never asked for states."""
+
     def simulate(self, task_id: str, actions: np.ndarray, frames: int,
-                 resolution: int = SCENE_SIZE, to_end: bool = False
-                 ) -> tuple[np.ndarray, np.ndarray]:
+                 resolution: int = SCENE_SIZE, to_end: bool = False, states: bool = False
+                 ) -> tuple[np.ndarray, np.ndarray] | tuple[np.ndarray, np.ndarray, np.ndarray]:
         """→ (statuses K, K×frames×R×R colour-code frames at 1 fps, padded with the last frame;
-        R = ``resolution``). The statuses are final only ``to_end`` (each run goes on past its
-        frames); otherwise they only tell INVALID apart."""
+        R = ``resolution``), and with ``states`` a third item: the K×frames×N×14 float32 object
+        states of the same seconds (``World.features``), padded alike. The statuses are final
+        only ``to_end`` (each run goes on past its frames); otherwise they only tell INVALID
+        apart."""
 
     def rollout(self, task_id: str, actions: np.ndarray, context: np.ndarray, tau_prime: int,
-                frames_for: np.ndarray | None = None
+                frames_for: np.ndarray | None = None, states: np.ndarray | None = None
                 ) -> tuple[np.ndarray, np.ndarray | None, str, str]:
         """→ (K×τ′×H×W predicted frames, or those of the rollouts ``frames_for`` lists, latents or
-        None, model name, model version)."""
+        None, model name, model version). ``states``: the context's object states, as
+        ``simulate`` gave them (passed only to a pipeline that ``reads_states``)."""
 
     def score(self, frames: np.ndarray, latents: np.ndarray | None, actions: np.ndarray,
               lengths: list[int]) -> np.ndarray:
@@ -151,6 +158,7 @@ class _Batch:
     sampled: np.ndarray  # positions in the batch whose ground truth is recorded (for FPA)
     statuses: np.ndarray | None = None  # B, from the simulator (sampled actions only)
     context: np.ndarray | None = None  # B×τ×H×W
+    states: np.ndarray | None = None  # B×τ×N×14, the context's object states (reads_states only)
     truth: np.ndarray | None = None  # len(sampled)×τ′×256×256
     predicted: np.ndarray | None = None  # B×τ′×H×W, or len(sampled)×… (frames_for = sampled)
     frames_for: np.ndarray | None = None
@@ -163,7 +171,8 @@ class _Batch:
     def release(self) -> None:
         """Drop the arrays once the batch is recorded: a fold's batches would not fit in memory
         (Dec[Joint]'s latents alone are ~10 MB a batch, ~7 GB a fold)."""
-        self.context = self.truth = self.predicted = self.latents = self.scores = None
+        self.context = self.states = self.truth = self.predicted = self.latents = None
+        self.scores = None
 
 
 class _Ranking:
@@ -176,6 +185,8 @@ class _Ranking:
         self.tau_primes, self.horizon = tau_primes, tau_primes[-1]
         self.recording = recording
         self.to_end = config.actions != "cache"  # no cached statuses
+        # the forward model rolls out from the context's object states: simulate passes them on
+        self.reads_states = bool(getattr(pipeline, "reads_states", False))
 
     def batches(self, task_id: str, statuses: np.ndarray, start: int = 0) -> list[_Batch]:
         """The valid actions from index ``start`` on, in batches; the FPA samples are the task's
@@ -189,10 +200,12 @@ class _Ranking:
 
     def simulate(self, b: _Batch) -> _Batch:
         t0 = time.perf_counter()
-        statuses, b.context = self.pipeline.simulate(
-            b.task_id, self.actions[b.task_id][b.index], self.config.tau,
-            self.config.context_resolution,
-            self.to_end)
+        out = self.pipeline.simulate(b.task_id, self.actions[b.task_id][b.index], self.config.tau,
+                                     self.config.context_resolution, self.to_end,
+                                     **({"states": True} if self.reads_states else {}))
+        statuses, b.context = out[:2]
+        if self.reads_states:
+            b.states = out[2]
         if self.to_end:
             b.statuses = statuses
         b.timings_ms["simulate"] = 1e3 * (time.perf_counter() - t0) / len(b.index)
@@ -209,14 +222,15 @@ class _Ranking:
         t0 = time.perf_counter()
         actions = self.actions[b.task_id][b.index]
         frames_for = b.sampled if self.config.predicted_frames == "sampled" else None
+        states = {"states": b.states} if self.reads_states else {}
         b.predicted, b.latents, b.model, b.version = self.pipeline.rollout(
-            b.task_id, actions, b.context, self.horizon, frames_for)
+            b.task_id, actions, b.context, self.horizon, frames_for, **states)
         if b.latents is None and frames_for is not None:
             # A model without latents (e.g. swapped in mid-run): its frames are all a classifier
             # can score, so this batch needs them all.
             frames_for = None
             b.predicted, b.latents, b.model, b.version = self.pipeline.rollout(
-                b.task_id, actions, b.context, self.horizon, None)
+                b.task_id, actions, b.context, self.horizon, None, **states)
         b.frames_for = frames_for
         b.timings_ms["rollout"] = 1e3 * (time.perf_counter() - t0) / len(b.index)
         return b

@@ -1,21 +1,36 @@
 """The object-based models: IN and Tx forward models, the Tx-Cls classifier, and the renderer that
 turns object states into frames. Tiny data (conftest's) and tiny models keep it fast."""
+import json
+import subprocess
+import sys
+import textwrap
+
 import numpy as np
 import pytest
 import torch
 
-from phyre_bench.constants import TAU_PRIME_SWEEP
+from phyre_bench.batch import context_states, padded, simulate_many
+from phyre_bench.cache import ActionCache
+from phyre_bench.constants import DEFAULT_STRIDE, INVALID, SOLVED, TAU_PRIME_SWEEP
 from phyre_bench.taskset import load_tasks
 from phyre_bench.world import simulate
 from phyre_learning.dataset import TRAIN
 from phyre_learning.training import batch_tensors, make_config, train
 from phyre_models import RolloutBatch, make_classifier, make_forward_model
-from phyre_models.learned.object_render import render_feature_states, render_task_states
+from phyre_models.learned.object_render import (
+    red_ball_radius,
+    render_feature_states,
+    render_states,
+    render_task_states,
+    task_objects,
+)
 from phyre_models.learned.object_states import (
     NOISE_STD,
     add_state_noise,
+    history_from_states,
     noise_share,
     object_masks,
+    state_history,
     state_history_and_future,
     training_windows,
     trim_objects,
@@ -147,12 +162,23 @@ def test_checkpoints_record_validation_metrics(checkpoints):
         assert 0 <= metrics[metric] <= 1 and np.isfinite(metrics["loss"])
 
 
+def _context(task_id, actions, tau=3, to_end=False):
+    """→ (statuses, K×τ context frames, K×τ×N×14 states), as the search's simulate stage gets
+    them (``InProcessPipeline.simulate(..., states=True)``)."""
+    statuses, frames, features = simulate_many(task_id, actions, tau, need_features=True,
+                                               frames_only=not to_end)
+    return statuses, frames, context_states(features, tau, len(load_tasks()[task_id].objects) + 1)
+
+
 @pytest.mark.parametrize("name", ["in", "tx"])
 def test_object_checkpoints_serve_rendered_rollouts_that_tx_cls_scores(name, checkpoints):
     task = load_tasks()["00003:000"]
-    context = np.stack([simulate(task, a, frames=True, max_steps=121).frames for a in ACTIONS])
+    _, context, states = _context("00003:000", ACTIONS)
     model = make_forward_model(f"{name}:{checkpoints[name]}")
-    result = model.rollout(RolloutBatch(task, ACTIONS, context, tau_prime=4))
+    assert model.reads_states
+    with pytest.raises(ValueError, match="carries none"):
+        model.rollout(RolloutBatch(task, ACTIONS, context, tau_prime=4))
+    result = model.rollout(RolloutBatch(task, ACTIONS, context, tau_prime=4, states=states))
     assert result.frames.shape == (2, 4, 256, 256) and result.frames.dtype == np.uint8
     n = len(task.objects) + 1
     assert result.latents.shape == (2, 3 + 4, n, 14) and result.latents.dtype == np.float32
@@ -200,3 +226,145 @@ def test_grouping_clips_by_token_count_changes_nothing(tiny_data):
         grouped = learner.net(states)
         whole = learner.net._logits(states)
     torch.testing.assert_close(grouped, whole, rtol=1e-4, atol=1e-5)
+
+
+# --- rollouts from the context's object states (what the messages carry) -----------------------
+def _history_by_resimulating(task, actions, context):
+    """How the object models built their history before the states came with the context: each
+    action's first history seconds simulated again (the reference the states must match)."""
+    seconds = 3 if context == "3f" else 1
+    runs = []
+    for action in actions:
+        run = simulate(task, action, features=True, max_steps=(seconds - 1) * DEFAULT_STRIDE + 1)
+        assert run.features is not None
+        runs.append(padded(run.features, seconds))
+    return state_history(torch.from_numpy(np.stack(runs)), context).numpy()
+
+
+def _valid_actions(task_id, count, status=None):
+    cache = ActionCache.load()
+    statuses = cache.statuses_for(task_id)
+    chosen = np.flatnonzero(statuses != INVALID if status is None else statuses == status)
+    return cache.actions[chosen[:count]]
+
+
+@pytest.mark.parametrize("task_id", ["00000:000", "00003:000", "00008:002", "00012:000",
+                                     "00020:001"])
+@pytest.mark.parametrize("context", ["1f", "3f"])
+def test_the_context_states_give_the_history_resimulating_gave(task_id, context):
+    """Bit for bit, for contexts that stop after their last second and for runs that go on to
+    their end (sampled actions), for solving runs too."""
+    task = load_tasks()[task_id]
+    actions = np.concatenate([_valid_actions(task_id, 6), _valid_actions(task_id, 2, SOLVED)])
+    expected = _history_by_resimulating(task, actions, context)
+    for to_end in (False, True):
+        _, _, states = _context(task_id, actions, to_end=to_end)
+        assert states.dtype == np.float32 and states.shape[:2] == (len(actions), 3)
+        np.testing.assert_array_equal(history_from_states(states, context), expected)
+
+
+def test_context_states_of_runs_solved_early_are_padded_like_the_frames():
+    task_id = "00000:000"
+    actions = _valid_actions(task_id, 3, SOLVED)
+    statuses, frames, features = simulate_many(task_id, actions, 0, need_features=True)
+    assert (statuses == SOLVED).all()
+    tau = max(len(f) for f in features) + 2  # past the end of every run
+    _, context, states = _context(task_id, actions, tau=tau, to_end=True)
+    task = load_tasks()[task_id]
+    for k, action in enumerate(actions):
+        run = features[k]
+        np.testing.assert_array_equal(states[k, :len(run)], run)
+        np.testing.assert_array_equal(states[k, len(run):], np.repeat(run[-1:], tau - len(run), 0))
+        np.testing.assert_array_equal(render_task_states(task, action, states[k]), context[k])
+    for context_mode in ("1f", "3f"):
+        np.testing.assert_array_equal(history_from_states(states, context_mode),
+                                      _history_by_resimulating(task, actions, context_mode))
+
+
+def test_rollout_batches_check_their_states():
+    context = np.zeros((2, 3, 8, 8), np.uint8)
+    RolloutBatch(None, ACTIONS, context, 2, states=np.zeros((2, 3, 4, 14)))
+    for shape in [(2, 2, 4, 14), (1, 3, 4, 14), (2, 3, 4, 13), (2, 3, 0, 14), (2, 3, 14)]:
+        with pytest.raises(ValueError, match="states must be"):
+            RolloutBatch(None, ACTIONS, context, 2, states=np.zeros(shape))
+
+
+@pytest.mark.parametrize("name", ["in", "tx"])
+def test_rollouts_from_given_states_are_the_rollouts_from_the_task(name, checkpoints):
+    """What a rollout gave when it re-simulated its history and drew with the task's geometry:
+    the same latents, and the same frames (drawn from the state rows now)."""
+    model = make_forward_model(f"{name}:{checkpoints[name]}")
+    for task_id in ("00003:000", "00008:002", "00012:000", "00017:000"):
+        task = load_tasks()[task_id]
+        actions = _valid_actions(task_id, 6)
+        _, context, states = _context(task_id, actions)
+        result = model.rollout(RolloutBatch(task, actions, context, 5, np.array([4, 1]), states))
+        history = _history_by_resimulating(task, actions, model.learner.context)
+        predicted = model.learner.predict_states(history, 5)
+        np.testing.assert_array_equal(result.latents, np.concatenate([history, predicted], 1))
+        by_task = [render_states(task_objects(task, red_ball_radius(task, actions[i])),
+                                 predicted[i]) for i in (4, 1)]
+        np.testing.assert_array_equal(result.frames, np.stack(by_task))
+        # and the task itself is not read
+        alone = model.rollout(RolloutBatch(None, actions, context, 5, np.array([4, 1]), states))
+        np.testing.assert_array_equal(alone.frames, result.frames)
+
+
+_BLOCKED = """
+import sys
+
+BLOCKED = ("phyre_sim_node", "phyre_bench.world", "phyre_bench.taskset")
+
+
+class Blocker:
+    def find_spec(self, name, path=None, target=None):
+        if name.split(".")[0] == "phyre_sim_node" or name in BLOCKED:
+            raise ImportError(f"{name} is blocked: a forward model must serve without it")
+
+
+sys.meta_path.insert(0, Blocker())
+"""
+
+
+def test_object_models_serve_from_states_without_the_simulator_or_the_task_set(tmp_path,
+                                                                                 checkpoints):
+    """A forward-model process that cannot import the simulator or the task set loads IN and Tx
+    from their checkpoints (through the registry, every backend module imported) and rolls out
+    from the states a request carries, with the same result as here."""
+    task_id = "00003:000"
+    actions = _valid_actions(task_id, 4)
+    _, context, states = _context(task_id, actions)
+    np.savez(tmp_path / "batch.npz", actions=actions, context=context, states=states)
+    script = _BLOCKED + textwrap.dedent(f"""
+        import json
+        import numpy as np
+        from phyre_models import RolloutBatch, make_forward_model
+        from phyre_models.registry import names
+
+        names("forward")  # every model module imported
+        data = np.load({str(tmp_path / "batch.npz")!r})
+        for name, path in json.loads({json.dumps(json.dumps({n: str(checkpoints[n])
+                                                             for n in ("in", "tx")}))}).items():
+            model = make_forward_model(f"{{name}}:{{path}}")
+            result = model.rollout(RolloutBatch(None, data["actions"], data["context"], 3,
+                                                states=data["states"]))
+            np.savez({str(tmp_path)!r} + f"/{{name}}.npz", frames=result.frames,
+                     latents=result.latents)
+        for blocked in ("phyre_sim_node", "phyre_bench.world", "phyre_bench.taskset"):
+            assert blocked not in sys.modules, blocked
+        try:
+            import phyre_bench.world  # noqa: F401
+        except ImportError:
+            print("blocked")
+    """)
+    proc = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True,
+                          timeout=300)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    assert proc.stdout.strip() == "blocked"  # the blocker was in place
+    for name in ("in", "tx"):
+        model = make_forward_model(f"{name}:{checkpoints[name]}")
+        here = model.rollout(RolloutBatch(load_tasks()[task_id], actions, context, 3,
+                                          states=states))
+        there = np.load(tmp_path / f"{name}.npz")
+        np.testing.assert_array_equal(there["frames"], here.frames)
+        np.testing.assert_array_equal(there["latents"], here.latents)

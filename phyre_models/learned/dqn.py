@@ -19,11 +19,8 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
-from phyre_bench.cache import ActionCache
 from phyre_bench.constants import NOT_SOLVED, NUM_COLORS, SOLVED
 from phyre_bench.render import downsample
-from phyre_bench.taskset import load_tasks
-from phyre_bench.world import initial_frame
 from phyre_learning.dataset import TRAIN, DataConfig, TrainingData
 from phyre_learning.devices import model_input, to_numpy
 from phyre_learning.encoder import BasicBlock
@@ -83,7 +80,12 @@ class DQNLearner(Learner):
     def train_batch(self, data: TrainingData, rng: np.random.Generator, size: int,
                     items: np.ndarray) -> dict:
         """A balanced batch of (first frame, cached action, solved) from the training tasks; the
-        shared set's ``items`` are not used."""
+        shared set's ``items`` are not used. Training draws its first frames from the simulator,
+        imported here: serving scores the frames it is sent and needs no simulator."""
+        from phyre_bench.cache import ActionCache
+        from phyre_bench.taskset import load_tasks
+        from phyre_bench.world import initial_frame
+
         if self._pool is None:
             cache = ActionCache.load(data.config.cache)
             ids = [t for t, split in zip(data.task_ids, data.splits) if split == TRAIN]

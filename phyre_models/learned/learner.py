@@ -24,6 +24,7 @@ class Learner:
     PRESETS: dict
     reads = "frames"  # classifiers: what they score (interfaces.READS)
     gives_latents = False  # forward models: whether rollouts come with latents a classifier reads
+    reads_states = False  # forward models: whether rollouts need the context's object states
     # Frames are read at the data's resolution, and predicted frames made at it and repeated up to
     # the context's size (interfaces.AT_DATA_RESOLUTION); object models draw their own at 256 px.
     frame_size: int | str = AT_DATA_RESOLUTION

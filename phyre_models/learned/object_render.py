@@ -32,7 +32,6 @@ from phyre_bench import shapes
 from phyre_bench.constants import BLACK, PURPLE, RED, SCENE_SIZE, SHAPES
 from phyre_bench.creator import Task
 from phyre_bench.render import Canvas
-from phyre_bench.world import check_action
 
 STATIC_COLORS = (PURPLE, BLACK)  # PHYRE's static bodies, and only those, have these colours
 
@@ -51,6 +50,8 @@ def _drawn(geometry: shapes.ShapeGeometry, color: int, fixed_pose=None) -> Drawn
 
 def red_ball_radius(task: Task, action) -> float:
     """The quantised radius (px) of the action's red ball, as the simulator places it."""
+    from phyre_bench.world import check_action  # the simulator's rule; serving never needs it
+
     ball, reason = check_action(task, action)
     if ball is None:
         raise ValueError(f"action {np.asarray(action).tolist()} is invalid: {reason}")

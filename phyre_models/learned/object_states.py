@@ -29,8 +29,9 @@ which is true at t = 0.
 
 In the graph (``ObjectForwardLearner.rollout``) object models read the *true* object states of
 their history, as in the paper (its object models start from τ = 3 ground-truth states): the
-backend re-simulates the first history seconds of each action, which costs (3 − 1)·60 + 1 physics
-steps.
+simulator sends the context seconds' states with the context frames (``RolloutBatch.states``), and
+the predictions are drawn from the state rows themselves (``object_render.feature_objects``). A
+model serves from the messages alone: nothing here imports the simulator or the task set.
 """
 from __future__ import annotations
 
@@ -40,17 +41,15 @@ import numpy as np
 import torch
 from torch import nn
 
-from phyre_bench.batch import padded
-from phyre_bench.constants import BLACK, DEFAULT_STRIDE, FEATURE_SIZE, PURPLE, SCENE_SIZE
+from phyre_bench.constants import BLACK, FEATURE_SIZE, PURPLE, SCENE_SIZE
 from phyre_bench.render import downsample
-from phyre_bench.world import simulate
 from phyre_learning.devices import model_input, to_numpy
 from phyre_learning.frames import HISTORY, history_and_future
 from phyre_learning.rollouts import roll
 
 from ..interfaces import RolloutResult
 from .learner import Learner
-from .object_render import feature_objects, red_ball_radius, render_states, task_objects
+from .object_render import feature_objects, render_states
 
 ANGLE, DIAMETER = 2, 3  # features 0, 1: x, y
 SHAPE = slice(4, 8)
@@ -257,16 +256,12 @@ def add_state_noise(history: torch.Tensor, progress: float) -> torch.Tensor:
 
 
 # --- the learner ---------------------------------------------------------------------------------
-def history_states(task, actions: np.ndarray, context: str) -> np.ndarray:
-    """The true K×3×N×14 history of each action: its first history seconds, simulated."""
-    seconds = HISTORY if context == "3f" else 1
-    runs = []
-    for action in actions:
-        run = simulate(task, action, features=True, max_steps=(seconds - 1) * DEFAULT_STRIDE + 1)
-        if run.features is None:
-            raise ValueError(f"action {np.asarray(action).tolist()} is invalid: {run.reason}")
-        runs.append(padded(run.features, seconds))  # a run solved within the history stops early
-    return state_history(torch.from_numpy(np.stack(runs)), context).numpy()
+def history_from_states(states: np.ndarray | None, context: str) -> np.ndarray:
+    """A batch's K×τ×N×14 context states → the K×3×N×14 history a model reads."""
+    if states is None:
+        raise ValueError("an object model rolls out from the context's object states, and the "
+                         "request carries none")
+    return state_history(torch.from_numpy(np.ascontiguousarray(states)), context).numpy()
 
 
 class ObjectForwardLearner(Learner):
@@ -276,6 +271,7 @@ class ObjectForwardLearner(Learner):
 
     kind = "forward"
     gives_latents = True  # the history and rolled-out object states
+    reads_states = True  # rolls out from RolloutBatch.states, the context's object states
     frame_size = SCENE_SIZE  # predictions are drawn from states at 256 px (FPA compares them there)
 
     @property
@@ -311,12 +307,12 @@ class ObjectForwardLearner(Learner):
     def rollout(self, batch):
         """A ``RolloutBatch`` → K×τ′×256×256 rendered predictions, and as latents the
         K×(3+τ′)×N×14 float32 states of the history and the rollout, which Tx-Cls scores. The
-        history is the true object states of the task and actions, not the context frames."""
-        history = history_states(batch.task, batch.actions, self.context)
+        history is the batch's ``states`` (the true object states of the context seconds), not
+        the context frames; each prediction is drawn with the geometry its last history rows give."""
+        history = history_from_states(batch.states, self.context)
         predicted = self.predict_states(history, batch.tau_prime)
         wanted = range(len(predicted)) if batch.frames_for is None else batch.frames_for
-        frames = [render_states(task_objects(batch.task, red_ball_radius(batch.task, batch.actions[i])),
-                                predicted[i]) for i in wanted]
+        frames = [render_states(feature_objects(history[i, -1]), predicted[i]) for i in wanted]
         size = batch.context.shape[-1]  # predictions come back at the context's size
         frames = downsample(np.stack(frames), size) if frames else \
             np.zeros((0, batch.tau_prime, size, size), np.uint8)
