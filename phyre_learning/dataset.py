@@ -24,14 +24,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from phyre_bench.constants import (
-    DEFAULT_STRIDE,
-    INVALID,
-    NOT_SOLVED,
-    SCENE_SIZE,
-    SHIPPED_CACHE,
-    SOLVED,
-)
+from phyre_bench.constants import DEFAULT_STRIDE, INVALID, NOT_SOLVED, SCENE_SIZE, SHIPPED_CACHE, SOLVED
 from phyre_bench.folds import get_fold
 from phyre_bench.render import downsample
 from phyre_bench.revision import git_revision

@@ -4,8 +4,8 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from phyre_bench.batch import simulate_many
-from phyre_bench.cache import build_cache
+from phyre_bench.batch import context_states, simulate_many
+from phyre_bench.cache import ActionCache, build_cache
 from phyre_bench.constants import GREEN, PURPLE
 from phyre_bench.fpa import fpa
 from phyre_bench.render import downsample, upsample
@@ -233,8 +233,9 @@ def test_the_oracle_and_an_object_model_predict_at_the_contexts_size():
     tasks = load_tasks()
     task = tasks[sorted(tasks)[0]]
     actions = np.array([[0.5, 0.9, 0.3], [0.2, 0.8, 0.6]], np.float32)
-    _, full, _ = simulate_many(task.task_id, actions, 3)
+    _, full, features = simulate_many(task.task_id, actions, 3, need_features=True)
     _, small, _ = simulate_many(task.task_id, actions, 3, resolution=64)
+    states = context_states(features, 3)
     np.testing.assert_array_equal(small, downsample(full, 64))
     oracle = make_forward_model("oracle")
     at_full = oracle.rollout(RolloutBatch(task, actions, full[:, :1], tau_prime=2)).frames
@@ -242,10 +243,48 @@ def test_the_oracle_and_an_object_model_predict_at_the_contexts_size():
     np.testing.assert_array_equal(at_64, downsample(at_full, 64))
     # An object model draws its predictions from states at 256 px and hands them on at 64.
     model = make_forward_model("in:checkpoints/in_within_f0.pt")
-    at_full = model.rollout(RolloutBatch(task, actions, full, tau_prime=2)).frames
-    at_64 = model.rollout(RolloutBatch(task, actions, small, tau_prime=2)).frames
+    at_full = model.rollout(RolloutBatch(task, actions, full, 2, states=states)).frames
+    at_64 = model.rollout(RolloutBatch(task, actions, small, 2, states=states)).frames
     assert at_full.shape[-1] == 256
     np.testing.assert_array_equal(at_64, downsample(at_full, 64))
+
+
+class _StatesPipeline(InProcessPipeline):
+    """The in-process pipeline, recording the states its rollouts get."""
+
+    def __init__(self, *args):
+        super().__init__(*args)
+        self.simulated, self.given = [], []
+
+    def simulate(self, task_id, actions, frames, resolution=256, to_end=False, states=False):
+        out = super().simulate(task_id, actions, frames, resolution, to_end, states)
+        if states:
+            self.simulated.append(out[2])
+        return out
+
+    def rollout(self, task_id, actions, context, tau_prime, frames_for=None, states=None):
+        self.given.append(states)
+        return super().rollout(task_id, actions, context, tau_prime, frames_for, states)
+
+
+@pytest.mark.parametrize("actions", ["cache", "uniform:3"])
+def test_the_simulate_stage_hands_an_object_model_its_context_states(actions):
+    pipeline = _StatesPipeline("in:checkpoints/in_within_f0.pt", "touch")
+    assert pipeline.reads_states and not InProcessPipeline("oracle", "touch").reads_states
+    tasks = load_tasks()
+    task_ids = sorted(tasks)[:2]
+    cfg = SearchConfig(k=12, tau=3, tau_prime=2, batch=5, fwd="in", actions=actions)
+    run_search(cfg, ActionCache.load(), pipeline, task_ids=task_ids)
+    # every rollout got the very states its batch's simulate call gave (stages run in threads)
+    assert len(pipeline.given) == len(pipeline.simulated) > 1
+    assert all(any(g is s for s in pipeline.simulated) for g in pipeline.given)
+    for states in pipeline.given:  # K×τ×N×14, every row a real object (no invalid actions)
+        assert states.dtype == np.float32 and states.shape[1] == 3
+        assert (states[..., 4:8].sum(-1) == 1).all()
+    one = np.array([[0.5, 0.9, 0.3]], np.float32)
+    _, _, features = simulate_many(task_ids[0], one, 3, need_features=True, frames_only=True)
+    _, _, states = pipeline.simulate(task_ids[0], one, 3, states=True)
+    np.testing.assert_array_equal(states, context_states(features, 3))
 
 
 def test_the_action_space_is_phyres_generator():
