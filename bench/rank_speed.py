@@ -129,13 +129,14 @@ def model_alone(pipeline: InProcessPipeline, config: SearchConfig, cache, task_i
     """One batch's rollout + score on prepared context frames: actions/s and FLOPs per action."""
     statuses = cache.statuses_for(task_id)[:config.k]
     actions = cache.actions[:config.k][statuses != INVALID][:batch]
-    _, context = pipeline.simulate(task_id, actions, config.tau)
+    _, context, states = pipeline.simulate(task_id, actions, config.tau, states=True)
+    states = {"states": states} if pipeline.reads_states else {}  # object models read them
     frames_for = None if config.predicted_frames == "all" else np.arange(0)
     lengths = [config.tau + config.tau_prime]
 
     def run():
         predicted, latents, _, _ = pipeline.rollout(task_id, actions, context, config.tau_prime,
-                                                    frames_for)
+                                                    frames_for, **states)
         frames = context if frames_for is not None else np.concatenate([context, predicted], 1)
         pipeline.score(frames, latents, actions, lengths)
 

@@ -112,9 +112,11 @@ def test_a_longer_rollout_starts_with_the_shorter_one(name, data):
     task = tasks[sorted(tasks)[0]]
     actions = np.array([[0.5, 0.9, 0.3], [0.2, 0.8, 0.6]], np.float32)
     tau = 3 if learner.args["context"] == "3f" else 1
-    context = np.stack([padded(simulate(task, a, frames=True).frames, tau) for a in actions])
-    long = learner.rollout(RolloutBatch(task, actions, context, tau_prime=5))
-    short = learner.rollout(RolloutBatch(task, actions, context, tau_prime=2))
+    runs = [simulate(task, a, frames=True, features=True) for a in actions]
+    context = np.stack([padded(run.frames, tau) for run in runs])
+    states = np.stack([padded(run.features, tau) for run in runs])  # object models read these
+    long = learner.rollout(RolloutBatch(task, actions, context, 5, states=states))
+    short = learner.rollout(RolloutBatch(task, actions, context, 2, states=states))
     assert long.frames.shape[1] == 5 and short.frames.shape[1] == 2
     np.testing.assert_array_equal(long.frames[:, :2], short.frames)
     if long.latents is not None:
@@ -308,8 +310,10 @@ def test_every_learner_computes_the_same_on_the_gpu_as_on_the_cpu(name, data):
         task = tasks[sorted(tasks)[0]]
         actions = np.array([[0.5, 0.9, 0.3], [0.2, 0.8, 0.6]], np.float32)
         tau = 3 if cpu.args["context"] == "3f" else 1
-        context = np.stack([padded(simulate(task, a, frames=True).frames, tau) for a in actions])
-        on_cpu, on_gpu = (learner.rollout(RolloutBatch(task, actions, context, 3))
+        runs = [simulate(task, a, frames=True, features=True) for a in actions]
+        context = np.stack([padded(run.frames, tau) for run in runs])
+        states = np.stack([padded(run.features, tau) for run in runs])  # object models read these
+        on_cpu, on_gpu = (learner.rollout(RolloutBatch(task, actions, context, 3, states=states))
                           for learner in (cpu, gpu))
         assert isinstance(on_gpu.frames, np.ndarray) and on_gpu.frames.shape == on_cpu.frames.shape
         assert (on_gpu.frames == on_cpu.frames).mean() > 0.99
