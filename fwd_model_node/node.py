@@ -15,7 +15,6 @@ import numpy as np
 from rclpy.callback_groups import MutuallyExclusiveCallbackGroup
 from rclpy.node import Node
 
-from phyre_bench.taskset import load_tasks
 from phyre_models import ModelSpec, RolloutBatch, make_forward_model
 from phyre_msgs.srv import Rollout
 from ros_glue import convert
@@ -30,7 +29,6 @@ class ForwardModelNode(Node):
         self.declare_parameter("tau", 0)
         self.declare_parameter("tau_prime", 20)
         self.declare_parameter("max_batch", 1000)
-        self.tasks = load_tasks()
         self.model = SwappableBackend(self, make_forward_model, ModelSpec, "model", "forward model")
         # A group of its own: a rollout and a load never run at the same time (a lock also guards).
         self.create_service(Rollout, "~/rollout", self.on_rollout,
@@ -38,9 +36,10 @@ class ForwardModelNode(Node):
         model = self.model.backend
         self.get_logger().info(f"forward model {model.name} ({model.version}) ready")
 
-    def _batch(self, request) -> RolloutBatch:
-        if request.task_id not in self.tasks:
-            raise ValueError(f"unknown task {request.task_id!r}")
+    def _batch(self, request, model) -> RolloutBatch:
+        """The request as a batch for ``model``; the task's scene only for a model that reads it
+        (the oracle): every other model needs only what the message carries."""
+        task = _task(request.task_id) if getattr(model, "reads_task", False) else None
         actions = convert.actions_from_msg(request.actions)
         if len(actions) > self.get_parameter("max_batch").value:
             raise ValueError(f"batch of {len(actions)} is larger than max_batch")
@@ -55,14 +54,17 @@ class ForwardModelNode(Node):
                              f"{self.get_parameter('tau_prime').value}")
         context = convert.frames_from_msg(request.context, (len(actions), tau))
         frames_for = np.array(request.frames_for, np.int64) if request.only_frames_for else None
-        return RolloutBatch(self.tasks[request.task_id], actions, context, request.tau_prime,
-                            frames_for)
+        if len(request.states) not in (0, len(actions)):
+            raise ValueError(f"{len(request.states)} object-state entries for {len(actions)} "
+                             f"actions")
+        states = np.stack([convert.states_from_msg(s) for s in request.states]) \
+            if len(request.states) else None
+        return RolloutBatch(task, actions, context, request.tau_prime, frames_for, states)
 
     def on_rollout(self, request, response):
         try:
-            batch = self._batch(request)
             with self.model.use() as model:
-                result = model.rollout(batch)
+                result = model.rollout(self._batch(request, model))
         except (ValueError, KeyError, RuntimeError) as err:  # RuntimeError: torch refused the input
             response.success, response.message = False, str(err)
             return response
@@ -71,6 +73,15 @@ class ForwardModelNode(Node):
         response.predicted = convert.frames_to_msg(result.frames)
         response.latents, response.latent_shape = convert.latents_to_msg(result.latents)
         return response
+
+
+def _task(task_id: str):
+    """A task of the shipped set, loaded on first use: only the oracle's server needs it."""
+    from phyre_bench.taskset import load_tasks
+    tasks = load_tasks()
+    if task_id not in tasks:
+        raise ValueError(f"unknown task {task_id!r}")
+    return tasks[task_id]
 
 
 def main(args=None):

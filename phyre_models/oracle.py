@@ -15,7 +15,7 @@ class OracleModel:
     name, version = "oracle", "simulator"
     gives_latents = False
     frame_size = SCENE_SIZE  # its frames are the truth FPA compares with, at 256 px
-
+    reads_task = True  # it simulates the task's scene: the one model whose server needs the tasks
 
     def rollout(self, batch: RolloutBatch) -> RolloutResult:
         # Imported here, not with the module: the registry imports every backend module, and a

@@ -67,11 +67,14 @@ def states_to_msg(states: np.ndarray) -> ObjectStates:
     states = np.ascontiguousarray(states, dtype=np.float32)
     if states.ndim != 3 or states.shape[2] != 14:
         raise ValueError(f"object states must be T×N×14, got {states.shape}")
-    return ObjectStates(count=states.shape[0], objects=states.shape[1], data=states.ravel().tolist())
+    data = array("f")
+    data.frombytes(memoryview(states).cast("B"))  # rclpy takes an array('f') in one step
+    return ObjectStates(count=states.shape[0], objects=states.shape[1], data=data)
 
 
 def states_from_msg(msg: ObjectStates) -> np.ndarray:
-    data = np.asarray(msg.data, dtype=np.float32)
+    data = np.frombuffer(msg.data, dtype=np.float32) if isinstance(msg.data, array) else \
+        np.asarray(msg.data, dtype=np.float32)
     if data.size != msg.count * msg.objects * 14:
         raise ValueError("object states do not match their shape")
     return data.reshape(msg.count, msg.objects, 14)

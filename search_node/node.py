@@ -51,12 +51,11 @@ class Cancelled(Exception):
 class GraphPipeline:
     """The search pipeline over ROS services; one client per (service, node name).
 
-    ``reads_states`` is False: Rollout requests carry no object states, so an object forward
-    model (IN, Tx) is refused through the graph. ``simulate(states=True)`` already gets them
-    (Simulate's ``need_features``); ``rollout`` takes them and sends them once Rollout has a field
-    for them."""
+    Every Rollout request carries the context's object states as well as its frames (the
+    simulator gives both in one call), so any forward model, an object model swapped in mid-run
+    too, has what it reads in the message."""
 
-    reads_states = False
+    reads_states = True
 
     def __init__(self, node: "SearchNode"):
         self.node = node
@@ -98,7 +97,9 @@ class GraphPipeline:
         req = Rollout.Request(task_id=task_id, actions=convert.actions_to_msg(actions),
                               context=convert.frames_to_msg(context), tau_prime=tau_prime,
                               only_frames_for=frames_for is not None,
-                              frames_for=[] if frames_for is None else np.asarray(frames_for).tolist())
+                              frames_for=[] if frames_for is None else np.asarray(frames_for).tolist(),
+                              states=[] if states is None else [convert.states_to_msg(s)
+                                                                 for s in states])
         res = self._call(Rollout, name, req)
         rows = len(actions) if frames_for is None else len(frames_for)
         predicted = convert.frames_from_msg(res.predicted, (rows, tau_prime))

@@ -4,6 +4,7 @@ One graph (sim, fwd, classifier, search) serves all tests of this module; each t
 starts. Synchronisation is by service/action responses and feedback, never by sleeping.
 """
 import json
+import sys
 import threading
 
 import numpy as np
@@ -12,9 +13,11 @@ import pytest
 from phyre_bench.cache import build_cache
 from phyre_bench.taskset import load_tasks
 from phyre_ros.graph import DEFAULT_CONFIG, Graph
-from phyre_ros.launch import NodeSpec, load_graph_config
+from phyre_ros.launch import MODULES, NodeSpec, load_graph_config
 from ros_glue import convert
 from search_node.search import SearchConfig, select_tasks
+
+from .blocking import BLOCKER
 
 pytestmark = pytest.mark.slow  # real node processes
 
@@ -374,3 +377,41 @@ def test_model_and_checkpoint_set_in_one_call_load_together(graph):
         assert all(r.successful for r in _set_parameters(graph, "fwd", model="oracle",
                                                          checkpoint=""))
     assert _rollout_model(graph) == "oracle"
+
+
+class _WithoutSimulator(NodeSpec):
+    """A node started in a process where the simulator and the task set cannot be imported."""
+
+    def command(self) -> list[str]:
+        module, args = MODULES[self.kind], super().command()[3:]  # after `python -m MODULE`
+        return [sys.executable, "-c", BLOCKER + f"import runpy\nsys.argv = [{module!r}] + {args!r}\n"
+                f"runpy.run_module({module!r}, run_name='__main__')"]
+
+
+def test_object_models_serve_the_graph_from_messages_alone(graph, tmp_path):
+    """IN and Tx nodes that cannot import the simulator or the task set serve a real evaluation
+    from the frames and object states of the messages, exactly as in-process."""
+    from phyre_bench.cache import ActionCache
+    from phyre_msgs.action import Evaluate
+    from search_node.pipeline import InProcessPipeline
+    from search_node.search import run_search
+    tasks = graph.task_ids[:2]
+    for name in ("in", "tx"):
+        checkpoint = f"checkpoints/{name}_within_f0.pt"
+        graph.add_node(_WithoutSimulator(f"fwd_{name}", "fwd", {"model": name,
+                                                                "checkpoint": checkpoint}))
+        goal = Evaluate.Goal(setup="ball_within_template", fold=0, tasks=tasks, k=K, tau=3,
+                             tau_prime=3, out_dir=str(tmp_path / name))
+        try:
+            graph.set_parameter("search", "forward_model", f"fwd_{name}")
+            result = graph.evaluate(goal, timeout=600)
+        finally:
+            graph.set_parameter("search", "forward_model", "fwd")
+            graph.launcher.stop(f"fwd_{name}")
+        assert result.success, result.message
+        assert {r.model for r in _records(tmp_path / name / "rollouts.mcap")} == {name}
+        config = SearchConfig(tasks=tuple(tasks), k=K, tau=3, tau_prime=3, batch=8)
+        local = run_search(config, ActionCache.load(graph.cache_path),
+                           InProcessPipeline(f"{name}:{checkpoint}", "touch"), task_ids=tasks)
+        report = json.loads((tmp_path / name / "report.json").read_text())
+        assert report["attempts"] == local["attempts"]

@@ -37,6 +37,7 @@ from phyre_models.learned.object_states import (
 )
 from phyre_models.registry import learner_class, load_learner
 
+from .blocking import BLOCKER
 from .conftest import TINY_DATA, TINY_OBJECT_MODELS
 
 ACTIONS = np.array([[0.5, 0.9, 0.3], [0.2, 0.8, 0.6]], np.float32)
@@ -310,20 +311,6 @@ def test_rollouts_from_given_states_are_the_rollouts_from_the_task(name, checkpo
         np.testing.assert_array_equal(alone.frames, result.frames)
 
 
-_BLOCKED = """
-import sys
-
-BLOCKED = ("phyre_sim_node", "phyre_bench.world", "phyre_bench.taskset")
-
-
-class Blocker:
-    def find_spec(self, name, path=None, target=None):
-        if name.split(".")[0] == "phyre_sim_node" or name in BLOCKED:
-            raise ImportError(f"{name} is blocked: a forward model must serve without it")
-
-
-sys.meta_path.insert(0, Blocker())
-"""
 
 
 def test_object_models_serve_from_states_without_the_simulator_or_the_task_set(tmp_path,
@@ -335,7 +322,7 @@ def test_object_models_serve_from_states_without_the_simulator_or_the_task_set(t
     actions = _valid_actions(task_id, 4)
     _, context, states = _context(task_id, actions)
     np.savez(tmp_path / "batch.npz", actions=actions, context=context, states=states)
-    script = _BLOCKED + textwrap.dedent(f"""
+    script = BLOCKER + textwrap.dedent(f"""
         import json
         import numpy as np
         from phyre_models import RolloutBatch, make_forward_model
