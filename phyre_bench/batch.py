@@ -3,6 +3,7 @@ from __future__ import annotations
 
 import multiprocessing as mp
 import signal
+from collections.abc import Collection
 
 import numpy as np
 
@@ -34,20 +35,23 @@ def _one(job):
 
 def simulate_many(task_id: str, actions: np.ndarray, n_frames: int = 0,
                   need_features: bool = False, pool=None, frames_only: bool = False,
-                  resolution: int = SCENE_SIZE):
-    """→ statuses (K int8), frames (K×n_frames×R×R, zeros for invalid), features (list or None).
+                  resolution: int = SCENE_SIZE, features_of: Collection[int] = ()):
+    """→ statuses (K int8), frames (K×n_frames×R×R, zeros for invalid), features (a list of K, or
+    None when neither ``need_features`` nor ``features_of`` asks for any).
 
     ``frames_only``: stop after the last requested frame (statuses then only mark INVALID).
-    ``resolution`` R: frames drawn straight at R px (see ``World.render``)."""
+    ``resolution`` R: frames drawn straight at R px (see ``World.render``).
+    ``features_of``: positions whose object states are recorded without ``need_features`` (None
+    elsewhere): one run's states cost next to nothing, where a second run would cost a run."""
     if task_id not in load_tasks():
         raise KeyError(f"unknown task {task_id!r}")
     check_resolution(resolution)
-    jobs = [(task_id, np.asarray(a, np.float64), n_frames, need_features, frames_only, resolution)
-            for a in actions]
+    jobs = [(task_id, np.asarray(a, np.float64), n_frames, need_features or i in features_of,
+             frames_only, resolution) for i, a in enumerate(actions)]
     results = pool.map(_one, jobs) if pool is not None and len(jobs) > 1 else map(_one, jobs)
     statuses, frames, features = zip(*results)
     return (np.array(statuses, np.int8), np.stack(frames),
-            list(features) if need_features else None)
+            list(features) if need_features or len(features_of) else None)
 
 
 def _ignore_interrupts() -> None:

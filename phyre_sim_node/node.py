@@ -1,30 +1,43 @@
-"""ROS 2 adapter of the simulator: the batched ``simulate`` service, and topics to watch a rollout.
+"""ROS 2 adapter of the simulator: the batched ``simulate`` service, and topics to watch what it
+simulates.
 
 Services
-  ~/simulate (phyre_msgs/srv/Simulate)  a batch of actions on one task, on a pool of all cores
-  ~/play     (phyre_msgs/srv/Simulate)  simulate the first action and publish its frames
-Topics (published when a task is played)
+  ~/simulate (phyre_msgs/srv/Simulate)  a batch of actions on one task, in the node's process or on
+                                        a pool (``workers``); streams one rollout per task (below)
+  ~/play     (phyre_msgs/srv/Simulate)  simulate the first action and publish its frames one by one
+Topics
   ~/image   (sensor_msgs/Image, rgb8, row 0 at the top: for standard viewers)
-  ~/frames  (phyre_msgs/Frames, one colour-code frame per message)
-  ~/objects (phyre_msgs/ObjectStates, one time step per message)
+  ~/frames  (phyre_msgs/Frames)
+  ~/objects (phyre_msgs/ObjectStates)
+  While it serves ``~/simulate``, the node streams one rollout of every ``stream_every``-th task it
+  simulates: the first action (if valid) of the first call on that task that asks for frames,
+  exactly as simulated for that call (its frames, resolution and length: context frames for the
+  search), as one Frames and one ObjectStates message holding the whole rollout and one Image per
+  frame. Published from a callback of its own after the response is built; the object states come
+  from the same run (recorded for that one action only). ``~/play`` publishes one frame per message
+  on all three, at ``play_rate_hz``.
 Parameters
-  workers (int, 0 = all cores, 1 = in the node's own process), max_batch (int), play_rate_hz (float)
+  workers (int, 0 = all cores, 1 = in the node's own process), max_batch (int), play_rate_hz (float),
+  stream_every (int, default 1: every task; 0: stream nothing)
 """
 from __future__ import annotations
 
-import numpy as np
-from rclpy.callback_groups import ReentrantCallbackGroup
+import threading
+
+from rclpy.callback_groups import MutuallyExclusiveCallbackGroup, ReentrantCallbackGroup
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import Image
 
 from phyre_bench.batch import make_pool, simulate_many
-from phyre_bench.constants import FPS, MAX_STEPS, SCENE_SIZE
-from phyre_bench.render import to_rgb
+from phyre_bench.constants import FPS, INVALID, MAX_STEPS, SCENE_SIZE
+from phyre_bench.taskset import load_tasks
 from phyre_msgs.msg import Frames, ObjectStates
 from phyre_msgs.srv import Simulate
 from ros_glue import convert
 from ros_glue.services import run_node
+
+from .streaming import StreamPicker, image_msgs
 
 MAX_FRAMES = MAX_STEPS // FPS + 1  # 17 frames at 1 fps cover a whole run
 
@@ -35,6 +48,7 @@ class SimNode(Node):
         self.declare_parameter("workers", 0)
         self.declare_parameter("max_batch", 1000)
         self.declare_parameter("play_rate_hz", 4.0)
+        self.declare_parameter("stream_every", 1)
         workers = self.get_parameter("workers").value or None
         self.pool = None if workers == 1 else make_pool(workers)
         group = ReentrantCallbackGroup()
@@ -46,39 +60,66 @@ class SimNode(Node):
         self.objects_pub = self.create_publisher(ObjectStates, "~/objects", qos)
         self._playing: list = []
         self._play_timer = None
+        self._picker = StreamPicker()
+        # The rollout to stream next (frames, object states); a newer one replaces it unpublished.
+        self._to_stream = None
+        self._to_stream_lock = threading.Lock()
+        # Publishing runs in a callback of its own, so a simulate response never waits for it.
+        self._stream_trigger = self.create_guard_condition(
+            self._publish_streamed, callback_group=MutuallyExclusiveCallbackGroup())
         self.get_logger().info("simulator ready")
 
-    def _run(self, request):
+    def _checked_actions(self, request):
         actions = convert.actions_from_msg(request.actions)
         if len(actions) > self.get_parameter("max_batch").value:
             raise ValueError(f"batch of {len(actions)} actions is larger than max_batch "
                              f"{self.get_parameter('max_batch').value}")
         if request.frames > MAX_FRAMES:
             raise ValueError(f"at most {MAX_FRAMES} frames per action (1 fps over 1000 steps)")
-        return simulate_many(request.task_id, actions, request.frames, request.need_features,
-                             pool=self.pool, frames_only=request.frames_only,
-                             resolution=request.resolution or SCENE_SIZE)
+        if request.task_id not in load_tasks():  # before a stream picks the task
+            raise KeyError(f"unknown task {request.task_id!r}")
+        return actions
 
-    def on_simulate(self, request, response):
+    def _serve(self, request, response, stream: bool):
+        """Simulate the request into ``response``; ``stream``: also hand its first rollout, with
+        that run's object states, to the stream."""
+        claimed = False
         try:
-            statuses, frames, features = self._run(request)
-        except (ValueError, KeyError) as err:
+            actions = self._checked_actions(request)
+            claimed = stream and self._picker.claim(
+                request.task_id, self.get_parameter("stream_every").value, request.frames > 0)
+            statuses, frames, features = simulate_many(
+                request.task_id, actions, request.frames, request.need_features, pool=self.pool,
+                frames_only=request.frames_only, resolution=request.resolution or SCENE_SIZE,
+                features_of=(0,) if claimed else ())
+        except (ValueError, KeyError) as err:  # e.g. a resolution that does not divide 256
+            if claimed:
+                self._picker.give_back(request.task_id)
             response.success, response.message = False, str(err.args[0] if err.args else err)
             return response
         response.success = True
         response.statuses = statuses.tolist()
         response.frames = convert.frames_to_msg(frames)
-        if features is not None:
+        if request.need_features:
             response.features = [convert.states_to_msg(f) if f is not None else ObjectStates()
                                  for f in features]
+        if claimed and statuses[0] == INVALID:  # nothing to show: a later call of the task streams
+            self._picker.give_back(request.task_id)
+        elif claimed:
+            with self._to_stream_lock:
+                self._to_stream = (frames[0].copy(), features[0])  # not the whole batch's frames
+            self._stream_trigger.trigger()
         return response
+
+    def on_simulate(self, request, response):
+        return self._serve(request, response, stream=True)
 
     def on_play(self, request, response):
         request.frames = request.frames or MAX_FRAMES
         request.need_features = True
         request.actions = list(request.actions[:3])
-        response = self.on_simulate(request, response)
-        if response.success and response.statuses[0] != 0:
+        response = self._serve(request, response, stream=False)
+        if response.success and response.statuses[0] != INVALID:
             frames = convert.frames_from_msg(response.frames)
             states = convert.states_from_msg(response.features[0])
             self._playing = [(frames[t], states[min(t, len(states) - 1)]) for t in range(len(frames))]
@@ -93,14 +134,20 @@ class SimNode(Node):
         if not self._playing:
             return
         frame, states = self._playing.pop(0)
-        stamp = self.get_clock().now().to_msg()
-        image = Image(height=frame.shape[0], width=frame.shape[1], encoding="rgb8",
-                      is_bigendian=0, step=3 * frame.shape[1])
-        image.header.stamp, image.header.frame_id = stamp, "phyre_scene"
-        image.data = np.ascontiguousarray(to_rgb(frame)).tobytes()
-        self.image_pub.publish(image)
+        self.image_pub.publish(image_msgs(frame[None], self.get_clock().now().to_msg())[0])
         self.frames_pub.publish(convert.frames_to_msg(frame[None]))
         self.objects_pub.publish(convert.states_to_msg(states[None]))
+
+    def _publish_streamed(self):
+        with self._to_stream_lock:
+            rollout, self._to_stream = self._to_stream, None
+        if rollout is None:  # a trigger whose rollout an earlier callback already published
+            return
+        frames, states = rollout
+        self.frames_pub.publish(convert.frames_to_msg(frames))
+        self.objects_pub.publish(convert.states_to_msg(states))
+        for image in image_msgs(frames, self.get_clock().now().to_msg()):
+            self.image_pub.publish(image)
 
     def destroy_node(self):
         if self.pool is not None:
