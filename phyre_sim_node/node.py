@@ -37,7 +37,7 @@ from phyre_msgs.srv import Simulate
 from ros_glue import convert
 from ros_glue.services import run_node
 
-from .streaming import StreamPicker, image_msgs
+from .streaming import StreamPicker
 
 MAX_FRAMES = MAX_STEPS // FPS + 1  # 17 frames at 1 fps cover a whole run
 
@@ -134,7 +134,7 @@ class SimNode(Node):
         if not self._playing:
             return
         frame, states = self._playing.pop(0)
-        self.image_pub.publish(image_msgs(frame[None], self.get_clock().now().to_msg())[0])
+        self.image_pub.publish(convert.images_to_msgs(frame[None], self.get_clock().now().to_msg())[0])
         self.frames_pub.publish(convert.frames_to_msg(frame[None]))
         self.objects_pub.publish(convert.states_to_msg(states[None]))
 
@@ -146,7 +146,7 @@ class SimNode(Node):
         frames, states = rollout
         self.frames_pub.publish(convert.frames_to_msg(frames))
         self.objects_pub.publish(convert.states_to_msg(states))
-        for image in image_msgs(frames, self.get_clock().now().to_msg()):
+        for image in convert.images_to_msgs(frames, self.get_clock().now().to_msg()):
             self.image_pub.publish(image)
 
     def destroy_node(self):

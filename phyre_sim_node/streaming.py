@@ -1,14 +1,9 @@
-"""What the simulator node streams: which calls' rollouts (one of every Nth task it simulates),
-and frames as viewer images. Plain Python and messages, no node: ``node.py`` wires it up."""
+"""Which calls' rollouts the simulator node streams: one of every Nth task it simulates. Plain
+Python, no ROS: ``node.py`` publishes what this picks."""
 from __future__ import annotations
 
 import threading
 from collections import deque
-
-import numpy as np
-from sensor_msgs.msg import Image
-
-from phyre_bench.render import to_rgb
 
 # The search keeps two ``simulate`` calls in flight, so at a task boundary the calls of the
 # previous task and the next one interleave (A, B, A): a task seen among the last two is not new.
@@ -45,16 +40,4 @@ class StreamPicker:
         with self._lock:
             if self._wanted is None and task_id in self._recent:
                 self._wanted = task_id
-
-
-def image_msgs(frames: np.ndarray, stamp, frame_id: str = "phyre_scene") -> list[Image]:
-    """Colour-code frames (T×H×W) → one rgb8 Image per frame, row 0 at the top (for viewers)."""
-    rgb = np.ascontiguousarray(to_rgb(frames))
-    images = []
-    for t in range(len(frames)):
-        image = Image(height=frames.shape[1], width=frames.shape[2], encoding="rgb8",
-                      is_bigendian=0, step=3 * frames.shape[2], data=rgb[t].tobytes())
-        image.header.stamp, image.header.frame_id = stamp, frame_id
-        images.append(image)
-    return images
 

@@ -1,5 +1,5 @@
 """numpy ↔ phyre_msgs, in one place. Frames are uint8 colour codes; object states float32 T×N×14;
-actions K×3 floats in [0, 1]."""
+actions K×3 floats in [0, 1]. Frames also become sensor_msgs Images (rgb8), for viewers."""
 from __future__ import annotations
 
 import threading
@@ -7,7 +7,9 @@ from array import array
 
 import numpy as np
 import zstandard
+from sensor_msgs.msg import Image
 
+from phyre_bench.render import to_rgb
 from phyre_msgs.msg import Frames, ObjectStates
 from phyre_msgs.srv import Score
 
@@ -61,6 +63,18 @@ def frames_from_msg(msg: Frames, leading: tuple[int, ...] | None = None) -> np.n
             raise ValueError(f"{msg.count} frames do not split into {leading}")
         frames = frames.reshape(*leading, msg.height, msg.width)
     return frames
+
+
+def images_to_msgs(frames: np.ndarray, stamp, frame_id: str = "phyre_scene") -> list[Image]:
+    """Colour-code frames (T×H×W) → one rgb8 Image per frame, row 0 at the top (for viewers)."""
+    rgb = np.ascontiguousarray(to_rgb(frames))
+    images = []
+    for t in range(len(frames)):
+        image = Image(height=frames.shape[1], width=frames.shape[2], encoding="rgb8",
+                      is_bigendian=0, step=3 * frames.shape[2], data=rgb[t].tobytes())
+        image.header.stamp, image.header.frame_id = stamp, frame_id
+        images.append(image)
+    return images
 
 
 def states_to_msg(states: np.ndarray) -> ObjectStates:

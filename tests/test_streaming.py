@@ -10,7 +10,8 @@ import pytest
 from phyre_bench.batch import simulate_many
 from phyre_bench.render import to_rgb
 from phyre_bench.taskset import load_tasks
-from phyre_sim_node.streaming import StreamPicker, image_msgs
+from phyre_sim_node.streaming import StreamPicker
+from ros_glue.convert import images_to_msgs
 
 
 def test_picker_streams_the_first_call_with_frames_of_every_nth_task():
@@ -55,7 +56,7 @@ def test_states_of_one_run_are_recorded_without_changing_the_batch():
 def test_images_are_the_frames_in_rgb_row_0_on_top():
     frames = np.zeros((2, 4, 8), np.uint8)
     frames[1, 0, :] = 6  # the floor row of the second frame, black
-    images = image_msgs(frames, _stamp())
+    images = images_to_msgs(frames, _stamp())
     assert [(i.height, i.width, i.step, i.encoding) for i in images] == [(4, 8, 24, "rgb8")] * 2
     rgb = np.frombuffer(bytes(images[1].data), np.uint8).reshape(4, 8, 3)
     np.testing.assert_array_equal(rgb, to_rgb(frames[1]))
