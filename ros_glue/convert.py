@@ -70,12 +70,8 @@ def images_to_msgs(frames: np.ndarray, stamp, frame_id: str = "phyre_scene") -> 
     rgb = np.ascontiguousarray(to_rgb(frames))
     images = []
     for t in range(len(frames)):
-        # An array('B') passes the message's type check in one step; bytes are checked byte by
-        # byte (24 ms for one 256-px image, holding the GIL that the node's services need).
-        data = array("B")
-        data.frombytes(memoryview(rgb[t]).cast("B"))
         image = Image(height=frames.shape[1], width=frames.shape[2], encoding="rgb8",
-                      is_bigendian=0, step=3 * frames.shape[2], data=data)
+                      is_bigendian=0, step=3 * frames.shape[2], data=rgb[t].tobytes())
         image.header.stamp, image.header.frame_id = stamp, frame_id
         images.append(image)
     return images
