@@ -12,10 +12,10 @@ Topics
   While it serves ``~/simulate``, the node streams one rollout of every ``stream_every``-th task it
   simulates: the first action (if valid) of the first call on that task that asks for frames,
   exactly as simulated for that call (its frames, resolution and length: context frames for the
-  search), as one Frames and one ObjectStates message holding the whole rollout and one Image per
-  frame. Published from a callback of its own after the response is built; the object states come
-  from the same run (recorded for that one action only). ``~/play`` publishes one frame per message
-  on all three, at ``play_rate_hz``.
+  search), as one Frames and one ObjectStates message holding the whole rollout and, while anyone
+  subscribes to ``~/image``, one Image per frame. Published from a callback of its own once the
+  response is built; the object states come from the same run (recorded for that action only).
+  ``~/play`` publishes one frame per message on all three, at ``play_rate_hz``.
 Parameters
   workers (int, 0 = all cores, 1 = in the node's own process), max_batch (int), play_rate_hz (float),
   stream_every (int, default 1: every task; 0: stream nothing)
@@ -146,8 +146,11 @@ class SimNode(Node):
         frames, states = rollout
         self.frames_pub.publish(convert.frames_to_msg(frames))
         self.objects_pub.publish(convert.states_to_msg(states))
-        for image in convert.images_to_msgs(frames, self.get_clock().now().to_msg()):
-            self.image_pub.publish(image)
+        # Drawn only while a viewer listens: RGB images are most of a streamed rollout's cost
+        # (about 10 of its 14 CPU ms at 256 px), frames and states are a few hundred bytes.
+        if self.image_pub.get_subscription_count():
+            for image in convert.images_to_msgs(frames, self.get_clock().now().to_msg()):
+                self.image_pub.publish(image)
 
     def destroy_node(self):
         if self.pool is not None:
