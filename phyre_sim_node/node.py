@@ -147,7 +147,7 @@ class SimNode(Node):
         self.frames_pub.publish(convert.frames_to_msg(frames))
         self.objects_pub.publish(convert.states_to_msg(states))
         # Drawn only while a viewer listens: RGB images are most of a streamed rollout's cost
-        # (about 10 of its 14 CPU ms at 256 px), frames and states are a few hundred bytes.
+        # (3 × 196 KB drawn and sent at 256 px; its frames and states are a few hundred bytes).
         if self.image_pub.get_subscription_count():
             for image in convert.images_to_msgs(frames, self.get_clock().now().to_msg()):
                 self.image_pub.publish(image)
