@@ -415,3 +415,22 @@ def test_object_models_serve_the_graph_from_messages_alone(graph, tmp_path):
                            InProcessPipeline(f"{name}:{checkpoint}", "touch"), task_ids=tasks)
         report = json.loads((tmp_path / name / "report.json").read_text())
         assert report["attempts"] == local["attempts"]
+
+
+def test_sampled_actions_through_the_graph_get_the_simulators_statuses(graph, tmp_path):
+    """``uniform:42`` draws the action cache's own actions: through the graph, with statuses from
+    the simulator node, the attempts must be the cached run's; another seed ranks other actions."""
+    from phyre_msgs.action import Evaluate
+    results = {}
+    for actions in ("cache", "uniform:42", "uniform:9"):
+        goal = Evaluate.Goal(setup="ball_within_template", fold=0, tasks=graph.task_ids[:3], k=K,
+                             actions=actions, tau=1, tau_prime=2,
+                             out_dir=str(tmp_path / actions.replace(":", "_")))
+        result = graph.evaluate(goal, timeout=600)
+        assert result.success, result.message
+        results[actions] = json.loads(open(result.report_path).read())
+    assert results["uniform:42"]["attempts"] == results["cache"]["attempts"]
+    assert results["uniform:42"]["config"]["actions"] == "uniform:42"
+    records = _records(tmp_path / "uniform_9" / "rollouts.mcap")
+    cached = {tuple(r.action) for r in _records(tmp_path / "cache" / "rollouts.mcap")}
+    assert records and not cached & {tuple(r.action) for r in records}
