@@ -49,13 +49,14 @@ def main():
     base = replace(search_config(agent, args.k), tasks_per_template=args.tasks_per_template)
     cache = ActionCache.load(SHIPPED_CACHE)
     tasks = select_tasks(base, list(load_tasks()))
-    pipeline = InProcessPipeline(agent.fwd, agent.classifier, pool=make_pool())
     reports = {}
-    for mode in ("uniform", "refine"):
-        config = replace(base, actions=f"{mode}:{args.seed}")
-        reports[mode] = run_search(config, cache, pipeline, task_ids=tasks)
-        print(f"{mode}:{args.seed}: AUCCESS {100 * reports[mode]['auccess']:.2f} on {len(tasks)} "
-              f"tasks ({reports[mode]['seconds']:.0f} s)", flush=True)
+    with make_pool() as pool:
+        pipeline = InProcessPipeline(agent.fwd, agent.classifier, pool=pool)
+        for mode in ("uniform", "refine"):
+            config = replace(base, actions=f"{mode}:{args.seed}")
+            reports[mode] = run_search(config, cache, pipeline, task_ids=tasks)
+            print(f"{mode}:{args.seed}: AUCCESS {100 * reports[mode]['auccess']:.2f} on "
+                  f"{len(tasks)} tasks ({reports[mode]['seconds']:.0f} s)", flush=True)
     per_task = {mode: np.array([auccess([reports[mode]["attempts"][t]]) for t in tasks])
                 for mode in reports}
     difference = per_task["refine"] - per_task["uniform"]
