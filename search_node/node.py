@@ -14,6 +14,9 @@ Parameters
     "sampled" (only those of the FPA samples, for classifiers that read latents or the first frame)
   context_resolution (int): side in px of the context frames (256, or the smaller size that the
     models read; predictions come back at it)
+  context_encoding (str): how the context frames of Rollout requests travel, "zstd" (the
+    default) or "raw" (for a forward model that cannot decompress zstd; set it before pointing
+    forward_model at such a node)
 """
 from __future__ import annotations
 
@@ -95,7 +98,9 @@ class GraphPipeline:
     def rollout(self, task_id, actions, context, tau_prime, frames_for=None, states=None):
         name = f"/{self.node.get_parameter('forward_model').value}/rollout"
         req = Rollout.Request(task_id=task_id, actions=convert.actions_to_msg(actions),
-                              context=convert.frames_to_msg(context), tau_prime=tau_prime,
+                              context=convert.frames_to_msg(
+                                  context, self.node.get_parameter("context_encoding").value),
+                              tau_prime=tau_prime,
                               only_frames_for=frames_for is not None,
                               frames_for=[] if frames_for is None else np.asarray(frames_for).tolist(),
                               states=[] if states is None else [convert.states_to_msg(s)
@@ -142,6 +147,9 @@ class SearchNode(Node):
         self.declare_parameter("record_latents", False)
         self.declare_parameter("predicted_frames", "all")
         self.declare_parameter("context_resolution", SCENE_SIZE)
+        # How the context frames of Rollout requests travel: "zstd" (the default) or "raw", for
+        # a forward model that cannot decompress zstd (examples/my_forward_model)
+        self.declare_parameter("context_encoding", "zstd")
         self.declare_parameter("service_timeout", 60.0)
         self.group = ReentrantCallbackGroup()
         self.cache = ActionCache.load(self.get_parameter("cache").value)
