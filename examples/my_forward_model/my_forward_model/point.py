@@ -15,6 +15,7 @@ import os
 import sys
 
 import rclpy
+from rclpy.executors import SingleThreadedExecutor
 from rclpy.parameter import Parameter
 from rclpy.parameter_client import AsyncParameterClient
 
@@ -30,7 +31,10 @@ def point(search: str, forward_model: str, domain: int | None = None, timeout: f
         future = client.set_parameters([
             Parameter("context_encoding", Parameter.Type.STRING, "raw"),
             Parameter("forward_model", Parameter.Type.STRING, forward_model)])
-        rclpy.spin_until_future_complete(node, future, timeout_sec=timeout)
+        executor = SingleThreadedExecutor(context=context)
+        executor.add_node(node)
+        executor.spin_until_future_complete(future, timeout_sec=timeout)
+        executor.shutdown()
         if not future.done():
             raise RuntimeError(f"/{search} did not answer in {timeout:.0f} s")
         for name, result in zip(("context_encoding", "forward_model"), future.result().results):
