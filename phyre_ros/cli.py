@@ -509,7 +509,8 @@ def main(argv=None) -> int:
     args = build_parser().parse_args(argv)
     try:
         args.func(args)
-    except (UsageError, ValueError, KeyError, FileNotFoundError, RuntimeError, TimeoutError) as err:
+    except (UsageError, ValueError, KeyError, OSError, RuntimeError) as err:
+        # OSError: a file or directory that cannot be read or written (TimeoutError is one too)
         message = err.args[0] if isinstance(err, KeyError) and err.args else err
         print(f"phyre-ros {args.command}: error: {message}", file=sys.stderr)
         return 2

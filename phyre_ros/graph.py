@@ -13,7 +13,7 @@ from pathlib import Path
 
 import numpy as np
 import rclpy
-from domain_coordinator import domain_id
+from domain_coordinator import domain_id as reserve_domain
 from rcl_interfaces.msg import Parameter, ParameterType, ParameterValue
 from rcl_interfaces.srv import SetParameters
 from rclpy.action import ActionClient
@@ -94,6 +94,20 @@ MODEL_PARAMETER = {"fwd": ("model", "oracle"), "classifier": ("classifier", "tou
 GRAPH_FILE = "graph.json"  # OUT/graph.json: where a running launch's graph is (phyre-ros swap)
 
 
+@contextlib.contextmanager
+def private_domain():
+    """A ROS domain id no other graph on this host holds, for the block. domain_coordinator's own
+    context manager retries on an OSError raised inside its block, so a run that failed for a
+    reason of its own (a read-only OUT, say) would end in "generator didn't stop after throw()";
+    here the block's exceptions pass through as they are."""
+    reservation = reserve_domain()
+    domain = reservation.__enter__()
+    try:
+        yield domain
+    finally:
+        reservation.__exit__(None, None, None)
+
+
 def model_of(spec: NodeSpec) -> ModelSpec:
     """The model a forward-model or classifier node starts with."""
     name, default = MODEL_PARAMETER[spec.kind]
@@ -162,9 +176,10 @@ class Graph:
         self._parameter_clients: dict = {}
 
     def __enter__(self):
+        # The launcher first: an OUT it cannot write fails here, before any ROS thread runs.
+        self.launcher = Launcher(self.out_dir / "logs", self.domain_id)
         self._client = client_node(self.domain_id, "phyre_ros_cli")
         self.node = self._client.__enter__()
-        self.launcher = Launcher(self.out_dir / "logs", self.domain_id)
         try:
             for spec in self.specs:
                 self.launcher.start(spec)
@@ -256,7 +271,7 @@ def run_launch(config: LaunchConfig, on_graph_up=None) -> LaunchResult:
                          k=config.k, actions=config.actions, tau=config.tau,
                          tau_prime=tau_primes[-1],
                          tau_primes=tau_primes if config.sweep else [], out_dir=str(out))
-    with domain_id() as domain:
+    with private_domain() as domain:
         start = time.perf_counter()
         with Graph(out, specs, domain) as graph, graph_file(out, describe_graph(specs, domain)) \
                 as path:
@@ -339,7 +354,7 @@ def replay(config: ReplayConfig) -> dict:
     spec = NodeSpec("classifier", "classifier", overrides)
     out = Path(config.out).resolve()
     scores = np.zeros(len(records), np.float32)
-    with domain_id() as domain, Graph(out, [spec], domain) as graph:
+    with private_domain() as domain, Graph(out, [spec], domain) as graph:
         client = graph.node.create_client(Score, "/classifier/score")
         batch = search_config.get("batch", 50)
         for start in range(0, len(records), batch):

@@ -59,6 +59,9 @@ def test_render_png(tmp_path):
     (["swap", "999", "--fwd", "static"], "0 to 232"),
     (["swap", "/nonexistent", "--fwd", "static"], "graph.json"),
     (["swap", "7", "--fwd", "static", "--wait", "0"], "--wait"),
+    (["launch", "--tasks-per-template", "1", "--k", "5", "--out", "/proc/no/such/dir"],
+     "No such file or directory"),  # the real cause, not the domain reservation's
+    (["launch", "--k", "5", "--actions", "random:3", "--out", "/tmp/x"], "--actions"),
 ])
 def test_bad_input_gives_one_line_and_nonzero_exit(args, fragment):
     proc = run(*args, check=False)
