@@ -4,10 +4,12 @@ from __future__ import annotations
 
 import contextlib
 import ctypes
+import functools
 import os
 import signal
 import threading
 import time
+import traceback
 
 import rclpy
 from rcl_interfaces.msg import SetParametersResult
@@ -50,6 +52,23 @@ def run_node(node_class, args=None, threads: int = 4) -> None:
         executor.shutdown()
         node.destroy_node()
         rclpy.try_shutdown()
+
+
+def answered(node, handler):
+    """``handler`` as a service callback that never ends its node: an exception it did not turn
+    into an answer itself becomes one (``success`` false and a one-line reason; the traceback goes
+    to the node's log). An exception escaping a callback would end rclpy's spin, and the node."""
+    @functools.wraps(handler)
+    def answer(request, response):
+        try:
+            return handler(request, response)
+        except Exception as err:  # whatever a request provokes
+            node.get_logger().error(f"{handler.__name__} failed:\n{traceback.format_exc()}")
+            response.success = False
+            response.message = f"the node could not handle this request: {type(err).__name__}: " \
+                f"{str(err).splitlines()[0] if str(err) else ''}".rstrip(": ")
+            return response
+    return answer
 
 
 def wait_for(future, timeout: float | None = None):
@@ -128,7 +147,7 @@ class SwappableBackend:
         SpecParameterService(node, self._parameters)
         # The node's default callback group, which its parameter services share: a load and a
         # parameter set never run at the same time, so what serves and the parameters stay one.
-        node.create_service(Load, "~/load", self._on_load)
+        node.create_service(Load, "~/load", answered(node, self._on_load))
 
     @contextlib.contextmanager
     def use(self):
@@ -143,8 +162,8 @@ class SwappableBackend:
                                  for n in self._parameters))
         try:
             backend = self._make(spec)
-        except (ValueError, OSError) as err:
-            return SetParametersResult(successful=False, reason=str(err))
+        except Exception as err:  # any failed load is refused: the old model goes on serving
+            return SetParametersResult(successful=False, reason=str(err) or type(err).__name__)
         with self._lock:
             self.backend = backend
         self._node.get_logger().info(f"loaded {self._label} {backend.name} ({backend.version})")

@@ -128,6 +128,17 @@ def test_services_refuse_malformed_requests_and_keep_serving(graph):
         task_id=task, actions=[0.5, 0.9, 0.3], context=Frames(count=1, height=256, width=256,
                                                              data=bytes(100)), tau_prime=2))
     assert not res.success and "bytes" in res.message
+    # A header whose sizes overflow (found by fuzzing: it used to end the node) is answered too.
+    huge = 2 ** 32 - 1
+    res = _call(graph, Rollout, "/fwd/rollout", Rollout.Request(
+        task_id=task, actions=[0.5, 0.9, 0.3], context=Frames(count=huge, height=huge, width=huge,
+                                                             encoding="zstd", data=bytes(8)),
+        tau_prime=2))
+    assert not res.success and res.message
+    frames = convert.frames_to_msg(np.zeros((1, 1, 256, 256), np.uint8))
+    res = _call(graph, Rollout, "/fwd/rollout", Rollout.Request(
+        task_id=task, actions=[0.5, 0.9, 0.3], context=frames, tau_prime=2))
+    assert res.success  # and the node still serves
     res = _call(graph, Score, "/classifier/score", Score.Request(rollouts=0))
     assert not res.success and "empty" in res.message
     res = _call(graph, Score, "/classifier/score", Score.Request(
