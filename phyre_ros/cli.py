@@ -12,7 +12,7 @@ import numpy as np
 from phyre_bench.baselines import EvalConfig, evaluate, write_report
 from phyre_bench.cache import SHIPPED_CACHE, ActionCache, build_cache
 from phyre_bench.constants import COLOR_NAMES, STATUS_NAMES, TAU_PRIME_SWEEP
-from phyre_bench.folds import SETUPS, parse_folds
+from phyre_bench.folds import NUM_FOLDS, SETUPS, parse_folds
 from phyre_bench.render import save_gif, save_png
 from phyre_bench.selection import assemble_taskset, select_template
 from phyre_bench.taskset import load_tasks
@@ -83,14 +83,15 @@ def parse_task_spec(spec: str | None, all_ids: list[str]) -> list[str]:
 
 def _action(values):
     a = np.array(values, dtype=np.float64)
-    if a.shape != (3,) or not np.isfinite(a).all():
-        raise UsageError("an action is three finite numbers X Y R")
+    if a.shape != (3,) or not np.isfinite(a).all() or (a < 0).any() or (a > 1).any():
+        raise UsageError("an action is three numbers X Y R in [0, 1] (an action inside that "
+                         "range whose ball does not fit the scene is INVALID)")
     return a
 
 
 def cmd_tasks(args):
     tasks = _tasks()
-    if args.describe:
+    if args.describe is not None:
         task = _task(args.describe)
         info = {"id": task.task_id, "goal": task.description,
                 "objects": [{"index": i, "shape": o.shape, "dynamic": o.dynamic,
@@ -212,6 +213,9 @@ def cmd_launch(args):
         raise UsageError("--tau-prime takes N, a list N,M,… or 'sweep'") from None
     if args.k < 1 or args.tau < 1 or min(tau_primes) < 0:
         raise UsageError("--k and --tau must be positive and --tau-prime >= 0")
+    if not 0 <= args.fold < NUM_FOLDS or args.tasks_per_template < 0:
+        raise UsageError(f"--fold must be in 0..{NUM_FOLDS - 1} and --tasks-per-template >= 0 "
+                         f"(0: every test task)")
     try:
         action_mode(args.actions)
     except ValueError as err:

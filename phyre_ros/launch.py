@@ -62,7 +62,13 @@ def _param_text(value) -> str:
 
 def load_graph_config(path: Path | str, overrides: dict[str, dict] | None = None) -> list[NodeSpec]:
     """YAML ``{node_name: {kind: ..., params: {...}}}`` plus per-node parameter overrides."""
-    data = yaml.safe_load(Path(path).read_text()) or {}
+    try:
+        data = yaml.safe_load(Path(path).read_text()) or {}
+    except (yaml.YAMLError, UnicodeDecodeError) as err:
+        raise ValueError(f"{path} is not a graph config: {str(err).splitlines()[0]}") from None
+    if not isinstance(data, dict) or not all(isinstance(e, dict) for e in data.values()):
+        raise ValueError(f"{path} is not a graph config: it must map node names to "
+                         f"{{kind: ..., params: {{...}}}}")
     specs = []
     for name, entry in data.items():
         params = dict(entry.get("params") or {})

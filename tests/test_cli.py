@@ -47,7 +47,13 @@ def test_render_png(tmp_path):
 
 @pytest.mark.parametrize("args,fragment", [
     (["simulate", "--task", "99999:000", "--action", "0.5", "0.5", "0.5"], "unknown task"),
-    (["render", "--task", TASK, "--action", "0.5", "0.5", "2", "--png", "/tmp/x.png"], "invalid"),
+    (["render", "--task", TASK, "--action", "0.5", "0.5", "2", "--png", "/tmp/x.png"], "[0, 1]"),
+    (["simulate", "--task", TASK, "--action", "-1", "0.5", "0.5"], "[0, 1]"),
+    (["render", "--task", TASK, "--action", "0", "0", "1", "--png", "/tmp/x.png"], "invalid"),
+    (["tasks", "--describe", ""], "unknown task"),
+    (["launch", "--fold", "-1", "--out", "/tmp/x"], "--fold"),
+    (["launch", "--tasks-per-template", "-1", "--out", "/tmp/x"], "--tasks-per-template"),
+    (["launch", "--config", "/etc/passwd", "--out", "/tmp/x"], "not a graph config"),
     (["eval", "--agent", "rand", "--setup", "ball_within_template", "--folds", "12", "--out",
       "/tmp/x"], "fold"),
     (["cache", "build", "--tasks", "nonsense", "--n-actions", "5"], "matches no task"),
