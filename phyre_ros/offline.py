@@ -3,6 +3,7 @@ recorded rollouts through a classifier node (no forward model runs)."""
 from __future__ import annotations
 
 import json
+import sys
 from collections import defaultdict
 from pathlib import Path
 
@@ -24,8 +25,12 @@ def read_records(path: Path | str):
     path = Path(path)
     if not path.exists():
         raise FileNotFoundError(f"no MCAP log at {path}")
-    for _, _, data, _ in read_messages(path, ROLLOUT_TOPIC):
+    for _, _, data, _ in read_messages(path, ROLLOUT_TOPIC, on_cut=_warn):
         yield deserialize_message(data, RolloutRecord)
+
+
+def _warn(message: str) -> None:
+    print(f"warning: {message}", file=sys.stderr)
 
 
 def fpa_table(path: Path | str) -> dict:

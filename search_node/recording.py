@@ -6,6 +6,7 @@ module needs no rclpy; readers get the raw bytes back with their type name.
 """
 from __future__ import annotations
 
+import itertools
 import os
 import re
 import struct
@@ -24,6 +25,7 @@ PRIMITIVES = {"bool", "byte", "char", "float32", "float64", "int8", "uint8", "in
               "int32", "uint32", "int64", "uint64", "string", "wstring"}
 RULE = "=" * 80
 ROLLOUT_TOPIC = "/search/rollouts"  # the one channel of a run's rollouts.mcap
+MCAP_MAGIC = b"\x89MCAP0\r\n"  # what every MCAP file starts with
 RECORD_TYPE = "phyre_msgs/msg/RolloutRecord"
 
 
@@ -145,12 +147,32 @@ class McapRecorder:
             "  compression_format: ''\n  compression_mode: ''\n")
 
 
-def read_messages(path: Path | str, topic: str | None = None):
-    """Yield (topic, type name, CDR bytes, log time ns) in log-time order."""
+def read_messages(path: Path | str, topic: str | None = None, on_cut=None):
+    """Yield (topic, type name, CDR bytes, log time ns) in log-time order. A log without its
+    summary (its writer was killed, or the file was cut) is read in file order up to its last
+    complete record, and ``on_cut(message)`` hears of it; a file that is not an MCAP log is a
+    ValueError."""
     with open(path, "rb") as f:
-        reader = make_reader(f)
-        for schema, channel, message in reader.iter_messages(
-                topics=[topic] if topic else None, log_time_order=True):
+        if f.read(len(MCAP_MAGIC)) != MCAP_MAGIC:
+            raise ValueError(f"{path} is not an MCAP log")
+        f.seek(0)
+        try:
+            reader = make_reader(f)
+            messages = reader.iter_messages(topics=[topic] if topic else None, log_time_order=True)
+            first = next(messages, None)  # a missing or torn summary shows here
+        except (McapError, EOFError, ValueError, OSError, struct.error):
+            read = 0
+            for message in intact_messages(path):
+                if topic is None or message[0] == topic:
+                    read += 1
+                    yield message
+            if on_cut:
+                on_cut(f"{path} has no intact summary (its writer was stopped, or the file is cut "
+                       f"short): read {read} messages up to its last complete record")
+            return
+        if first is None:
+            return
+        for schema, channel, message in itertools.chain([first], messages):
             yield channel.topic, schema.name, message.data, message.log_time
 
 
