@@ -4,6 +4,7 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import signal
 import sys
 from pathlib import Path
 
@@ -21,7 +22,7 @@ from phyre_bench.world import check_action, initial_frame, simulate
 from phyre_models import ModelSpec, registry
 from search_node.search import action_mode
 
-from .graph import LaunchConfig, ReplayConfig, launch_summary, replay, run_launch
+from .graph import Interrupted, LaunchConfig, ReplayConfig, launch_summary, replay, run_launch
 from .offline import fpa_table, plot_fpa
 from .report import build_report
 
@@ -509,10 +510,21 @@ def build_parser() -> Parser:
     return p
 
 
+def _interrupt(signum, frame):
+    raise KeyboardInterrupt  # SIGTERM ends a command as Ctrl-C does: cleanly
+
+
 def main(argv=None) -> int:
     args = build_parser().parse_args(argv)
+    signal.signal(signal.SIGTERM, _interrupt)
     try:
         args.func(args)
+    except Interrupted as err:
+        print(f"phyre-ros {args.command}: {err}", file=sys.stderr)
+        return 130
+    except KeyboardInterrupt:
+        print(f"phyre-ros {args.command}: interrupted", file=sys.stderr)
+        return 130
     except (UsageError, ValueError, KeyError, OSError, RuntimeError) as err:
         # OSError: a file or directory that cannot be read or written (TimeoutError is one too)
         message = err.args[0] if isinstance(err, KeyError) and err.args else err

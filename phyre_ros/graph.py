@@ -94,6 +94,13 @@ MODEL_PARAMETER = {"fwd": ("model", "oracle"), "classifier": ("classifier", "tou
 GRAPH_FILE = "graph.json"  # OUT/graph.json: where a running launch's graph is (phyre-ros swap)
 
 
+STOP_WAIT_S = 30.0  # how long an interrupted run waits for the search to stop between tasks
+
+
+class Interrupted(Exception):
+    """An evaluation stopped by Ctrl-C or SIGTERM; its message says where it stands."""
+
+
 @contextlib.contextmanager
 def private_domain():
     """A ROS domain id no other graph on this host holds, for the block. domain_coordinator's own
@@ -235,17 +242,35 @@ class Graph:
         same goal again resumes it."""
         search = next(s.name for s in self.specs if s.kind == "search")
         restarts = self.launcher.restarts.get(search, 0)
-        handle = self.send_goal(goal, on_feedback)
+        progress = {}  # the last feedback, for the line an interrupted run ends with
+
+        def feedback(fb):
+            progress["done"], progress["total"] = fb.tasks_done, fb.tasks_total
+            if on_feedback:
+                on_feedback(fb)
+        handle = self.send_goal(goal, feedback)
         future = handle.get_result_async()
         deadline = None if timeout is None else time.monotonic() + timeout
-        while not future.done():
+        try:
+            while not future.done():
+                with contextlib.suppress(TimeoutError):
+                    wait_for(future, 2.0)
+                if self.launcher.restarts.get(search, 0) != restarts or \
+                        search not in self.launcher.procs:
+                    raise RuntimeError(f"the {search} node died during the evaluation (see "
+                                       f"{self.launcher.log_dir}); the same command again "
+                                       f"resumes it")
+                if deadline is not None and time.monotonic() > deadline:
+                    raise TimeoutError(f"the evaluation did not end in {timeout:.0f} s")
+        except KeyboardInterrupt:
+            # Ctrl-C or SIGTERM: the search stops between two tasks, its log closed and
+            # summarized; what it finished stays recorded for the same command to resume.
+            wait_for(handle.cancel_goal_async(), 10)
             with contextlib.suppress(TimeoutError):
-                wait_for(future, 2.0)
-            if self.launcher.restarts.get(search, 0) != restarts or search not in self.launcher.procs:
-                raise RuntimeError(f"the {search} node died during the evaluation (see "
-                                   f"{self.launcher.log_dir}); the same command again resumes it")
-            if deadline is not None and time.monotonic() > deadline:
-                raise TimeoutError(f"the evaluation did not end in {timeout:.0f} s")
+                wait_for(future, STOP_WAIT_S)
+            raise Interrupted(f"interrupted after {progress.get('done', 0)} of "
+                              f"{progress.get('total', '?')} tasks; the log is in "
+                              f"{goal.out_dir}, and the same command resumes the run") from None
         result = future.result().result
         if not result.success:
             raise RuntimeError(f"evaluation failed: {result.message}")

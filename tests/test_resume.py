@@ -77,3 +77,51 @@ def test_a_killed_launch_resumes_where_it_stopped(tmp_path):
     assert max(rollouts.values()) == 1
     finished = [json.loads(line)["task_id"] for line in progress.read_text().splitlines()[1:]]
     assert sorted(finished) == sorted(tasks)  # each task finished once
+
+
+def _descendants(pid: int) -> set[int]:
+    found, todo = set(), [pid]
+    while todo:
+        children = _children(todo.pop())
+        found.update(children)
+        todo += children
+    return found
+
+
+def _alive(pid: int) -> bool:
+    try:
+        with open(f"/proc/{pid}/stat") as f:
+            return f.read().rsplit(")", 1)[1].split()[0] != "Z"
+    except OSError:
+        return False
+
+
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM])
+def test_an_interrupted_launch_stops_cleanly_and_resumes(tmp_path, sig):
+    """Ctrl-C or SIGTERM of `phyre-ros launch`: one line saying where the run stands, exit 130,
+    every node gone, the log closed with its summary; the same command then finishes the run."""
+    tasks = select_tasks(SearchConfig(tasks_per_template=1), list(load_tasks()))[:12]
+    cache = tmp_path / "cache.npz"
+    build_cache(tasks, 60, workers=1, work_dir=tmp_path / "work", progress=False).save(cache)
+    out = tmp_path / "run"
+    launcher = subprocess.Popen(_launch(out, tasks, cache), stdout=subprocess.DEVNULL,
+                                stderr=subprocess.PIPE, text=True)
+    progress = out / "progress.jsonl"
+    try:
+        until(lambda: progress.exists() and len(progress.read_text().splitlines()) >= 3, 240,
+              "no task finished")
+        nodes = _descendants(launcher.pid)
+        launcher.send_signal(sig)
+        _, err = launcher.communicate(timeout=60)
+    finally:
+        launcher.kill()
+    assert launcher.returncode == 130
+    lines = [line for line in err.splitlines() if "interrupted" in line]
+    assert len(lines) == 1 and "tasks; the log is in" in lines[0] and "Traceback" not in err
+    assert nodes and not any(_alive(pid) for pid in nodes)
+    done_before = len(progress.read_text().splitlines()) - 1
+    assert 0 < done_before < len(tasks)
+    _rollouts(out / "rollouts.mcap")  # closed with its summary
+    subprocess.run(_launch(out, tasks, cache), check=True, capture_output=True, timeout=300)
+    finished = [json.loads(line)["task_id"] for line in progress.read_text().splitlines()[1:]]
+    assert sorted(finished) == sorted(tasks)
