@@ -27,7 +27,7 @@ from phyre_models.registry import context_resolution, scores_predicted_frames
 from phyre_msgs.action import Evaluate
 from phyre_msgs.srv import Score
 from ros_glue import convert
-from ros_glue.services import call, wait_for
+from ros_glue.services import CHECKPOINT_ROOTS, call, wait_for
 from search_node.recording import read_metadata
 from search_node.search import run_dir
 
@@ -82,10 +82,21 @@ def graph_overrides(fwd: ModelSpec | None, classifier: ModelSpec | None) -> dict
     """Node parameters for ``--fwd`` / ``--classifier``, over the graph config's."""
     out: dict[str, dict] = {}
     if fwd:
-        out["fwd"] = {"model": fwd.name, "checkpoint": fwd.checkpoint}
+        out["fwd"] = {"model": fwd.name, "checkpoint": fwd.checkpoint, **_roots_for(fwd)}
     if classifier:
-        out["classifier"] = {"classifier": classifier.name, "checkpoint": classifier.checkpoint}
+        out["classifier"] = {"classifier": classifier.name, "checkpoint": classifier.checkpoint,
+                             **_roots_for(classifier)}
     return out
+
+
+def _roots_for(spec: ModelSpec) -> dict:
+    """A checkpoint named on the command line may load from where it is: its directory joins the
+    node's checkpoint roots (other paths stay confined to them, `ros_glue.services`)."""
+    if not spec.checkpoint:
+        return {}
+    path = Path(spec.checkpoint).resolve()
+    where = path if path.is_dir() else path.parent
+    return {"checkpoint_roots": os.pathsep.join((CHECKPOINT_ROOTS, str(where)))}
 
 
 # The parameter that names a node's model, and the node's default for it (fwd_model_node,

@@ -12,7 +12,7 @@ import time
 import traceback
 
 import rclpy
-from rcl_interfaces.msg import SetParametersResult
+from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
 from rcl_interfaces.srv import SetParameters
 from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
 from rclpy.parameter import Parameter
@@ -21,6 +21,28 @@ from rclpy.parameter_service import ParameterService
 from phyre_msgs.srv import Load
 
 LAUNCHER_PID = "PHYRE_ROS_LAUNCHER_PID"  # set by `phyre-ros launch` for the nodes it starts
+# Where a model node may load checkpoints from (its `checkpoint_roots` parameter): the shipped ones
+# and the run directories, relative to the node's working directory.
+CHECKPOINT_ROOTS = os.pathsep.join(("checkpoints", "runs"))
+MAX_CHECKPOINT_BYTES = 2 ** 31  # shipped checkpoints are a few MB; nothing sane is near this
+
+
+def confined_checkpoint(path: str, roots: str) -> None:
+    """ValueError unless ``path`` (a checkpoint file or a run directory) lies under one of the
+    ``roots`` (``os.pathsep``-separated), symlinks resolved. The roots are checked before the
+    path is looked at, so a refusal says nothing of files elsewhere."""
+    if not path:
+        return
+    real = os.path.realpath(path)
+    allowed = [os.path.realpath(root) for root in roots.split(os.pathsep) if root]
+    if not any(real == root or real.startswith(root + os.sep) for root in allowed):
+        raise ValueError(f"checkpoint {path!r} is outside this node's checkpoint_roots "
+                         f"({os.pathsep.join(allowed) or 'none'})")
+    if os.path.exists(real):
+        if not (os.path.isfile(real) or os.path.isdir(real)):
+            raise ValueError(f"checkpoint {path!r} is not a file")
+        if os.path.isfile(real) and os.path.getsize(real) > MAX_CHECKPOINT_BYTES:
+            raise ValueError(f"checkpoint {path!r} is larger than any phyre-ros checkpoint")
 PR_SET_PDEATHSIG = 1  # linux/prctl.h
 
 
@@ -139,10 +161,19 @@ class SwappableBackend:
         if any(s.srv_name.endswith("/set_parameters") for s in node.services):
             raise ValueError("create the node with start_parameter_services=False: "
                              "SwappableBackend starts them")
-        self._node, self._make, self._spec_type, self._label = node, make, spec_type, label
+        self._node, self._spec_type, self._label = node, spec_type, label
         self._parameters = (name_parameter, "checkpoint")
         self._lock = threading.Lock()
-        self.backend = make(spec_type(*(node.get_parameter(n).value for n in self._parameters)))
+        # Read-only: a client that could widen the roots could load any file of the host.
+        node.declare_parameter("checkpoint_roots", CHECKPOINT_ROOTS,
+                               ParameterDescriptor(read_only=True))
+
+        def make_confined(spec):
+            confined_checkpoint(spec.checkpoint, node.get_parameter("checkpoint_roots").value)
+            return make(spec)
+        self._make = make_confined
+        self.backend = make_confined(spec_type(*(node.get_parameter(n).value
+                                                 for n in self._parameters)))
         node.add_on_set_parameters_callback(self._on_set_parameters)
         SpecParameterService(node, self._parameters)
         # The node's default callback group, which its parameter services share: a load and a

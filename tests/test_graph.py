@@ -4,6 +4,7 @@ One graph (sim, fwd, classifier, search) serves all tests of this module; each t
 starts. Synchronisation is by service/action responses and feedback, never by sleeping.
 """
 import json
+import os
 import sys
 import threading
 
@@ -15,6 +16,7 @@ from phyre_bench.taskset import load_tasks
 from phyre_ros.graph import DEFAULT_CONFIG, Graph
 from phyre_ros.launch import MODULES, NodeSpec, load_graph_config
 from ros_glue import convert
+from ros_glue.services import CHECKPOINT_ROOTS
 from search_node.search import SearchConfig, select_tasks
 
 from .blocking import BLOCKER
@@ -31,8 +33,12 @@ def graph(tmp_path_factory):
     ids = select_tasks(SearchConfig(tasks_per_template=1), list(load_tasks()))[:6]
     cache_path = out / "cache.npz"
     build_cache(ids, 100, workers=1, work_dir=out / "work", progress=False).save(cache_path)
+    # The tests' own checkpoints live under pytest's temporary directory.
+    roots = {"checkpoint_roots": os.pathsep.join((CHECKPOINT_ROOTS,
+                                                  str(tmp_path_factory.getbasetemp())))}
     specs = load_graph_config(DEFAULT_CONFIG, {"search": {"cache": str(cache_path), "batch": 8},
-                                               "sim": {"workers": 2}})
+                                               "sim": {"workers": 2}, "fwd": roots,
+                                               "classifier": roots})
     with domain_id() as domain, Graph(out, specs, domain) as g:
         g.task_ids, g.cache_path, g.out = ids, cache_path, out
         yield g
@@ -270,10 +276,13 @@ def test_learned_checkpoints_serve_the_graph_like_in_process(graph, tmp_path, jo
     from phyre_bench.cache import ActionCache
     from search_node.pipeline import InProcessPipeline
     from search_node.search import run_search
+    roots = os.pathsep.join((CHECKPOINT_ROOTS, str(joint_checkpoint.parent)))
     graph.add_node(NodeSpec("fwd_joint", "fwd", {"model": "dec_joint", "tau": 1,
-                                                 "checkpoint": str(joint_checkpoint)}))
+                                                 "checkpoint": str(joint_checkpoint),
+                                                 "checkpoint_roots": roots}))
     graph.add_node(NodeSpec("cls_joint", "classifier", {"classifier": "conv3d_latent",
-                                                        "checkpoint": str(joint_checkpoint)}))
+                                                        "checkpoint": str(joint_checkpoint),
+                                                        "checkpoint_roots": roots}))
     from phyre_msgs.action import Evaluate
     tasks = graph.task_ids[:2]
     goal = Evaluate.Goal(setup="ball_within_template", fold=0, tasks=tasks, k=K, tau=1,
@@ -362,7 +371,7 @@ def test_a_refused_parameter_set_says_why_and_keeps_the_old_model(graph, tmp_pat
     capsys.readouterr()
     for args, reason in ((["--fwd", "nonsense"], "unknown forward model"),
                          (["--fwd", f"dec:{garbage}"], "not a phyre-ros checkpoint"),
-                         (["--classifier", "touch:x.pt"], "takes no checkpoint")):
+                         (["--classifier", "touch:checkpoints/x.pt"], "takes no checkpoint")):
         assert main(["swap", str(graph.domain_id), *args]) == 2
         lines = capsys.readouterr().err.strip().splitlines()
         assert len(lines) == 1 and reason in lines[0] and "old model" in lines[0]
@@ -445,3 +454,21 @@ def test_sampled_actions_through_the_graph_get_the_simulators_statuses(graph, tm
     records = _records(tmp_path / "uniform_9" / "rollouts.mcap")
     cached = {tuple(r.action) for r in _records(tmp_path / "cache" / "rollouts.mcap")}
     assert records and not cached & {tuple(r.action) for r in records}
+
+
+def test_load_is_confined_to_the_checkpoint_roots(graph, tmp_path):
+    """~/load refuses any path outside the node's checkpoint roots before looking at it, so the
+    answer is the same whether the file exists; a symlink out of a root is refused too; the old
+    model goes on serving, and the roots cannot be widened from outside."""
+    from phyre_msgs.srv import Load
+    link = tmp_path / "escape.pt"
+    link.symlink_to("/etc/passwd")
+    answers = {}
+    for path in ("/etc/passwd", "/etc/no-such-file", "/dev/zero", str(link)):
+        res = _call(graph, Load, "/fwd/load", Load.Request(spec=f"dec:{path}"))
+        assert not res.success and "outside this node's checkpoint_roots" in res.message
+        answers[path] = res.message.replace(path, "PATH")
+    assert answers["/etc/passwd"] == answers["/etc/no-such-file"]
+    [widen] = _set_parameters(graph, "fwd", checkpoint_roots="/")
+    assert not widen.successful
+    assert _rollout_model(graph) == "oracle"
