@@ -301,24 +301,32 @@ def test_the_action_space_is_phyres_generator():
     np.testing.assert_array_equal(action_space(50, ACTION_SEED), cache_actions(50))
 
 
+def _oracle_runs(cfg, tasks: int, tmp_path, modes):
+    """(task ids, cache, pipeline, mode → [(report, recorded rollouts)] per run of that mode) of
+    oracle + touch on the first ``tasks`` tasks, one run per entry of ``modes``."""
+    fold_ids = select_tasks(cfg, list(load_tasks()))[:tasks]
+    cache = build_cache(fold_ids, 60, workers=1, work_dir=tmp_path, progress=False)
+    pipeline = InProcessPipeline("oracle", "touch")
+    runs = {}
+    for actions in modes:
+        recorded = []
+        report = run_search(replace(cfg, actions=actions), cache, pipeline,
+                            record=recorded.append, task_ids=fold_ids)
+        runs.setdefault(actions, []).append((report, recorded))
+    return fold_ids, cache, pipeline, runs
+
+
 def test_sampled_actions_get_their_statuses_from_the_simulator(tmp_path):
     """``uniform:42`` samples the cache's own actions, so every status the simulator gives must be
     the cache's and the attempts the same; another seed ranks other actions, and the report's
     OPTIMAL(K) and RAND come from their simulated statuses."""
     cfg = SearchConfig(tasks_per_template=1, k=40, tau=1, tau_prime=3, batch=16, gt_samples=2)
-    fold_ids = select_tasks(cfg, list(load_tasks()))[:3]
-    cache = build_cache(fold_ids, 60, workers=1, work_dir=tmp_path, progress=False)
-    pipeline = InProcessPipeline("oracle", "touch")
-    runs = {}
-    for actions in ("cache", "uniform:42", "uniform:7"):
-        recorded = []
-        report = run_search(replace(cfg, actions=actions), cache, pipeline, record=recorded.append,
-                            task_ids=fold_ids)
-        runs[actions] = report, recorded
-    (cached, cached_rec), (same, same_rec) = runs["cache"], runs["uniform:42"]
+    fold_ids, cache, pipeline, runs = _oracle_runs(cfg, 3, tmp_path,
+                                                   ("cache", "uniform:42", "uniform:7"))
+    [(cached, cached_rec)], [(same, same_rec)] = runs["cache"], runs["uniform:42"]
     assert same["attempts"] == cached["attempts"] and same["auccess"] == cached["auccess"]
     assert [r.gt_status for r in same_rec] == [r.gt_status for r in cached_rec]
-    other, other_rec = runs["uniform:7"]
+    [(other, other_rec)] = runs["uniform:7"]
     assert {tuple(r.action) for r in other_rec}.isdisjoint({tuple(r.action) for r in cached_rec})
     for rec in other_rec[:12]:
         truth = simulate_many(rec.task_id, rec.action[None], 0)[0][0]
@@ -350,15 +358,7 @@ def test_refine_rolls_out_as_many_actions_as_uniform_drawn_near_the_best(tmp_pat
     half holds, each near one of the first round's best-scored; the same budget of rollouts."""
     from search_node.search import REFINE_STEP, REFINE_TOP
     cfg = SearchConfig(tasks_per_template=1, k=60, tau=1, tau_prime=3, batch=16, gt_samples=1)
-    fold_ids = select_tasks(cfg, list(load_tasks()))[:4]
-    cache = build_cache(fold_ids, 60, workers=1, work_dir=tmp_path, progress=False)
-    pipeline = InProcessPipeline("oracle", "touch")
-    runs = {}
-    for actions in ("uniform:3", "refine:3", "refine:3"):
-        recorded = []
-        report = run_search(replace(cfg, actions=actions), cache, pipeline,
-                            record=recorded.append, task_ids=fold_ids)
-        runs.setdefault(actions, []).append((report, recorded))
+    fold_ids, _, _, runs = _oracle_runs(cfg, 4, tmp_path, ("uniform:3", "refine:3", "refine:3"))
     (uniform, uniform_rec), = runs["uniform:3"]
     (refine, refine_rec), (again, again_rec) = runs["refine:3"]
     assert [r.action.tolist() for r in refine_rec] == [r.action.tolist() for r in again_rec]
