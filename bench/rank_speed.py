@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import os
 import sys
 import tempfile
@@ -83,6 +84,31 @@ def matmul_gflops(size: int = 2048, repeats: int = 5) -> float:
         a @ b
         best = min(best, time.perf_counter() - start)
     return 2 * size ** 3 / best / 1e9
+
+
+def down(value: float, digits: int = 0) -> str:
+    """``value`` cut (not rounded) to ``digits`` decimals: a printed figure never claims more."""
+    if value != value:  # nan: not measured
+        return "–"
+    scale = 10 ** digits
+    return f"{math.floor(value * scale) / scale:.{digits}f}"
+
+
+def table(results: dict) -> str:
+    """The README's table of one run's results (every figure cut, not rounded)."""
+    lines = ["| agent | in-process actions/s | graph actions/s | graph/in-process time | "
+             "model GFLOP/action | model share of matmul | full fold (min) |",
+             "|---|---|---|---|---|---|---|"]
+    for name, row in results["agents"].items():
+        alone, graph = row["model_alone"], row.get("graph")
+        share = f"{down(100 * alone['fraction_of_matmul'])} %" if alone["fraction_of_matmul"] \
+            else "–"
+        lines.append(f"| {name} | {down(row['in_process']['actions_per_s'])} | "
+                     f"{down(graph['actions_per_s'] if graph else float('nan'))} | "
+                     f"{down(row.get('graph_over_in_process_time', float('nan')), 2)} | "
+                     f"{down(alone['flops_per_action'] / 1e9, 3)} | {share} | "
+                     f"{down(row['projected_full_fold_min'], 1)} |")
+    return "\n".join(lines)
 
 
 def search_config(agent: Agent, k: int) -> SearchConfig:
@@ -223,16 +249,7 @@ def main():
             else None
     print(f"\nsame-run matmul: {peak:.1f} GFLOP/s (before {results['matmul_gflops_before']:.1f}, "
           f"after {results['matmul_gflops_after']:.1f}); full fold: {full} actions")
-    print("| agent | in-process actions/s | graph actions/s | graph/in-process time | "
-          "model GFLOP/action | model share of matmul | full fold (min) |\n|---|---|---|---|---|---|---|")
-    for name, row in results["agents"].items():
-        alone, graph = row["model_alone"], row.get("graph")
-        share = f"{100 * alone['fraction_of_matmul']:.0f} %" if alone["fraction_of_matmul"] else "–"
-        print(f"| {name} | {row['in_process']['actions_per_s']:.0f} | "
-              f"{graph['actions_per_s'] if graph else float('nan'):.0f} | "
-              f"{row.get('graph_over_in_process_time', float('nan')):.2f} | "
-              f"{alone['flops_per_action'] / 1e9:.3f} | {share} | "
-              f"{row['projected_full_fold_min']:.1f} |")
+    print(table(results))
     print("\nCPU time of each node during the graph's evaluation over its wall time (2 cores = 2.00):")
     for name, row in results["agents"].items():
         if "graph" in row:
