@@ -177,11 +177,15 @@ def client_node(domain: int, name: str):
     node = rclpy.create_node(name, context=context)
     executor = MultiThreadedExecutor(context=context)
     executor.add_node(node)
-    threading.Thread(target=executor.spin, daemon=True).start()
+    spinning = threading.Thread(target=executor.spin, daemon=True)
+    spinning.start()
     try:
         yield node
     finally:
         executor.shutdown()
+        # Joined before the process may exit: a spin thread still inside rclpy's C++ at exit
+        # aborts the process ("terminate called without an active exception").
+        spinning.join(timeout=10)
         node.destroy_node()
         rclpy.try_shutdown(context=context)
 
