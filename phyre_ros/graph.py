@@ -105,6 +105,7 @@ MODEL_PARAMETER = {"fwd": ("model", "oracle"), "classifier": ("classifier", "tou
 GRAPH_FILE = "graph.json"  # OUT/graph.json: where a running launch's graph is (phyre-ros swap)
 
 
+GOAL_PATIENCE_S = 2.0  # how long a goal may stay unanswered before it is sent again
 STOP_WAIT_S = 30.0  # how long an interrupted run waits for the search to stop between tasks
 
 
@@ -239,53 +240,79 @@ class Graph:
         if not res.results[0].successful:
             raise RuntimeError(f"{node_name} refused {name}={value}: {res.results[0].reason}")
 
-    def send_goal(self, goal, on_feedback=None):
-        """Start an evaluation; returns the goal handle (``result()`` waits for it)."""
+    def send_goal(self, goal, on_feedback=None, timeout: float = 60.0):
+        """Start an evaluation; returns the goal handle (``result()`` waits for it).
+
+        A goal sent to a search node that has just (re)started can be lost, as a service request
+        can (``ros_glue.services.call``), and the endpoints of a node that died linger in
+        discovery: an unanswered goal is sent again every GOAL_PATIENCE_S until ``timeout``."""
         client = ActionClient(self.node, Evaluate, "/search/evaluate")
-        if not client.wait_for_server(timeout_sec=60):
+        deadline = time.monotonic() + timeout
+        if not client.wait_for_server(timeout_sec=timeout):
             raise RuntimeError("the search node's evaluate action is not available")
-        handle = wait_for(client.send_goal_async(
-            goal, feedback_callback=(lambda fb: on_feedback(fb.feedback)) if on_feedback else None),
-            60)
+        callback = (lambda fb: on_feedback(fb.feedback)) if on_feedback else None
+        while True:
+            try:
+                handle = wait_for(client.send_goal_async(goal, feedback_callback=callback),
+                                  GOAL_PATIENCE_S)
+                break
+            except TimeoutError:
+                if time.monotonic() > deadline:
+                    raise RuntimeError(f"the search node did not answer the evaluation goal in "
+                                       f"{timeout:.0f} s") from None
         if not handle.accepted:
             raise RuntimeError("the search node rejected the evaluation (one runs already?)")
         return handle
 
     def evaluate(self, goal, on_feedback=None, timeout: float | None = None):
-        """Run one evaluation to its end (or ``timeout`` s). A search node that dies meanwhile
-        ends it with an error: its evaluation is lost with it, but not what it recorded, and the
-        same goal again resumes it."""
-        search = next(s.name for s in self.specs if s.kind == "search")
-        restarts = self.launcher.restarts.get(search, 0)
+        """Run one evaluation to its end (or ``timeout`` s). A search node that dies meanwhile is
+        restarted by the launcher and sent the same goal again: it resumes from what it recorded
+        (``search_node.progress``), so nothing is lost or done twice. Once the launcher gives up
+        on it, the run ends with an error, and the same goal again resumes it."""
+        search = next(s for s in self.specs if s.kind == "search")
         progress = {}  # the last feedback, for the line an interrupted run ends with
 
         def feedback(fb):
             progress["done"], progress["total"] = fb.tasks_done, fb.tasks_total
             if on_feedback:
                 on_feedback(fb)
+        deadline = None if timeout is None else time.monotonic() + timeout
+        restarts = self.launcher.restarts.get(search.name, 0)
         handle = self.send_goal(goal, feedback)
         future = handle.get_result_async()
-        deadline = None if timeout is None else time.monotonic() + timeout
         try:
             while not future.done():
                 with contextlib.suppress(TimeoutError):
-                    wait_for(future, 2.0)
-                if self.launcher.restarts.get(search, 0) != restarts or \
-                        search not in self.launcher.procs:
-                    raise RuntimeError(f"the {search} node died during the evaluation (see "
-                                       f"{self.launcher.log_dir}); the same command again "
-                                       f"resumes it")
+                    wait_for(future, 0.5)
+                if future.done():
+                    break
+                if search.name not in self.launcher.procs:
+                    raise RuntimeError(f"the {search.name} node died during the evaluation and "
+                                       f"was not restarted again (see {self.launcher.log_dir}); "
+                                       f"the same command again resumes it")
+                if self.launcher.restarts.get(search.name, 0) != restarts:
+                    # Restarted: the goal died with the old node; the new one resumes it.
+                    restarts = self.launcher.restarts.get(search.name, 0)
+                    wait_until_ready(self.node, self.launcher, [search])
+                    handle = self.send_goal(goal, feedback)
+                    future = handle.get_result_async()
                 if deadline is not None and time.monotonic() > deadline:
                     raise TimeoutError(f"the evaluation did not end in {timeout:.0f} s")
         except KeyboardInterrupt:
             # Ctrl-C or SIGTERM: the search stops between two tasks, its log closed and
-            # summarized; what it finished stays recorded for the same command to resume.
+            # summarized and a partial report written; what it finished stays recorded for the
+            # same command to resume.
             wait_for(handle.cancel_goal_async(), 10)
+            outcome = None
             with contextlib.suppress(TimeoutError):
-                wait_for(future, STOP_WAIT_S)
+                outcome = wait_for(future, STOP_WAIT_S)
+            partial = outcome.result.report_path if outcome and outcome.result.report_path \
+                else ""
             raise Interrupted(f"interrupted after {progress.get('done', 0)} of "
                               f"{progress.get('total', '?')} tasks; the log is in "
-                              f"{goal.out_dir}, and the same command resumes the run") from None
+                              f"{goal.out_dir}" + (f", a partial report in {partial}"
+                                                   if partial else "") +
+                              ", and the same command resumes the run") from None
         result = future.result().result
         if not result.success:
             raise RuntimeError(f"evaluation failed: {result.message}")

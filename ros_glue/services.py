@@ -2,6 +2,7 @@
 for its answer, and a model that its parameters or ``~/load`` swap in place."""
 from __future__ import annotations
 
+import collections
 import contextlib
 import ctypes
 import functools
@@ -102,23 +103,60 @@ def wait_for(future, timeout: float | None = None):
     return future.result()
 
 
-def call(client, request, timeout: float = 60.0, patience: float = 10.0):
+def call(client, request, timeout: float = 60.0, patience: float = 10.0, timing=None):
     """Call an idempotent service and wait for its response.
 
-    A request sent right after discovery can be lost while the service's reply path is still being
-    matched (a known DDS race), so a call that stays unanswered for ``patience`` seconds is sent
-    again, until ``timeout`` seconds have passed. Only use it for services whose repeated call
-    gives the same answer (all phyre services do).
+    A request can be lost: sent right after discovery, while the service's reply path is still
+    being matched (a known DDS race), or to a node that died and was restarted. So a call that
+    stays unanswered for ``patience`` seconds is sent again (then after twice as long, and so on),
+    until ``timeout`` seconds have passed. Only use it for services whose repeated call gives the
+    same answer (all phyre services do). ``timing``, a ``ServiceTiming``, learns from the answers
+    how long this service takes, and sets the patience from that instead.
     """
     deadline = time.monotonic() + timeout
+    if timing is not None:
+        patience = timing.patience()
     while True:
         remaining = deadline - time.monotonic()
         if remaining <= 0 or not client.wait_for_service(timeout_sec=remaining):
             raise TimeoutError(f"service {client.srv_name} did not answer in {timeout:.0f} s")
+        sent = time.monotonic()
         try:
-            return wait_for(client.call_async(request), min(patience, remaining))
+            response = wait_for(client.call_async(request), min(patience, remaining))
         except TimeoutError:
             patience *= 2  # a slow batch, perhaps: give the next try longer
+            continue
+        if timing is not None:
+            timing.answered(time.monotonic() - sent)
+        return response
+
+
+class ServiceTiming:
+    """How long one service's answers take, for ``call``'s patience: ``PATIENCE_FACTOR`` times the
+    slowest of its last ``WINDOW`` answers, within [MIN_PATIENCE_S, MAX_PATIENCE_S]. A request lost
+    with a node that died is then sent again to its restarted successor in a few seconds, not
+    after a fixed 10 s; a busy service is not flooded with copies of requests it still works
+    on."""
+
+    WINDOW = 20
+    PATIENCE_FACTOR = 4.0
+    MIN_PATIENCE_S = 1.0
+    MAX_PATIENCE_S = 10.0  # also the patience before the first answer (a model's first batch)
+
+    def __init__(self):
+        self._answers: collections.deque = collections.deque(maxlen=self.WINDOW)
+        self._lock = threading.Lock()
+
+    def answered(self, seconds: float) -> None:
+        with self._lock:
+            self._answers.append(seconds)
+
+    def patience(self) -> float:
+        with self._lock:
+            if not self._answers:
+                return self.MAX_PATIENCE_S
+            slowest = max(self._answers)
+        return min(max(self.PATIENCE_FACTOR * slowest, self.MIN_PATIENCE_S), self.MAX_PATIENCE_S)
 
 
 class SpecParameterService(ParameterService):

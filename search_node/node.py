@@ -40,15 +40,13 @@ from phyre_msgs.action import Evaluate
 from phyre_msgs.msg import RolloutRecord
 from phyre_msgs.srv import Rollout, Score, Simulate
 from ros_glue import convert
-from ros_glue.services import call, run_node
+from ros_glue.services import ServiceTiming, call, run_node
 
 from .progress import ProgressLog, to_resume
 from .recording import RECORD_TYPE, ROLLOUT_TOPIC, McapRecorder
-from .search import SearchConfig, run_dir, run_sweep
+from .search import SearchConfig, Stopped, run_dir, run_sweep
 
-
-class Cancelled(Exception):
-    pass
+PARTIAL_REPORT = "partial.json"  # the report of the tasks a cancelled evaluation finished
 
 
 class GraphPipeline:
@@ -67,6 +65,7 @@ class GraphPipeline:
         # clients from several threads at once (it crashes).
         self._clients_lock = threading.Lock()
         self.classifier_name = ""  # as the classifier node reports it
+        self._timings: dict[str, ServiceTiming] = {}  # per service: how long its answers take
 
     def _call(self, srv_type, name: str, request):
         with self._clients_lock:
@@ -74,7 +73,9 @@ class GraphPipeline:
             if client is None:
                 client = self._clients[name] = self.node.create_client(
                     srv_type, name, callback_group=self.node.group)
-        response = call(client, request, self.node.get_parameter("service_timeout").value)
+                self._timings[name] = ServiceTiming()
+        response = call(client, request, self.node.get_parameter("service_timeout").value,
+                        timing=self._timings[name])
         if not response.success:
             raise RuntimeError(f"{name}: {response.message}")
         return response
@@ -171,7 +172,7 @@ class SearchNode(Node):
         with self._busy:
             try:
                 result = self._evaluate(goal_handle, goal, result)
-            except Cancelled:
+            except Stopped:  # cancelled before any task finished
                 goal_handle.canceled()
                 result.success, result.message = False, "cancelled"
                 return result
@@ -181,7 +182,10 @@ class SearchNode(Node):
                 goal_handle.abort()
                 result.success, result.message = False, message
                 return result
-        goal_handle.succeed()
+        if result.success:
+            goal_handle.succeed()
+        else:  # cancelled after some tasks: their partial report is written
+            goal_handle.canceled()
         return result
 
     def _evaluate(self, goal_handle, goal, result):
@@ -216,7 +220,8 @@ class SearchNode(Node):
         recorders = {}
         for tau_prime, directory in dirs.items():
             directory.mkdir(parents=True, exist_ok=True)
-            (directory / "report.json").unlink(missing_ok=True)  # an earlier run's, now stale
+            for stale in ("report.json", PARTIAL_REPORT):  # an earlier run's
+                (directory / stale).unlink(missing_ok=True)
             log = directory / "rollouts.mcap"
             if resume:
                 recorders[tau_prime], kept = McapRecorder.resume(
@@ -242,7 +247,7 @@ class SearchNode(Node):
 
         def progress(done, total, task_id):
             if goal_handle.is_cancel_requested:
-                raise Cancelled()
+                raise Stopped()
             fb = Evaluate.Feedback(tasks_done=done, tasks_resumed=len(resumed), tasks_total=total,
                                    last_task=task_id,
                                    forward_model=self.get_parameter("forward_model").value)
@@ -255,12 +260,20 @@ class SearchNode(Node):
             progress_log.close()
             for recorder in recorders.values():
                 recorder.close()
+        last = reports[tau_primes[-1]]
+        # A cancelled run's report is partial.json, not report.json: a report.json marks an
+        # evaluation finished, and the same goal again then starts over instead of resuming.
+        name = PARTIAL_REPORT if last.get("partial") else "report.json"
         for tau_prime, report in reports.items():
             report["mcap"] = str(dirs[tau_prime] / "rollouts.mcap")
-            (dirs[tau_prime] / "report.json").write_text(json.dumps(report, indent=1))
-        last = reports[tau_primes[-1]]
-        result.success, result.message = True, f"{last['num_tasks']} tasks"
-        result.report_path = str(dirs[tau_primes[-1]] / "report.json")
+            (dirs[tau_prime] / name).write_text(json.dumps(report, indent=1))
+        if last.get("partial"):
+            result.success = False
+            result.message = f"cancelled after {last['num_tasks']} of {last['tasks_planned']} " \
+                f"tasks (a partial report)"
+        else:
+            result.success, result.message = True, f"{last['num_tasks']} tasks"
+        result.report_path = str(dirs[tau_primes[-1]] / name)
         result.mcap_path = last["mcap"]
         result.auccess, result.optimal_auccess = last["auccess"], last["optimal_auccess"]
         result.rand_auccess = last["rand_auccess"]

@@ -272,6 +272,11 @@ def run_search(config: SearchConfig, cache, pipeline: Pipeline,
     return reports[config.tau_prime]
 
 
+class Stopped(Exception):
+    """Raised by a ``progress`` callback to end an evaluation after the task it reports (a
+    cancelled goal): ``run_sweep`` then reports the tasks finished so far, marked partial."""
+
+
 def run_sweep(config: SearchConfig, cache, pipeline: Pipeline, tau_primes: tuple,
               record: Callable[[int, Rollout], None] | None = None,
               progress: Callable[[int, int, str], None] | None = None,
@@ -284,6 +289,8 @@ def run_sweep(config: SearchConfig, cache, pipeline: Pipeline, tau_primes: tuple
 
     ``done``: the scores (τ′ → K) of tasks finished before (a resumed run): they are not ranked
     again. ``on_task(task_id, scores)`` is called once a task's last rollout is recorded.
+    ``progress`` may raise ``Stopped``: the reports then cover the tasks finished up to then, with
+    ``"partial": true`` and ``"tasks_planned"`` (none finished: ``Stopped`` goes on up).
 
     Each task's K actions go through simulate → rollout → score in batches, the three stages
     overlapping (``overlap.overlapped``); invalid actions get -inf and are never rolled out.
@@ -359,11 +366,12 @@ def run_sweep(config: SearchConfig, cache, pipeline: Pipeline, tau_primes: tuple
                 finish_ready_tasks(left)
         return sum(len(b.index) for b in work)
 
-    start = time.perf_counter()
-    todo = [task_id for task_id in tasks if task_id not in done]
-    ranked_actions = rank({task_id: ranking.batches(task_id, statuses[task_id]) for task_id in todo},
-                          last_round=kind != "refine")
-    if kind == "refine":  # the second round: around each task's best-scored actions
+    def rank_all(todo) -> int:
+        ranked_actions = rank({task_id: ranking.batches(task_id, statuses[task_id])
+                               for task_id in todo}, last_round=kind != "refine")
+        if kind != "refine":
+            return ranked_actions
+        # the second round: around each task's best-scored actions
         second = {}
         for task_id in todo:
             ones = len(actions[task_id])
@@ -375,7 +383,17 @@ def run_sweep(config: SearchConfig, cache, pipeline: Pipeline, tau_primes: tuple
                 scores[task_id][tau_prime] = np.concatenate(
                     [scores[task_id][tau_prime], np.full(len(actions[task_id]) - ones, -np.inf)])
             second[task_id] = ranking.batches(task_id, statuses[task_id], start=ones)
-        ranked_actions += rank(second, last_round=True)
+        return ranked_actions + rank(second, last_round=True)
+
+    start = time.perf_counter()
+    todo = [task_id for task_id in tasks if task_id not in done]
+    try:
+        ranked_actions = rank_all(todo)
+        partial = False
+    except Stopped:
+        if not finished:
+            raise
+        ranked_actions, partial = None, finished < len(tasks)
     elapsed = time.perf_counter() - start
     # OPTIMAL(K) and RAND over the ranked actions: for the cache's, from the whole cache row as
     # `phyre-ros eval` reports them; for sampled ones, from the K simulated here.
@@ -385,9 +403,10 @@ def run_sweep(config: SearchConfig, cache, pipeline: Pipeline, tau_primes: tuple
         **ranking_report(asdict(replace(config, tau_prime=tau_prime)), attempts, reference,
                          config.k),
         # a sweep's time is shared by its τ′ values: the rollout is made once, for the largest
-        "seconds": elapsed, "actions_scored_per_s": ranked_actions / elapsed if elapsed else None,
-        "sweep": tau_primes} for tau_prime, attempts in ranked.items()}
-
+        "seconds": elapsed, "actions_scored_per_s": ranked_actions / elapsed
+        if elapsed and ranked_actions is not None else None,
+        "sweep": tau_primes, **({"partial": True, "tasks_planned": len(tasks)} if partial else {})}
+        for tau_prime, attempts in ranked.items()}
 
 def refined(task_id: str, first: np.ndarray, first_scores: np.ndarray, rest: np.ndarray,
             seed: int) -> np.ndarray:

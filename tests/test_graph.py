@@ -267,7 +267,14 @@ def test_an_evaluation_can_be_cancelled(graph, tmp_path):
     wait_for(handle.cancel_goal_async(), 30)
     outcome = wait_for(handle.get_result_async(), 120)
     assert outcome.status == GoalStatus.STATUS_CANCELED
-    assert outcome.result.message == "cancelled"
+    assert outcome.result.message.startswith("cancelled")
+    # The tasks finished before the cancel have a partial report, which no resume mistakes for
+    # a finished evaluation's report.json.
+    if outcome.result.report_path:
+        partial = json.loads(open(outcome.result.report_path).read())
+        assert outcome.result.report_path.endswith("partial.json") and partial["partial"]
+        assert 0 < partial["num_tasks"] < partial["tasks_planned"] == len(graph.task_ids)
+        assert not (tmp_path / "cancel" / "report.json").exists()
 
 
 def test_learned_checkpoints_serve_the_graph_like_in_process(graph, tmp_path, joint_checkpoint):

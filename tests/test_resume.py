@@ -121,6 +121,9 @@ def test_an_interrupted_launch_stops_cleanly_and_resumes(tmp_path, sig):
     assert nodes and not any(_alive(pid) for pid in nodes)
     done_before = len(progress.read_text().splitlines()) - 1
     assert 0 < done_before < len(tasks)
+    partial = json.loads((out / "partial.json").read_text())  # what it finished, scored
+    assert partial["partial"] and partial["num_tasks"] == done_before
+    assert str(out / "partial.json") in lines[0] and not (out / "report.json").exists()
     _rollouts(out / "rollouts.mcap")  # closed with its summary
     subprocess.run(_launch(out, tasks, cache), check=True, capture_output=True, timeout=300)
     finished = [json.loads(line)["task_id"] for line in progress.read_text().splitlines()[1:]]

@@ -1,0 +1,61 @@
+"""Faults in a running graph: kill -9 of any node in the middle of an evaluation costs nothing. The
+launcher restarts the node, lost requests are sent again (a restarted search node is sent its goal
+again and resumes from its log), and the run ends with the unfaulted report, bit-identical, and
+exactly one rollout per valid action."""
+import json
+import signal
+
+import pytest
+
+from phyre_bench.cache import ActionCache, build_cache
+from phyre_bench.taskset import load_tasks
+from phyre_ros.faults import evaluate_with_fault, rollout_counts
+from phyre_ros.graph import DEFAULT_CONFIG, Graph
+from phyre_ros.launch import load_graph_config
+from search_node.search import SearchConfig, select_tasks
+
+pytestmark = pytest.mark.slow  # real node processes
+
+K = 30
+
+
+@pytest.fixture(scope="module")
+def graph(tmp_path_factory):
+    from domain_coordinator import domain_id
+    out = tmp_path_factory.mktemp("faults")
+    ids = select_tasks(SearchConfig(tasks_per_template=1), list(load_tasks()))[:8]
+    cache_path = out / "cache.npz"
+    build_cache(ids, K, workers=1, work_dir=out / "work", progress=False).save(cache_path)
+    specs = load_graph_config(DEFAULT_CONFIG, {"search": {"cache": str(cache_path), "batch": 8}})
+    with domain_id() as domain, Graph(out, specs, domain) as g:
+        g.task_ids, g.cache_path = ids, cache_path
+        yield g
+
+
+def _goal(graph, out_dir):
+    from phyre_msgs.action import Evaluate
+    return Evaluate.Goal(setup="ball_within_template", fold=0, tasks=graph.task_ids, k=K, tau=1,
+                         tau_prime=4, out_dir=str(out_dir))
+
+
+@pytest.fixture(scope="module")
+def unfaulted(graph, tmp_path_factory):
+    out = tmp_path_factory.mktemp("unfaulted")
+    evaluate_with_fault(graph, _goal(graph, out))
+    return json.loads((out / "report.json").read_text()), rollout_counts(out / "rollouts.mcap")
+
+
+@pytest.mark.parametrize("victim", ["sim", "fwd", "classifier", "search"])
+def test_a_killed_node_costs_the_run_nothing(graph, unfaulted, tmp_path, victim):
+    report, rollouts = unfaulted
+    outcome = evaluate_with_fault(graph, _goal(graph, tmp_path), victim, sig=signal.SIGKILL)
+    assert outcome.restarts == 1 and outcome.result.success
+    again = json.loads((tmp_path / "report.json").read_text())
+    assert again["attempts"] == report["attempts"] and again["auccess"] == report["auccess"]
+    counts = rollout_counts(tmp_path / "rollouts.mcap")
+    assert counts == rollouts and set(counts.values()) == {1}
+    cache = ActionCache.load(graph.cache_path)
+    assert sum(counts.values()) == sum(int((cache.statuses_for(t)[:K] != 0).sum())
+                                       for t in graph.task_ids)  # one per valid action
+    # Recovered in well under the old fixed 10 s wait.
+    assert outcome.stall_s is not None and outcome.stall_s < 8.0
