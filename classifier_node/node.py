@@ -15,7 +15,7 @@ from rclpy.callback_groups import MutuallyExclusiveCallbackGroup
 from rclpy.node import Node
 
 from phyre_models import ModelSpec, make_classifier
-from phyre_models.interfaces import check_frameless_request
+from phyre_models.interfaces import FOLLOWS_INPUT, check_frameless_request, check_frames
 from phyre_msgs.srv import Score
 from ros_glue import convert
 from ros_glue.services import SwappableBackend, answered, run_node
@@ -51,6 +51,7 @@ class ClassifierNode(Node):
             if not all(n >= 1 for n in lengths):
                 raise ValueError(f"prefixes {lengths} must be at least 1 frame long")
             with self.classifier.use() as classifier:
+                check_frames(frames, getattr(classifier, "frame_size", FOLLOWS_INPUT))
                 check_frameless_request(classifier, frames.shape[1], latents, lengths)
                 scores = classifier.score_prefixes(frames, latents, actions, lengths)
         except (ValueError, RuntimeError) as err:  # RuntimeError: torch refused the input

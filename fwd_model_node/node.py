@@ -16,6 +16,7 @@ from rclpy.callback_groups import MutuallyExclusiveCallbackGroup
 from rclpy.node import Node
 
 from phyre_models import ModelSpec, RolloutBatch, make_forward_model
+from phyre_models.interfaces import FOLLOWS_INPUT, check_frames
 from phyre_msgs.srv import Rollout
 from ros_glue import convert
 from ros_glue.services import SwappableBackend, answered, run_node
@@ -53,6 +54,7 @@ class ForwardModelNode(Node):
             raise ValueError(f"tau_prime {request.tau_prime} is above this node's limit "
                              f"{self.get_parameter('tau_prime').value}")
         context = convert.frames_from_msg(request.context, (len(actions), tau))
+        check_frames(context, getattr(model, "frame_size", FOLLOWS_INPUT))
         frames_for = np.array(request.frames_for, np.int64) if request.only_frames_for else None
         if len(request.states) not in (0, len(actions)):
             raise ValueError(f"{len(request.states)} object-state entries for {len(actions)} "

@@ -11,6 +11,7 @@ GRAVITY = -9.8 * PIXELS_PER_METER  # -58.8 px/s²
 FPS = 60
 DT = 1.0 / FPS
 MAX_STEPS = 1000
+MAX_FRAMES = MAX_STEPS // FPS + 1  # 17 frames at 1 fps cover a whole run
 STEPS_FOR_SOLUTION = 3 * FPS  # goal must hold 180 consecutive steps
 DEFAULT_STRIDE = FPS  # one frame per simulated second
 

@@ -23,7 +23,7 @@ from typing import Protocol
 
 import numpy as np
 
-from phyre_bench.constants import FEATURE_SIZE
+from phyre_bench.constants import FEATURE_SIZE, NUM_COLORS, SCENE_SIZE
 from phyre_bench.creator import Task
 
 
@@ -156,3 +156,19 @@ def check_frameless_request(classifier, frames: int, latents, lengths) -> None:
     if needs_predicted_frames(reads, gives_latents=latents is not None):
         raise ValueError(f"{classifier.name} scores predicted frames, and the request carries "
                          f"only {frames} frames per rollout for prefixes up to {max(lengths)}")
+
+
+def check_frames(frames: np.ndarray, frame_size) -> None:
+    """ValueError unless ``frames`` (…×H×W) are frames of this benchmark that a model working at
+    ``frame_size`` px (``FOLLOWS_INPUT``: any) reads: square, a side that divides the scene's
+    SCENE_SIZE and is a multiple of the model's size, and colour codes 0..NUM_COLORS-1."""
+    h, w = frames.shape[-2:]
+    if h != w or not h or SCENE_SIZE % h:
+        raise ValueError(f"frames of {h}×{w} px are not frames of the {SCENE_SIZE}-px scene "
+                         f"(square, of a side that divides {SCENE_SIZE})")
+    if frame_size is not FOLLOWS_INPUT and h % frame_size:
+        raise ValueError(f"this model reads {frame_size}-px frames (or a multiple), not {h}-px "
+                         f"ones")
+    if frames.size and int(frames.max()) >= NUM_COLORS:
+        raise ValueError(f"frames hold colour code {int(frames.max())}; the codes are "
+                         f"0..{NUM_COLORS - 1}")

@@ -143,6 +143,8 @@ class LearnedBackend:
         self.version = f"{learner.version}-step{learner.checkpoint['step']}"
         self.reads, self.gives_latents = learner.reads, learner.gives_latents
         self.reads_states = getattr(learner, "reads_states", False)
+        size = getattr(learner, "frame_size", AT_DATA_RESOLUTION)
+        self.frame_size = learner.data.resolution if size == AT_DATA_RESOLUTION else size
 
     def rollout(self, batch):
         return self.learner.rollout(batch)

@@ -30,7 +30,7 @@ from rclpy.qos import QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import Image
 
 from phyre_bench.batch import make_pool, simulate_many
-from phyre_bench.constants import FPS, INVALID, MAX_STEPS, SCENE_SIZE
+from phyre_bench.constants import INVALID, MAX_FRAMES, SCENE_SIZE
 from phyre_bench.taskset import load_tasks
 from phyre_msgs.msg import Frames, ObjectStates
 from phyre_msgs.srv import Simulate
@@ -39,7 +39,6 @@ from ros_glue.services import answered, run_node
 
 from .streaming import StreamPicker
 
-MAX_FRAMES = MAX_STEPS // FPS + 1  # 17 frames at 1 fps cover a whole run
 
 
 class SimNode(Node):
@@ -77,6 +76,11 @@ class SimNode(Node):
                              f"{self.get_parameter('max_batch').value}")
         if request.frames > MAX_FRAMES:
             raise ValueError(f"at most {MAX_FRAMES} frames per action (1 fps over 1000 steps)")
+        side = request.resolution or SCENE_SIZE
+        if len(actions) * max(request.frames, 1) * side * side > convert.MAX_FRAME_BYTES:
+            raise ValueError(f"{len(actions)} actions × {request.frames} frames at {side} px are "
+                             f"more than the {convert.MAX_FRAME_BYTES >> 20} MiB of frames a "
+                             f"response may carry: send smaller batches")
         if request.task_id not in load_tasks():  # before a stream picks the task
             raise KeyError(f"unknown task {request.task_id!r}")
         return actions

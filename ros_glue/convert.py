@@ -14,6 +14,10 @@ from phyre_msgs.msg import Frames, ObjectStates
 from phyre_msgs.srv import Score
 
 FRAME_ENCODINGS = ("zstd", "raw", "")
+# The most a Frames message may hold, decompressed: a batch of 50 rollouts of 13 frames at 256 px
+# is 42 MB. A few bytes of zstd can claim gigabytes, and would take them before anything could
+# look at the frames.
+MAX_FRAME_BYTES = 2 ** 28
 # One (de)compressor per thread: they keep state between calls, and the search calls from a thread
 # per stage.
 _ZSTD = threading.local()
@@ -44,6 +48,9 @@ def frames_to_msg(frames: np.ndarray, encoding: str = "zstd") -> Frames:
 def frames_from_msg(msg: Frames, leading: tuple[int, ...] | None = None) -> np.ndarray:
     """Frames → count×H×W (or leading×H×W when ``leading`` multiplies to count)."""
     expected = msg.count * msg.height * msg.width
+    if expected > MAX_FRAME_BYTES:
+        raise ValueError(f"{msg.count}×{msg.height}×{msg.width} frames are more than the "
+                         f"{MAX_FRAME_BYTES >> 20} MiB a message may carry: send smaller batches")
     if msg.encoding not in FRAME_ENCODINGS:
         raise ValueError(f"unknown frame encoding {msg.encoding!r}; expected one of "
                          f"{', '.join(e for e in FRAME_ENCODINGS if e)}")

@@ -22,8 +22,10 @@ from __future__ import annotations
 
 import fcntl
 import json
+import os
 import threading
 import time
+import traceback
 from dataclasses import asdict, replace
 from pathlib import Path
 
@@ -44,7 +46,7 @@ from ros_glue.services import ServiceTiming, call, run_node
 
 from .progress import ProgressLog, to_resume
 from .recording import RECORD_TYPE, ROLLOUT_TOPIC, McapRecorder
-from .search import SearchConfig, Stopped, run_dir, run_sweep
+from .search import SearchConfig, Stopped, check_config, run_dir, run_sweep
 
 PARTIAL_REPORT = "partial.json"  # the report of the tasks a cancelled evaluation finished
 
@@ -119,6 +121,19 @@ class GraphPipeline:
         return np.array(res.scores, np.float32).reshape(len(lengths), len(frames))
 
 
+def checked_out_dir(out_dir: str) -> Path:
+    """A goal's ``out_dir``, if it is one the node may write (else ValueError): an absolute path
+    (a relative one would land in the node's working directory, not the launcher's) without
+    control characters."""
+    if not out_dir:
+        raise ValueError("out_dir is empty")
+    if any(ord(c) < 32 or ord(c) == 127 for c in out_dir):
+        raise ValueError(f"out_dir {out_dir!r} holds control characters")
+    if not os.path.isabs(out_dir):
+        raise ValueError(f"out_dir {out_dir!r} must be absolute (phyre-ros launch resolves it)")
+    return Path(out_dir)
+
+
 def record_message(rollout, config: SearchConfig, classifier: str) -> RolloutRecord:
     msg = RolloutRecord(task_id=rollout.task_id, action=rollout.action.astype(np.float32).tolist(),
                         model=rollout.model, model_version=rollout.model_version,
@@ -176,8 +191,12 @@ class SearchNode(Node):
                 goal_handle.canceled()
                 result.success, result.message = False, "cancelled"
                 return result
-            except (RuntimeError, ValueError, KeyError, TimeoutError, OSError) as err:
+            except Exception as err:  # whatever a goal provokes ends it, never the node
                 message = err.args[0] if isinstance(err, KeyError) and err.args else str(err)
+                if not isinstance(err, (RuntimeError, ValueError, KeyError, TimeoutError,
+                                        OSError)):  # not a refusal of bad input: a bug
+                    message = f"{type(err).__name__}: {message}"
+                    self.get_logger().error(traceback.format_exc())
                 self.get_logger().error(f"evaluation failed: {message}")
                 goal_handle.abort()
                 result.success, result.message = False, message
@@ -201,7 +220,8 @@ class SearchNode(Node):
                               context_resolution=self.get_parameter("context_resolution").value)
         sweep = sorted(set(goal.tau_primes))
         tau_primes = sweep or [goal.tau_prime]
-        out = Path(goal.out_dir)
+        check_config(config, self.cache, tau_primes)  # everything, before any file is made
+        out = checked_out_dir(goal.out_dir)
         out.mkdir(parents=True, exist_ok=True)
         with open(out / ".evaluating", "w") as lock:
             try:  # released by the kernel however this process ends

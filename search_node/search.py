@@ -22,7 +22,7 @@ import numpy as np
 from phyre_bench import agents
 from phyre_bench.actions import action_space
 from phyre_bench.baselines import per_template
-from phyre_bench.constants import INVALID, SCENE_SIZE
+from phyre_bench.constants import INVALID, MAX_FRAMES, SCENE_SIZE
 from phyre_bench.folds import get_fold
 from phyre_bench.metrics import auccess, success_at
 from phyre_bench.render import check_resolution
@@ -63,6 +63,7 @@ class SearchConfig:
 
 
 PREDICTED_FRAMES = ("all", "sampled")
+MAX_SWEEP = 32  # τ′ values one goal may ask for: each gets a directory and a log of its own
 UNKNOWN = 2  # a sampled action's status before the simulator gives it (never a real status)
 REFINE_TOP = 10  # refine: the first round's best-scored actions the second round is drawn around
 REFINE_STEP = 0.05  # refine: the Gaussian step per action coordinate (5 % of the range)
@@ -272,6 +273,26 @@ def run_search(config: SearchConfig, cache, pipeline: Pipeline,
     return reports[config.tau_prime]
 
 
+def check_config(config: SearchConfig, cache, tau_primes) -> list[str]:
+    """The tasks ``config`` evaluates at ``tau_primes``, once every field is checked (else
+    ValueError, with the reason): the search node checks a goal with it before it creates any
+    file or directory."""
+    if not 1 <= config.k <= cache.num_actions:
+        raise ValueError(f"k must be in 1..{cache.num_actions} (the cache's actions)")
+    if not tau_primes or len(set(tau_primes)) > MAX_SWEEP:
+        raise ValueError(f"give 1 to {MAX_SWEEP} tau_prime values (each gets a log of its own)")
+    if config.tau < 1 or min(tau_primes) < 0:
+        raise ValueError("tau must be >= 1 and every tau_prime >= 0")
+    if config.tau + max(tau_primes) > MAX_FRAMES:
+        raise ValueError(f"tau + tau_prime must be at most {MAX_FRAMES}: the frames of a whole "
+                         f"run at 1 fps")
+    if config.predicted_frames not in PREDICTED_FRAMES:
+        raise ValueError(f"predicted_frames must be one of {', '.join(PREDICTED_FRAMES)}")
+    check_resolution(config.context_resolution)
+    action_mode(config.actions)
+    return select_tasks(config, list(load_tasks()))
+
+
 class Stopped(Exception):
     """Raised by a ``progress`` callback to end an evaluation after the task it reports (a
     cancelled goal): ``run_sweep`` then reports the tasks finished so far, marked partial."""
@@ -297,15 +318,8 @@ def run_sweep(config: SearchConfig, cache, pipeline: Pipeline, tau_primes: tuple
     ``record(τ′, rollout)`` sees every rollout, task by task in order (with ``refine``, all
     tasks' first round before the second); timings in the records are per action and shared by
     the τ′s."""
-    if not 1 <= config.k <= cache.num_actions:
-        raise ValueError(f"k must be in 1..{cache.num_actions} (the cache's actions)")
-    if config.tau < 1 or min(tau_primes, default=-1) < 0:
-        raise ValueError("tau must be >= 1 and every tau_prime >= 0")
-    if config.predicted_frames not in PREDICTED_FRAMES:
-        raise ValueError(f"predicted_frames must be one of {', '.join(PREDICTED_FRAMES)}")
-    check_resolution(config.context_resolution)
+    tasks = check_config(config, cache, tau_primes) if task_ids is None else task_ids
     kind, seed = action_mode(config.actions)
-    tasks = task_ids if task_ids is not None else select_tasks(config, list(load_tasks()))
     tau_primes = sorted(set(tau_primes))
     done = done or {}
     actions, statuses = {}, {}
