@@ -8,6 +8,7 @@ import ctypes
 import functools
 import os
 import signal
+import sys
 import threading
 import time
 import traceback
@@ -75,6 +76,12 @@ def run_node(node_class, args=None, threads: int = 4) -> None:
         executor.shutdown()
         node.destroy_node()
         rclpy.try_shutdown()
+    # Callbacks still running or queued (a long simulate batch, say) would hold the interpreter
+    # at exit until they are done, for answers nobody waits for any more: a signal ends the node
+    # now. What must survive is on disk already (an evaluation flushes its log task by task).
+    sys.stdout.flush()
+    sys.stderr.flush()
+    os._exit(0)
 
 
 def answered(node, handler):

@@ -3,8 +3,13 @@ launcher restarts the node, lost requests are sent again (a restarted search nod
 again and resumes from its log), and the run ends with the unfaulted report, bit-identical, and
 exactly one rollout per valid action."""
 import json
+import os
 import signal
+import subprocess
+import sys
+import time
 
+import numpy as np
 import pytest
 
 from phyre_bench.cache import ActionCache, build_cache
@@ -13,6 +18,9 @@ from phyre_ros.faults import evaluate_with_fault, rollout_counts
 from phyre_ros.graph import DEFAULT_CONFIG, Graph
 from phyre_ros.launch import load_graph_config
 from search_node.search import SearchConfig, select_tasks
+
+from .test_resume import _alive, _children
+from .waiting import until
 
 pytestmark = pytest.mark.slow  # real node processes
 
@@ -59,3 +67,42 @@ def test_a_killed_node_costs_the_run_nothing(graph, unfaulted, tmp_path, victim)
                                        for t in graph.task_ids)  # one per valid action
     # Recovered in well under the old fixed 10 s wait.
     assert outcome.stall_s is not None and outcome.stall_s < 8.0
+
+
+def _cpu_seconds(pid: int) -> float:
+    with open(f"/proc/{pid}/stat") as f:
+        fields = f.read().rsplit(")", 1)[1].split()
+    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+
+
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM])
+@pytest.mark.parametrize("workers", [1, 2])
+def test_a_busy_simulator_stops_within_a_second_of_a_signal(sig, workers):
+    """In the middle of long simulate calls (its pool's too), the sim node exits on SIGINT or
+    SIGTERM in under a second, with its worker processes."""
+    from phyre_msgs.srv import Simulate
+    from phyre_ros.graph import client_node, private_domain
+    actions = np.random.default_rng(0).random((1000, 3)).astype(np.float32).ravel().tolist()
+    with private_domain() as domain, client_node(domain, "busy_client") as node:
+        env = dict(os.environ, ROS_DOMAIN_ID=str(domain), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
+        sim = subprocess.Popen([sys.executable, "-m", "phyre_sim_node.node", "--ros-args", "-p",
+                                f"workers:={workers}"], env=env, start_new_session=True,
+                               stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+        try:
+            client = node.create_client(Simulate, "/sim/simulate")
+            assert client.wait_for_service(timeout_sec=60)
+            start = _cpu_seconds(sim.pid)
+            for _ in range(12):  # runs to their ends: several seconds of work
+                client.call_async(Simulate.Request(task_id="00000:000", actions=actions))
+            busy = lambda: sum(_cpu_seconds(p) for p in [sim.pid] + _children(sim.pid)  # noqa: E731
+                               if os.path.exists(f"/proc/{p}")) - start > 1.0
+            until(busy, 60, "the simulator never got busy")
+            workers_before = _children(sim.pid)
+            sent = time.monotonic()
+            sim.send_signal(sig)
+            sim.wait(10)
+            assert time.monotonic() - sent < 1.0
+            until(lambda: not any(os.path.exists(f"/proc/{p}") and _alive(p)
+                                  for p in workers_before), 5, "its workers outlived it")
+        finally:
+            os.killpg(sim.pid, signal.SIGKILL) if sim.poll() is None else None
