@@ -23,6 +23,7 @@ from phyre_models import ModelSpec, registry
 from search_node.search import action_mode
 
 from .graph import Interrupted, LaunchConfig, ReplayConfig, launch_summary, replay, run_launch
+from .launch import NETWORKS
 from .offline import fpa_table, plot_fpa
 from .report import build_report
 
@@ -230,7 +231,7 @@ def cmd_launch(args):
         classifier=_spec(args.classifier),
         **({"graph_config": Path(args.config)} if args.config else {}),
         cache=Path(args.cache) if args.cache else None, all_frames=args.all_frames,
-        record_latents=args.record_latents)
+        record_latents=args.record_latents, network=args.network)
     print(launch_summary(config, run_launch(config, _announce_graph)))
 
 
@@ -421,6 +422,10 @@ def build_parser() -> Parser:
     s.add_argument("--record-latents", action="store_true",
                    help="record every rollout's latents (needed to replay it with a latent "
                         "classifier such as conv3d_latent)")
+    s.add_argument("--network", choices=list(NETWORKS), default="local",
+                   help="local (default): the graph is reachable from this host only; subnet: "
+                        "also from hosts of this subnet, or those in ROS_STATIC_PEERS, with the "
+                        "same ROS domain (docs/node_graph.md)")
     s.add_argument("--out", required=True, metavar="DIR")
     s.set_defaults(func=cmd_launch)
 

@@ -31,7 +31,7 @@ from ros_glue.services import CHECKPOINT_ROOTS, call, wait_for
 from search_node.recording import read_metadata
 from search_node.search import run_dir
 
-from .launch import DDS_PROFILES, FASTDDS_PROFILE, Launcher, NodeSpec, load_graph_config, wait_until_ready
+from .launch import DDS_PROFILES, Launcher, NodeSpec, load_graph_config, ros_environment, wait_until_ready
 from .offline import check_replayable, read_records, replay_report, write_json
 
 DEFAULT_CONFIG = Path(__file__).resolve().parent.parent / "configs" / "graph.yaml"
@@ -57,6 +57,7 @@ class LaunchConfig:
     cache: Path | None = None  # the search node's action cache; None: the shipped one
     all_frames: bool = False  # make and record every rollout's predicted frames, read or not
     record_latents: bool = False  # record every rollout's latents (to replay a latent classifier)
+    network: str = "local"  # or "subnet": reachable from other hosts (launch.NETWORKS)
 
 
 @dataclass(frozen=True)
@@ -133,7 +134,7 @@ def model_of(spec: NodeSpec) -> ModelSpec:
     return ModelSpec(spec.params.get(name, default), spec.params.get("checkpoint", ""))
 
 
-def describe_graph(specs: list[NodeSpec], domain: int) -> dict:
+def describe_graph(specs: list[NodeSpec], domain: int, network: str = "local") -> dict:
     """What OUT/graph.json holds: the domain, the launcher's pid (a file left by a launcher that
     is gone names no graph, even if its domain id is taken again), and every node's name and kind,
     the model of each forward-model and classifier node, and the nodes each search node calls."""
@@ -146,7 +147,7 @@ def describe_graph(specs: list[NodeSpec], domain: int) -> dict:
             entry["forward_model"] = spec.params.get("forward_model", "fwd")
             entry["classifier"] = spec.params.get("classifier", "classifier")
         nodes.append(entry)
-    return {"domain_id": domain, "launcher_pid": os.getpid(), "nodes": nodes}
+    return {"domain_id": domain, "network": network, "launcher_pid": os.getpid(), "nodes": nodes}
 
 
 def frames_policy(specs: list[NodeSpec], all_frames: bool) -> None:
@@ -168,11 +169,12 @@ def frames_policy(specs: list[NodeSpec], all_frames: bool) -> None:
 
 
 @contextlib.contextmanager
-def client_node(domain: int, name: str):
+def client_node(domain: int, name: str, network: str = "local"):
     """A node of this process in a graph's private domain (with the graph's discovery range and
-    transports), spun by an executor on a thread of its own; gone when the block ends."""
-    os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
-    os.environ.setdefault(DDS_PROFILES, str(FASTDDS_PROFILE))
+    transports, ``launch.NETWORKS``), spun by an executor on a thread of its own; gone when the
+    block ends."""
+    env = ros_environment(domain, network)
+    os.environ.update({k: env[k] for k in ("ROS_AUTOMATIC_DISCOVERY_RANGE", DDS_PROFILES)})
     context = rclpy.Context()
     rclpy.init(context=context, domain_id=domain)
     node = rclpy.create_node(name, context=context)
@@ -194,14 +196,15 @@ def client_node(domain: int, name: str):
 class Graph:
     """A launched graph plus a client node in the same (private) domain; a context manager."""
 
-    def __init__(self, out_dir: Path, specs, domain_id: int):
+    def __init__(self, out_dir: Path, specs, domain_id: int, network: str = "local"):
         self.out_dir, self.specs, self.domain_id = Path(out_dir), specs, domain_id
+        self.network = network
         self._parameter_clients: dict = {}
 
     def __enter__(self):
         # The launcher first: an OUT it cannot write fails here, before any ROS thread runs.
-        self.launcher = Launcher(self.out_dir / "logs", self.domain_id)
-        self._client = client_node(self.domain_id, "phyre_ros_cli")
+        self.launcher = Launcher(self.out_dir / "logs", self.domain_id, self.network)
+        self._client = client_node(self.domain_id, "phyre_ros_cli", self.network)
         self.node = self._client.__enter__()
         try:
             for spec in self.specs:
@@ -340,8 +343,8 @@ def run_launch(config: LaunchConfig, on_graph_up=None) -> LaunchResult:
                          tau_primes=tau_primes if config.sweep else [], out_dir=str(out))
     with private_domain() as domain:
         start = time.perf_counter()
-        with Graph(out, specs, domain) as graph, graph_file(out, describe_graph(specs, domain)) \
-                as path:
+        with Graph(out, specs, domain, config.network) as graph, \
+                graph_file(out, describe_graph(specs, domain, config.network)) as path:
             if on_graph_up:
                 on_graph_up(json.loads(path.read_text()), path)
             bar = None

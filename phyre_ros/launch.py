@@ -1,7 +1,8 @@
 """A Python launcher for the node graph (launch/launch_ros are not on PyPI).
 
 Each node is its own process (``python -m <module> --ros-args -r __node:=<name> -p k:=v``) with a log
-file; the graph gets its own ROS_DOMAIN_ID and localhost-only discovery; the launcher waits until
+file; the graph gets its own ROS_DOMAIN_ID and, unless asked for more (``NETWORKS``), stays on this
+host: localhost-only discovery, and Fast DDS transports on loopback and shared memory only; the launcher waits until
 every node's services are up, restarts a node that crashes, and shuts everything down (SIGINT, then
 SIGTERM, then SIGKILL) when the run ends or on Ctrl-C.
 """
@@ -22,7 +23,27 @@ import yaml
 from ros_glue.services import LAUNCHER_PID
 
 DDS_PROFILES = "FASTRTPS_DEFAULT_PROFILES_FILE"
-FASTDDS_PROFILE = Path(__file__).resolve().parent.parent / "configs" / "fastdds.xml"
+CONFIGS = Path(__file__).resolve().parent.parent / "configs"
+FASTDDS_PROFILE = CONFIGS / "fastdds.xml"
+# How far a graph reaches: "local" (the default) keeps it on this host; "subnet" lets nodes and
+# clients on other hosts of the subnet, or those named in ROS_STATIC_PEERS, join it.
+NETWORKS = {"local": ("LOCALHOST", FASTDDS_PROFILE),
+            "subnet": ("SUBNET", CONFIGS / "fastdds_subnet.xml")}
+USER_PROFILE = os.environ.get(DDS_PROFILES)  # the user's own Fast DDS profile, used instead
+
+
+def ros_environment(domain_id: int, network: str = "local", base: dict | None = None) -> dict:
+    """``base`` (default: this process's environment) with the ROS settings of a graph in
+    ``domain_id``: its discovery range and Fast DDS transports for ``network`` (a profile file the
+    user names in FASTRTPS_DEFAULT_PROFILES_FILE is kept)."""
+    if network not in NETWORKS:
+        raise ValueError(f"network must be one of {', '.join(NETWORKS)}, not {network!r}")
+    discovery, profile = NETWORKS[network]
+    env = dict(os.environ if base is None else base, ROS_DOMAIN_ID=str(domain_id),
+               ROS_AUTOMATIC_DISCOVERY_RANGE=discovery)
+    env[DDS_PROFILES] = USER_PROFILE or str(profile)
+    env.pop("ROS_LOCALHOST_ONLY", None)  # the old setting would override the range
+    return env
 
 MODULES = {"sim": "phyre_sim_node.node", "fwd": "fwd_model_node.node",
            "classifier": "classifier_node.node", "search": "search_node.node"}
@@ -80,14 +101,12 @@ def load_graph_config(path: Path | str, overrides: dict[str, dict] | None = None
 
 
 class Launcher:
-    def __init__(self, log_dir: Path | str, domain_id: int):
+    def __init__(self, log_dir: Path | str, domain_id: int, network: str = "local"):
         self.log_dir = Path(log_dir)
         self.log_dir.mkdir(parents=True, exist_ok=True)
-        self.env = dict(os.environ, ROS_DOMAIN_ID=str(domain_id),
-                        ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST", PYTHONUNBUFFERED="1",
-                        **{LAUNCHER_PID: str(os.getpid())})  # the nodes end with this process
-        self.env.setdefault(DDS_PROFILES, str(FASTDDS_PROFILE))
-        self.env.pop("ROS_LOCALHOST_ONLY", None)
+        self.env = ros_environment(domain_id, network)
+        self.env.update(PYTHONUNBUFFERED="1", **{LAUNCHER_PID: str(os.getpid())})  # the nodes
+        # end with this process
         self.procs: dict[str, subprocess.Popen] = {}
         self.specs: dict[str, NodeSpec] = {}
         self.restarts: dict[str, int] = {}

@@ -26,6 +26,7 @@ class SwapTarget:
     domain_id: int
     nodes: dict = field(default_factory=lambda: dict(DEFAULT_NODES))
     graph_file: Path | None = None
+    network: str = "local"  # how the graph is reached (launch.NETWORKS)
 
 
 @dataclass(frozen=True)
@@ -55,7 +56,8 @@ def find_target(out_or_domain: str) -> SwapTarget:
     search = next((n for n in description["nodes"] if n["kind"] == "search"), {})
     nodes = {role: search.get("forward_model" if role == "fwd" else "classifier", default)
              for role, default in DEFAULT_NODES.items()}
-    return SwapTarget(description["domain_id"], nodes, path)
+    return SwapTarget(description["domain_id"], nodes, path,
+                      description.get("network", "local"))
 
 
 def _running(pid: int) -> bool:
@@ -75,7 +77,7 @@ def swap_models(target: SwapTarget, changes: dict[str, ModelSpec], wait: float =
     the reason; loads done before it stay. A relative checkpoint path is taken from this
     process's working directory, as the user typed it."""
     served = {}
-    with client_node(target.domain_id, "phyre_ros_swap") as node:
+    with client_node(target.domain_id, "phyre_ros_swap", target.network) as node:
         for role, spec in changes.items():
             name = target.nodes[role]
             if spec.checkpoint:

@@ -12,7 +12,7 @@ import pytest
 from phyre_bench.cache import build_cache
 from phyre_bench.taskset import load_tasks
 from phyre_ros.graph import DEFAULT_CONFIG, Graph, client_node
-from phyre_ros.launch import DDS_PROFILES, FASTDDS_PROFILE, load_graph_config
+from phyre_ros.launch import load_graph_config, ros_environment
 from ros_glue import convert
 from search_node.search import SearchConfig, select_tasks
 
@@ -38,11 +38,8 @@ MODEL = "constant_velocity"
 def _env(domain: int) -> dict:
     """What a user exports next to a running `phyre-ros launch`: the graph's domain, its discovery
     range and its Fast DDS profile, and the example on PYTHONPATH (no pip install)."""
-    env = dict(os.environ, ROS_DOMAIN_ID=str(domain), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST",
-               PYTHONPATH=str(EXAMPLE), PYTHONUNBUFFERED="1")
-    env.setdefault(DDS_PROFILES, str(FASTDDS_PROFILE))
-    env.pop("ROS_LOCALHOST_ONLY", None)
-    return env
+    return ros_environment(domain, base=dict(os.environ, PYTHONPATH=str(EXAMPLE),
+                                             PYTHONUNBUFFERED="1"))
 
 
 def _start(command: list[str], domain: int, log: Path) -> subprocess.Popen:

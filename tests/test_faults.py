@@ -16,7 +16,7 @@ from phyre_bench.cache import ActionCache, build_cache
 from phyre_bench.taskset import load_tasks
 from phyre_ros.faults import evaluate_with_fault, rollout_counts
 from phyre_ros.graph import DEFAULT_CONFIG, Graph
-from phyre_ros.launch import load_graph_config
+from phyre_ros.launch import load_graph_config, ros_environment
 from search_node.search import SearchConfig, select_tasks
 
 from .test_resume import _alive, _children
@@ -84,7 +84,7 @@ def test_a_busy_simulator_stops_within_a_second_of_a_signal(sig, workers):
     from phyre_ros.graph import client_node, private_domain
     actions = np.random.default_rng(0).random((1000, 3)).astype(np.float32).ravel().tolist()
     with private_domain() as domain, client_node(domain, "busy_client") as node:
-        env = dict(os.environ, ROS_DOMAIN_ID=str(domain), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
+        env = ros_environment(domain)
         sim = subprocess.Popen([sys.executable, "-m", "phyre_sim_node.node", "--ros-args", "-p",
                                 f"workers:={workers}"], env=env, start_new_session=True,
                                stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
