@@ -18,7 +18,7 @@ from phyre_models import ModelSpec, make_classifier
 from phyre_models.interfaces import FOLLOWS_INPUT, check_frameless_request, check_frames
 from phyre_msgs.srv import Score
 from ros_glue import convert
-from ros_glue.services import SwappableBackend, answered, run_node
+from ros_glue.services import SwappableBackend, run_node, serve
 
 
 class ClassifierNode(Node):
@@ -29,8 +29,8 @@ class ClassifierNode(Node):
         self.declare_parameter("max_batch", 1000)
         self.classifier = SwappableBackend(self, make_classifier, ModelSpec, "classifier",
                                            "classifier")
-        self.create_service(Score, "~/score", answered(self, self.on_score),
-                            callback_group=MutuallyExclusiveCallbackGroup())
+        serve(self, Score, "~/score", self.on_score,
+                  callback_group=MutuallyExclusiveCallbackGroup())
         self.get_logger().info(f"classifier {self.classifier.backend.name} ready")
 
     def on_score(self, request, response):

@@ -28,4 +28,18 @@
       <useBuiltinTransports>false</useBuiltinTransports>
     </rtps>
   </participant>
+  <!-- A service answers a client only once it has matched the client's reply reader, and
+       rmw_fastrtps waits for that match only as long as the reply writer's max_blocking_time
+       (Fast DDS: 100 ms). On a busy machine a new client's first request could come sooner, and
+       its answer was dropped: one first call lost in 3 of 8 runs of bench/service_load.py
+       (16 clients, 400 calls), none in 5 runs with 5 s. -->
+  <data_writer profile_name="phyre_ros_writers" is_default_profile="true">
+    <qos>
+      <reliability>
+        <max_blocking_time>
+          <sec>5</sec>
+        </max_blocking_time>
+      </reliability>
+    </qos>
+  </data_writer>
 </profiles>

@@ -19,7 +19,7 @@ from phyre_models import ModelSpec, RolloutBatch, make_forward_model
 from phyre_models.interfaces import FOLLOWS_INPUT, check_frames
 from phyre_msgs.srv import Rollout
 from ros_glue import convert
-from ros_glue.services import SwappableBackend, answered, run_node
+from ros_glue.services import SwappableBackend, run_node, serve
 
 
 class ForwardModelNode(Node):
@@ -32,8 +32,8 @@ class ForwardModelNode(Node):
         self.declare_parameter("max_batch", 1000)
         self.model = SwappableBackend(self, make_forward_model, ModelSpec, "model", "forward model")
         # A group of its own: a rollout and a load never run at the same time (a lock also guards).
-        self.create_service(Rollout, "~/rollout", answered(self, self.on_rollout),
-                            callback_group=MutuallyExclusiveCallbackGroup())
+        serve(self, Rollout, "~/rollout", self.on_rollout,
+                  callback_group=MutuallyExclusiveCallbackGroup())
         model = self.model.backend
         self.get_logger().info(f"forward model {model.name} ({model.version}) ready")
 

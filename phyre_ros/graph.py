@@ -27,7 +27,7 @@ from phyre_models.registry import context_resolution, scores_predicted_frames
 from phyre_msgs.action import Evaluate
 from phyre_msgs.srv import Score
 from ros_glue import convert
-from ros_glue.services import CHECKPOINT_ROOTS, call, wait_for
+from ros_glue.services import CHECKPOINT_ROOTS, call, open_client, wait_for
 from search_node.recording import read_metadata
 from search_node.search import run_dir
 
@@ -233,7 +233,7 @@ class Graph:
         # with discovery done by the first call.
         clients = self._parameter_clients
         if node_name not in clients:
-            clients[node_name] = self.node.create_client(SetParameters,
+            clients[node_name] = open_client(self.node, SetParameters,
                                                          f"/{node_name}/set_parameters")
         value_msg = ParameterValue(type=ParameterType.PARAMETER_INTEGER, integer_value=value) \
             if isinstance(value, int) else \
@@ -425,7 +425,7 @@ def replay(config: ReplayConfig) -> dict:
     out = Path(config.out).resolve()
     scores = np.zeros(len(records), np.float32)
     with private_domain() as domain, Graph(out, [spec], domain) as graph:
-        client = graph.node.create_client(Score, "/classifier/score")
+        client = open_client(graph.node, Score, "/classifier/score")
         batch = search_config.get("batch", 50)
         for start in range(0, len(records), batch):
             chunk = records[start:start + batch]

@@ -2,9 +2,9 @@
 
 Each node is its own process (``python -m <module> --ros-args -r __node:=<name> -p k:=v``) with a log
 file; the graph gets its own ROS_DOMAIN_ID and, unless asked for more (``NETWORKS``), stays on this
-host: localhost-only discovery, and Fast DDS transports on loopback and shared memory only; the launcher waits until
-every node's services are up, restarts a node that crashes, and shuts everything down (SIGINT, then
-SIGTERM, then SIGKILL) when the run ends or on Ctrl-C.
+host: localhost-only discovery, and Fast DDS transports on loopback and shared memory only. The
+launcher waits until every node's services are up, restarts a node that crashes, and shuts
+everything down (SIGINT, then SIGTERM, then SIGKILL) when the run ends or on Ctrl-C.
 """
 from __future__ import annotations
 

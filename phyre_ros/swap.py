@@ -10,7 +10,7 @@ from pathlib import Path
 
 from phyre_models import ModelSpec
 from phyre_msgs.srv import Load
-from ros_glue.services import call
+from ros_glue.services import call, open_client
 
 from .graph import GRAPH_FILE, client_node, write_json_atomically
 
@@ -82,7 +82,7 @@ def swap_models(target: SwapTarget, changes: dict[str, ModelSpec], wait: float =
             name = target.nodes[role]
             if spec.checkpoint:
                 spec = ModelSpec(spec.name, str(Path(spec.checkpoint).resolve()))
-            client = node.create_client(Load, f"/{name}/load")
+            client = open_client(node, Load, f"/{name}/load")
             if not client.wait_for_service(timeout_sec=wait):
                 raise TimeoutError(f"no node /{name} in ROS domain {target.domain_id} within "
                                    f"{wait:g} s: is the graph running?")

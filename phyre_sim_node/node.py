@@ -35,10 +35,9 @@ from phyre_bench.taskset import load_tasks
 from phyre_msgs.msg import Frames, ObjectStates
 from phyre_msgs.srv import Simulate
 from ros_glue import convert
-from ros_glue.services import answered, run_node
+from ros_glue.services import run_node, serve
 
 from .streaming import StreamPicker
-
 
 
 class SimNode(Node):
@@ -51,9 +50,9 @@ class SimNode(Node):
         workers = self.get_parameter("workers").value or None
         self.pool = None if workers == 1 else make_pool(workers)
         group = ReentrantCallbackGroup()
-        self.create_service(Simulate, "~/simulate", answered(self, self.on_simulate),
-                            callback_group=group)
-        self.create_service(Simulate, "~/play", answered(self, self.on_play), callback_group=group)
+        serve(self, Simulate, "~/simulate", self.on_simulate,
+                  callback_group=group)
+        serve(self, Simulate, "~/play", self.on_play, callback_group=group)
         qos = QoSProfile(depth=20, reliability=ReliabilityPolicy.RELIABLE)
         self.image_pub = self.create_publisher(Image, "~/image", qos)
         self.frames_pub = self.create_publisher(Frames, "~/frames", qos)

@@ -19,6 +19,7 @@ from rcl_interfaces.srv import SetParameters
 from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
 from rclpy.parameter import Parameter
 from rclpy.parameter_service import ParameterService
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
 from phyre_msgs.srv import Load
 
@@ -99,6 +100,30 @@ def answered(node, handler):
                 f"{str(err).splitlines()[0] if str(err) else ''}".rstrip(": ")
             return response
     return answer
+
+
+# The queues of a service's requests (at its server) and of its responses (at each client). rclpy's
+# default keeps the last 10. A server's responses reach every client of the service, each of which
+# keeps its own: with more than 10 clients at once, a client's answer could be pushed out of its
+# queue by others' before it was read (3 of 400 calls from 16 clients went unanswered,
+# bench/service_load.py), and a busy server could drop the oldest of more than 10 waiting
+# requests. Messages are taken as they come, so the depth costs nothing until it is needed.
+SERVICE_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000,
+                         reliability=ReliabilityPolicy.RELIABLE,
+                         durability=DurabilityPolicy.VOLATILE)
+
+
+def serve(node, srv_type, name: str, handler, callback_group=None):
+    """A service of ``node`` whose ``handler`` never ends the node (``answered``), with the
+    request queue of SERVICE_QOS."""
+    return node.create_service(srv_type, name, answered(node, handler), qos_profile=SERVICE_QOS,
+                               callback_group=callback_group)
+
+
+def open_client(node, srv_type, name: str, callback_group=None):
+    """A client of service ``name`` with the response queue of SERVICE_QOS."""
+    return node.create_client(srv_type, name, qos_profile=SERVICE_QOS,
+                              callback_group=callback_group)
 
 
 def wait_for(future, timeout: float | None = None):
@@ -223,7 +248,7 @@ class SwappableBackend:
         SpecParameterService(node, self._parameters)
         # The node's default callback group, which its parameter services share: a load and a
         # parameter set never run at the same time, so what serves and the parameters stay one.
-        node.create_service(Load, "~/load", answered(node, self._on_load))
+        serve(node, Load, "~/load", self._on_load)
 
     @contextlib.contextmanager
     def use(self):

@@ -42,7 +42,7 @@ from phyre_msgs.action import Evaluate
 from phyre_msgs.msg import RolloutRecord
 from phyre_msgs.srv import Rollout, Score, Simulate
 from ros_glue import convert
-from ros_glue.services import ServiceTiming, call, run_node
+from ros_glue.services import ServiceTiming, call, open_client, run_node
 
 from .progress import ProgressLog, to_resume
 from .recording import RECORD_TYPE, ROLLOUT_TOPIC, McapRecorder
@@ -73,8 +73,8 @@ class GraphPipeline:
         with self._clients_lock:
             client = self._clients.get(name)
             if client is None:
-                client = self._clients[name] = self.node.create_client(
-                    srv_type, name, callback_group=self.node.group)
+                client = self._clients[name] = open_client(
+                    self.node, srv_type, name, callback_group=self.node.group)
                 self._timings[name] = ServiceTiming()
         response = call(client, request, self.node.get_parameter("service_timeout").value,
                         timing=self._timings[name])

@@ -11,11 +11,11 @@ import time
 def main(domain: int, network: str, timeout: float) -> dict:
     from phyre_msgs.srv import Simulate
     from phyre_ros.graph import client_node
-    from ros_glue.services import wait_for
+    from ros_glue.services import open_client, wait_for
     deadline = time.monotonic() + timeout
     outcome = {"discovered": False, "answered": False}
     with client_node(domain, "netns_probe", network) as node:
-        client = node.create_client(Simulate, "/sim/simulate")
+        client = open_client(node, Simulate, "/sim/simulate")
         outcome["discovered"] = client.wait_for_service(timeout_sec=timeout)
         request = Simulate.Request(task_id="00000:000", actions=[0.5, 0.5, 0.1])
         while outcome["discovered"] and not outcome["answered"] and \

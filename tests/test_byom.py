@@ -60,7 +60,8 @@ def _stop(proc: subprocess.Popen) -> None:
 
 def _wait_for_rollout(node, proc, log: Path, name="/my_fwd/rollout"):
     from phyre_msgs.srv import Rollout
-    client = node.create_client(Rollout, name)
+    from ros_glue.services import open_client
+    client = open_client(node, Rollout, name)
     for _ in range(60):
         if client.wait_for_service(timeout_sec=1.0):
             return client

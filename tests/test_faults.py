@@ -82,6 +82,7 @@ def test_a_busy_simulator_stops_within_a_second_of_a_signal(sig, workers):
     SIGTERM in under a second, with its worker processes."""
     from phyre_msgs.srv import Simulate
     from phyre_ros.graph import client_node, private_domain
+    from ros_glue.services import open_client
     actions = np.random.default_rng(0).random((1000, 3)).astype(np.float32).ravel().tolist()
     with private_domain() as domain, client_node(domain, "busy_client") as node:
         env = ros_environment(domain)
@@ -89,7 +90,7 @@ def test_a_busy_simulator_stops_within_a_second_of_a_signal(sig, workers):
                                 f"workers:={workers}"], env=env, start_new_session=True,
                                stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
         try:
-            client = node.create_client(Simulate, "/sim/simulate")
+            client = open_client(node, Simulate, "/sim/simulate")
             assert client.wait_for_service(timeout_sec=60)
             start = _cpu_seconds(sim.pid)
             for _ in range(12):  # runs to their ends: several seconds of work

@@ -14,7 +14,7 @@ from phyre_msgs.srv import Load, Rollout, Score, Simulate
 from phyre_ros.graph import DEFAULT_CONFIG, Graph
 from phyre_ros.launch import load_graph_config
 from ros_glue import convert
-from ros_glue.services import call
+from ros_glue.services import call, open_client
 
 pytestmark = pytest.mark.slow  # real node processes
 
@@ -219,7 +219,7 @@ def test_a_thousand_fuzzed_requests_kill_no_node(graph, tmp_path):
             "classifier/load": lambda: fuzz.load("classifier")}
     plan = [name for name, n in REQUESTS.items() for _ in range(n)]
     fuzz.rng.shuffle(plan)
-    clients = {name: graph.node.create_client(types[name.split("/")[1]], f"/{name}")
+    clients = {name: open_client(graph.node, types[name.split("/")[1]], f"/{name}")
                for name in REQUESTS}
     answered = {"ok": 0, "refused": 0}
     for name in plan:

@@ -51,8 +51,8 @@ def _goal(graph, out_dir):
 
 
 def _call(graph, srv_type, name, request, timeout=60):
-    from ros_glue.services import call
-    client = graph.node.create_client(srv_type, name)
+    from ros_glue.services import call, open_client
+    client = open_client(graph.node, srv_type, name)
     try:
         return call(client, request, timeout)
     finally:

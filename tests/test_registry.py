@@ -72,7 +72,7 @@ def test_a_toy_model_in_its_own_module_trains_and_serves_a_node(toy_model, tmp_p
     from phyre_ros.graph import Graph, graph_overrides
     from phyre_ros.launch import NodeSpec
     from ros_glue import convert
-    from ros_glue.services import call
+    from ros_glue.services import call, open_client
 
     assert "toy_repeat" in registry.names("train") and "toy_repeat" in registry.names("forward")
     train_help = next(a for a in build_parser()._actions if a.dest == "command") \
@@ -94,13 +94,13 @@ def test_a_toy_model_in_its_own_module_trains_and_serves_a_node(toy_model, tmp_p
     spec = NodeSpec("fwd", "fwd", graph_overrides(ModelSpec("toy_repeat", str(checkpoint)),
                                                   None)["fwd"])
     with domain_id() as domain, Graph(tmp_path / "graph", [spec], domain) as graph:
-        client = graph.node.create_client(Rollout, "/fwd/rollout")
+        client = open_client(graph.node, Rollout, "/fwd/rollout")
         response = call(client, request, 60)
         assert response.success and response.model == "toy_repeat"
         assert response.model_version == "r32-step2"  # 32 px training data, 2 steps
         predicted = convert.frames_from_msg(response.predicted, (2, 3))
         np.testing.assert_array_equal(predicted, np.repeat(context[:, -1:], 3, axis=1))
-        loaded = call(graph.node.create_client(Load, "/fwd/load"),
+        loaded = call(open_client(graph.node, Load, "/fwd/load"),
                       Load.Request(spec=f"toy_repeat:{checkpoint}"), 60)
         assert loaded.success and loaded.name == "toy_repeat"
 
