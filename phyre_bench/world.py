@@ -11,6 +11,7 @@ from __future__ import annotations
 import collections
 import functools
 import math
+import threading
 import weakref
 from dataclasses import dataclass, field
 
@@ -113,7 +114,6 @@ class CompiledScene:
     occluder_boxes: list = field(default_factory=list)  # (left, right, bottom, top) of each occluder
     features: np.ndarray | None = None  # N×14 initial features of the scene objects
     recipes: list = field(default_factory=list)  # how World builds each object (see _recipe)
-    static_layers: dict = field(default_factory=dict)  # resolution → Canvas of the static objects
 
     @property
     def ball_ball_goal(self) -> bool:
@@ -131,6 +131,9 @@ def feature_row(shape: str, color: int, com, angle: float, diameter: float) -> n
 
 
 _COMPILED: "weakref.WeakKeyDictionary[Task, CompiledScene]" = weakref.WeakKeyDictionary()
+STATIC_LAYERS = 64  # scenes whose static layers are kept (World.static_layer)
+_STATIC_LAYERS: collections.OrderedDict = collections.OrderedDict()  # (scene id, px) → (scene, Canvas)
+_STATIC_LOCK = threading.Lock()
 
 
 def compile_scene(task: Task) -> CompiledScene:
@@ -535,12 +538,25 @@ class World:
 
     def render_poses(self, poses: list, resolution: int = SCENE_SIZE) -> np.ndarray:
         """F frames from F ``moving_parts()`` taken along a run, drawn together (F×R×R)."""
-        layer = self.scene.static_layers.get(resolution)
-        if layer is None:
-            layer = Canvas(resolution)
-            layer.draw_all(self._parts_of(self._static_ranks), self._static_ranks)
-            self.scene.static_layers[resolution] = layer  # complete before another thread sees it
-        return layer.draw_frames(poses, self._dynamic_ranks)
+        return self.static_layer(resolution).draw_frames(poses, self._dynamic_ranks)
+
+    def static_layer(self, resolution: int) -> Canvas:
+        """The scene's static objects painted at ``resolution``, kept for the STATIC_LAYERS
+        scenes drawn last: a search draws task after task, and keeping every task's layers
+        (190 KB at 256 px) would grow a simulator by ~0.5 GB over the task set."""
+        key = (id(self.scene), resolution)
+        with _STATIC_LOCK:
+            entry = _STATIC_LAYERS.get(key)
+            if entry is not None and entry[0] is self.scene:
+                _STATIC_LAYERS.move_to_end(key)
+                return entry[1]
+        layer = Canvas(resolution)
+        layer.draw_all(self._parts_of(self._static_ranks), self._static_ranks)
+        with _STATIC_LOCK:  # the scene is held with its layer, so its id names no other scene
+            _STATIC_LAYERS[key] = (self.scene, layer)
+            while len(_STATIC_LAYERS) > STATIC_LAYERS:
+                _STATIC_LAYERS.popitem(last=False)
+        return layer
 
     def _parts_of(self, ranks) -> list:
         items = []

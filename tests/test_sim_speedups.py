@@ -205,7 +205,7 @@ def test_frames_drawn_together_equal_frames_drawn_one_by_one():
         poses += [shifted(start, (dx, dy)) for dx in range(-200, 201, 50) for dy in range(-200, 201, 50)]
         for resolution in (256, 64):
             together = world.render_poses(poses, resolution)
-            layer = world.scene.static_layers[resolution]
+            layer = world.static_layer(resolution)
             for frame, parts in zip(together, poses):
                 alone = layer.copy()
                 alone.draw_all(parts, world._dynamic_ranks)
