@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import contextlib
 import os
+import re
 import signal
 import subprocess
 import sys
@@ -215,11 +216,33 @@ def ready_services(spec: NodeSpec) -> list[str]:
     return [f"/{spec.name}/{s}" for s in READY_SERVICES[spec.kind]]
 
 
+class NodeFailed(RuntimeError):
+    """A node of the graph ended before it was ready; the message is its own reason."""
+
+
+def failure_reason(log: Path) -> str:
+    """The last exception line (``SomeError: why``) a node wrote to its log, or its last line."""
+    lines = [line for line in log.read_text(errors="replace").splitlines()
+             if line.strip() and not line.startswith("[launcher]")] if log.exists() else []
+    errors = [line for line in lines if re.match(r"^[A-Za-z_.]*(Error|Exception)\b.*:", line)]
+    return (errors or lines or ["(its log is empty)"])[-1].strip()
+
+
 def wait_until_ready(node, launcher: Launcher, specs, timeout: float = 120.0) -> None:
-    """Block until every node's services (and the search action) are discoverable."""
+    """Block until every node's services (and the search action) are discoverable. A node that
+    ends meanwhile (a bad model name, a checkpoint that does not load) stops the wait at once,
+    with the reason from its log: restarting it would only fail again."""
     deadline = time.monotonic() + timeout
     wanted = {s for spec in specs for s in ready_services(spec)}
+    restarts = {spec.name: launcher.restarts.get(spec.name, 0) for spec in specs}
     while True:
+        for spec in specs:
+            proc = launcher.procs.get(spec.name)
+            if launcher.restarts.get(spec.name, 0) != restarts[spec.name] or proc is None or \
+                    proc.poll() is not None:
+                raise NodeFailed(f"the {spec.name} node failed to start: "
+                                 f"{failure_reason(launcher.log_dir / f'{spec.name}.log')} "
+                                 f"(log: {launcher.log_dir / f'{spec.name}.log'})")
         have = {name for name, _ in node.get_service_names_and_types()}
         missing = wanted - have
         searches = [s for s in specs if s.kind == "search"]

@@ -96,3 +96,17 @@ def test_swap_finds_no_graph_in_an_empty_domain():
         proc = run("swap", str(domain), "--classifier", "touch", "--wait", "1", check=False)
     assert proc.returncode == 2
     assert f"no node /classifier in ROS domain {domain} within 1 s" in proc.stderr
+
+
+@pytest.mark.slow  # starts nodes
+@pytest.mark.parametrize("model, reason", [
+    ("nope", "ValueError: unknown forward model 'nope'"),
+    ("in:checkpoints", "no checkpoint at checkpoints/checkpoint.pt"),
+])
+def test_a_node_that_cannot_start_stops_the_launch_with_its_own_reason(tmp_path, model, reason):
+    proc = subprocess.run([sys.executable, "-m", "phyre_ros.cli", "launch", "--tasks", TASK,
+                           "--k", "5", "--fwd", model, "--out", str(tmp_path)],
+                          capture_output=True, text=True, timeout=90)
+    lines = proc.stderr.strip().splitlines()
+    assert proc.returncode == 2 and "Traceback" not in proc.stderr
+    assert "the fwd node failed to start" in lines[-1] and reason in lines[-1]
