@@ -12,6 +12,7 @@ from __future__ import annotations
 import hashlib
 import json
 import multiprocessing as mp
+import zipfile
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -71,9 +72,14 @@ class ActionCache:
         if not path.exists():
             raise FileNotFoundError(f"no action cache at {path}; build it with "
                                     f"`phyre-ros cache build --out {path}`")
-        with np.load(path) as data:
-            return cls(data["actions"], [str(t) for t in data["task_ids"]],
-                       data["statuses"].astype(np.int8), [str(d) for d in data["digests"]])
+        try:
+            with np.load(path) as data:
+                return cls(data["actions"], [str(t) for t in data["task_ids"]],
+                           data["statuses"].astype(np.int8), [str(d) for d in data["digests"]])
+        except (ValueError, OSError, KeyError, AttributeError, EOFError, zipfile.BadZipFile):
+            # np.load reads anything: a pickle it refuses, a zip without our arrays, a text file
+            raise ValueError(f"{path} is not an action cache (`phyre-ros cache build` writes "
+                             f"them)") from None
 
 
 def task_statuses(task, actions: np.ndarray) -> np.ndarray:

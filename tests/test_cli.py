@@ -110,3 +110,11 @@ def test_a_node_that_cannot_start_stops_the_launch_with_its_own_reason(tmp_path,
     lines = proc.stderr.strip().splitlines()
     assert proc.returncode == 2 and "Traceback" not in proc.stderr
     assert "the fwd node failed to start" in lines[-1] and reason in lines[-1]
+
+
+@pytest.mark.parametrize("path", ["/etc/passwd", "/dev/null"])
+def test_a_file_that_is_not_an_action_cache_is_named_so(path):
+    proc = run("eval", "--agent", "rand", "--setup", "ball_within_template", "--folds", "0",
+               "--cache", path, "--out", "/tmp/phyre_never_written", check=False)
+    assert proc.returncode == 2 and f"{path} is not an action cache" in proc.stderr
+    assert "Traceback" not in proc.stderr
