@@ -1,6 +1,6 @@
 """Faults injected into running evaluations, and what they cost.
 
-  python bench/fault_injection.py [--tasks-per-template 1] [--k 100] [--repeats 1]
+  python bench/fault_injection.py [--tasks-per-template 2] [--k 100] [--repeats 1]
 
 One graph (oracle + touch, the default config) evaluates the same tasks (fold 0 of
 ball_within_template) once unfaulted, then once per fault: kill -9 of the sim, forward-model,
@@ -9,7 +9,8 @@ classifier and search nodes after 2 tasks (``phyre_ros.faults``). Then the launc
 the same command, which resumes the run. For each fault it prints whether the run survived (it
 completed, with every node restarted), the AUCCESS difference from the unfaulted run, the
 rollouts lost and duplicated (against the unfaulted run's, counted by (task, action, score)),
-and the stall: how much longer the first task after a node's kill took than a typical one. A
+whether the second launch resumed the first (a signal after the last task leaves nothing to
+resume), and the stall: how much longer the first task after a node's kill took than a typical one. A
 launcher fault has no stall: the user starts it again. Writes bench/results/fault_injection.json.
 """
 from __future__ import annotations
@@ -94,24 +95,31 @@ def launcher_faults(tasks, k, work: Path, reference, reference_counts) -> list:
             time.sleep(0.1)  # polling another process's file; bounded by the deadline
         launcher.send_signal(sig)
         launcher.wait(120)
+        finished_before = (out / "report.json").exists()  # the signal came after the last task
         again = subprocess.run(command, capture_output=True, text=True, timeout=1800)
-        survived = again.returncode == 0 and "resuming" in (out / "logs" / "search.log").read_text()
         report = json.loads((out / "report.json").read_text()) if again.returncode == 0 else None
+        counts = rollout_counts(out / "rollouts.mcap")
+        lost, duplicated = lost_and_duplicated(reference_counts, counts)
+        survived = report is not None and report["attempts"] == reference["attempts"] and \
+            not lost and not duplicated
+        resumed = "resuming" in (out / "logs" / "search.log").read_text()
         rows.append(row(f"launcher {name}, then the same command", survived, report, reference,
-                        rollout_counts(out / "rollouts.mcap"), reference_counts, None))
+                        counts, reference_counts, None) |
+                    {"resumed": resumed, "finished_before_the_signal": finished_before})
         print(rows[-1], flush=True)
     return rows
 
 
 def table(rows: list) -> str:
-    lines = ["| fault | survived | AUCCESS diff | lost | duplicated | stall (s) |",
-             "|---|---|---|---|---|---|"]
+    lines = ["| fault | survived | AUCCESS diff | lost | duplicated | resumed | stall (s) |",
+             "|---|---|---|---|---|---|---|"]
     for r in rows:
         diff = "—" if r["auccess_diff"] is None else f"{100 * r['auccess_diff']:+.2f}"
         stall = "—" if r["stall_s"] is None else f"{int(r['stall_s'] * 10) / 10:.1f}"  # cut
         lines.append(f"| {r['fault']} | {'yes' if r['survived'] else 'no'} | {diff} | "
                      f"{'—' if r['lost'] is None else r['lost']} | "
-                     f"{'—' if r['duplicated'] is None else r['duplicated']} | {stall} |")
+                     f"{'—' if r['duplicated'] is None else r['duplicated']} | "
+                     f"{({True: 'yes', False: 'no'}).get(r.get('resumed'), '—')} | {stall} |")
     survived = sum(r["survived"] for r in rows)
     lines.append(f"\n{survived} of {len(rows)} faults survived")
     return "\n".join(lines)
@@ -119,7 +127,7 @@ def table(rows: list) -> str:
 
 def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("--tasks-per-template", type=int, default=1)
+    parser.add_argument("--tasks-per-template", type=int, default=2)
     parser.add_argument("--k", type=int, default=100)
     parser.add_argument("--repeats", type=int, default=1, help="kills of each node")
     args = parser.parse_args(argv)

@@ -159,8 +159,9 @@ class Launcher:
                     log.write(f"\n[launcher] {name} exited with {code}; "
                               f"{'restarting' if count < MAX_RESTARTS else 'giving up'}\n")
                 if count < MAX_RESTARTS:
-                    self.restarts[name] = count + 1
+                    # The new process first: whoever sees the count change finds it running.
                     self.start(self.specs[name])
+                    self.restarts[name] = count + 1
                 else:
                     with self._lock:
                         self.procs.pop(name)
