@@ -86,7 +86,9 @@ def launcher_faults(tasks, k, work: Path, reference, reference_counts) -> list:
         out = work / f"launcher_{name}"
         command = [sys.executable, "-m", "phyre_ros.cli", "launch", "--tasks", ",".join(tasks),
                    "--k", str(k), "--cache", str(SHIPPED_CACHE), "--out", str(out)]
-        launcher = subprocess.Popen(command, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+        # SIGINT as a terminal sends it: a process started in the background inherits it ignored.
+        launcher = subprocess.Popen(command, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+                                    preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
         progress = out / "progress.jsonl"
         deadline = time.monotonic() + 600
         while not (progress.exists() and len(progress.read_text().splitlines()) >= 3):
