@@ -248,24 +248,30 @@ class Graph:
 
         A goal sent to a search node that has just (re)started can be lost, as a service request
         can (``ros_glue.services.call``), and the endpoints of a node that died linger in
-        discovery: an unanswered goal is sent again every GOAL_PATIENCE_S until ``timeout``."""
+        discovery: a goal unanswered for GOAL_PATIENCE_S is sent again, until ``timeout``. Every
+        copy stays awaited, since a slow answer may still come: the first accepted one is the
+        evaluation, and the search node refuses the others while it runs."""
         client = ActionClient(self.node, Evaluate, "/search/evaluate")
         deadline = time.monotonic() + timeout
         if not client.wait_for_server(timeout_sec=timeout):
             raise RuntimeError("the search node's evaluate action is not available")
         callback = (lambda fb: on_feedback(fb.feedback)) if on_feedback else None
+        answered = threading.Event()
+        sent = []
         while True:
-            try:
-                handle = wait_for(client.send_goal_async(goal, feedback_callback=callback),
-                                  GOAL_PATIENCE_S)
-                break
-            except TimeoutError:
-                if time.monotonic() > deadline:
-                    raise RuntimeError(f"the search node did not answer the evaluation goal in "
-                                       f"{timeout:.0f} s") from None
-        if not handle.accepted:
-            raise RuntimeError("the search node rejected the evaluation (one runs already?)")
-        return handle
+            sent.append(client.send_goal_async(goal, feedback_callback=callback))
+            sent[-1].add_done_callback(lambda _: answered.set())
+            while answered.wait(GOAL_PATIENCE_S):
+                answered.clear()
+                accepted = [f.result() for f in sent if f.done() and f.result().accepted]
+                if accepted:
+                    return accepted[0]
+                if all(f.done() for f in sent):
+                    raise RuntimeError("the search node rejected the evaluation (one runs "
+                                       "already?)")
+            if time.monotonic() > deadline:
+                raise RuntimeError(f"the search node did not answer the evaluation goal in "
+                                   f"{timeout:.0f} s")
 
     def evaluate(self, goal, on_feedback=None, timeout: float | None = None):
         """Run one evaluation to its end (or ``timeout`` s). A search node that dies meanwhile is

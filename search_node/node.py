@@ -177,14 +177,17 @@ class SearchNode(Node):
         self.get_logger().info("search ready")
 
     def on_goal(self, goal):
-        if self._busy.locked():
-            return GoalResponse.REJECT  # one evaluation at a time
+        # One evaluation at a time, counted from its acceptance: a second goal that came between
+        # the first's acceptance and its start would otherwise be accepted too, and run after it.
+        # Released when the accepted goal's execute ends.
+        if not self._busy.acquire(blocking=False):
+            return GoalResponse.REJECT
         return GoalResponse.ACCEPT
 
     def execute(self, goal_handle):
         goal = goal_handle.request
         result = Evaluate.Result()
-        with self._busy:
+        try:
             try:
                 result = self._evaluate(goal_handle, goal, result)
             except Stopped:  # cancelled before any task finished
@@ -201,6 +204,8 @@ class SearchNode(Node):
                 goal_handle.abort()
                 result.success, result.message = False, message
                 return result
+        finally:
+            self._busy.release()
         if result.success:
             goal_handle.succeed()
         else:  # cancelled after some tasks: their partial report is written

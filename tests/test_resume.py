@@ -104,8 +104,10 @@ def test_an_interrupted_launch_stops_cleanly_and_resumes(tmp_path, sig):
     cache = tmp_path / "cache.npz"
     build_cache(tasks, 60, workers=1, work_dir=tmp_path / "work", progress=False).save(cache)
     out = tmp_path / "run"
+    # SIGINT as from a terminal: a test run started in the background passes it on ignored.
     launcher = subprocess.Popen(_launch(out, tasks, cache), stdout=subprocess.DEVNULL,
-                                stderr=subprocess.PIPE, text=True)
+                                stderr=subprocess.PIPE, text=True,
+                                preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
     progress = out / "progress.jsonl"
     try:
         until(lambda: progress.exists() and len(progress.read_text().splitlines()) >= 3, 240,
