@@ -256,6 +256,21 @@ def cmd_swap(args):
               f"({served.version})")
 
 
+def cmd_serve(args):
+    from .serve import ServeConfig, ready_line, serve
+    from .swap import MAX_DOMAIN_ID
+    if not 0 <= args.domain <= MAX_DOMAIN_ID:
+        raise UsageError(f"--domain must be in 0..{MAX_DOMAIN_ID}")
+    config = ServeConfig(args.domain, tuple(k for k in args.nodes.split(",") if k),
+                         _spec(args.fwd), _spec(args.classifier), args.network, Path(args.logs))
+
+    def announce(specs):
+        for spec in specs:
+            print(ready_line(spec, args.domain), flush=True)
+        print("serving until Ctrl-C", flush=True)
+    serve(config, announce)
+
+
 def cmd_fpa(args):
     table = fpa_table(args.log)
     png = Path(args.png) if args.png else Path(args.log).with_name("fpa.png")
@@ -428,6 +443,21 @@ def build_parser() -> Parser:
                         "same ROS domain (docs/node_graph.md)")
     s.add_argument("--out", required=True, metavar="DIR")
     s.set_defaults(func=cmd_launch)
+
+    s = sub.add_parser("serve", help="start node replicas (sim, fwd, classifier) that a search "
+                                      "in the same ROS domain can call")
+    s.add_argument("--nodes", default="sim,fwd,classifier", metavar="KIND,KIND",
+                   help="which replicas: some of sim, fwd, classifier (default: all three)")
+    s.add_argument("--fwd", metavar="NAME[:CHECKPOINT]",
+                   help="the forward-model replica's model (default: oracle)")
+    s.add_argument("--classifier", metavar="NAME[:CHECKPOINT]",
+                   help="the classifier replica's model (default: touch)")
+    s.add_argument("--domain", type=int, required=True, help="the ROS domain id to join")
+    s.add_argument("--network", choices=list(NETWORKS), default="local",
+                   help="local (default): reachable from this host only; subnet: from the "
+                        "subnet's hosts, or those in ROS_STATIC_PEERS")
+    s.add_argument("--logs", default="runs/serve/logs", metavar="DIR", help="the replicas' logs")
+    s.set_defaults(func=cmd_serve)
 
     s = sub.add_parser("swap", help="change the forward model or classifier of a running graph")
     s.add_argument("graph", metavar="OUT_OR_DOMAIN",

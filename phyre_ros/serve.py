@@ -1,0 +1,72 @@
+"""``phyre-ros serve``: node replicas for a graph whose search runs elsewhere (another process, or
+another host of the same ROS domain with ``--network subnet``).
+
+Each replica has a name no other replica has (its kind, host and process: ``sim_lab3_4711``), so
+several hosts, or several serves on one host, can join one domain side by side. The replicas run
+under a ``Launcher`` (logs, restarts) until the serve is interrupted.
+"""
+from __future__ import annotations
+
+import os
+import re
+import socket
+import threading
+from dataclasses import dataclass
+from pathlib import Path
+
+from phyre_models import ModelSpec
+
+from .graph import client_node, graph_overrides
+from .launch import Launcher, NodeSpec, ready_services, wait_until_ready
+
+SERVABLE = ("sim", "fwd", "classifier")
+
+
+@dataclass(frozen=True)
+class ServeConfig:
+    domain: int
+    kinds: tuple = SERVABLE
+    fwd: ModelSpec | None = None  # None: the node's default (the oracle)
+    classifier: ModelSpec | None = None  # None: touch
+    network: str = "local"
+    log_dir: Path = Path("runs/serve/logs")
+    tag: str = ""  # what makes the names unique; "" → this host and process
+
+
+def replica_tag() -> str:
+    """host_pid, as a ROS name allows it (letters, digits, underscores)."""
+    host = re.sub(r"[^A-Za-z0-9_]", "_", socket.gethostname()) or "host"
+    return f"{host}_{os.getpid()}"
+
+
+def replica_specs(config: ServeConfig) -> list[NodeSpec]:
+    unknown = sorted(set(config.kinds) - set(SERVABLE))
+    if unknown or not config.kinds:
+        raise ValueError(f"--nodes takes some of {', '.join(SERVABLE)}, not "
+                         f"{','.join(unknown) or 'nothing'}")
+    tag = config.tag or replica_tag()
+    overrides = graph_overrides(config.fwd, config.classifier)
+    return [NodeSpec(f"{kind}_{tag}", kind, dict(overrides.get(kind, {})))
+            for kind in dict.fromkeys(config.kinds)]
+
+
+def serve(config: ServeConfig, on_ready=None, stop: threading.Event | None = None) -> None:
+    """Start the replicas, call ``on_ready(specs)`` once every one answers discovery, and keep
+    them up until ``stop`` is set (or KeyboardInterrupt); then shut them down."""
+    specs = replica_specs(config)
+    launcher = Launcher(config.log_dir, config.domain, config.network)
+    try:
+        for spec in specs:
+            launcher.start(spec)
+        with client_node(config.domain, f"serve_{config.tag or replica_tag()}",
+                         config.network) as node:
+            wait_until_ready(node, launcher, specs)
+        if on_ready:
+            on_ready(specs)
+        (stop or threading.Event()).wait()
+    finally:
+        launcher.shutdown()
+
+
+def ready_line(spec: NodeSpec, domain: int) -> str:
+    return f"{spec.name} ({spec.kind}) serves {', '.join(ready_services(spec))} in ROS domain {domain}"
