@@ -9,6 +9,7 @@ everything down (SIGINT, then SIGTERM, then SIGKILL) when the run ends or on Ctr
 from __future__ import annotations
 
 import contextlib
+import fcntl
 import os
 import re
 import signal
@@ -101,10 +102,44 @@ def load_graph_config(path: Path | str, overrides: dict[str, dict] | None = None
     return specs
 
 
+SHM_DIR = Path("/dev/shm")
+SHM_SEGMENT = re.compile(r"fastrtps_[0-9a-f]{16}")
+SHM_GRACE_S = 60.0  # younger segments may belong to a participant that is still starting
+
+
+def remove_stale_shm_segments(directory: Path = SHM_DIR) -> int:
+    """Delete the Fast DDS shared-memory segments no live process holds; → how many.
+
+    Each participant maps a segment (128 MB in our profiles) and holds an exclusive lock on its
+    ``_el`` file while it lives. A process that ends without destroying its participant (kill -9,
+    or a node that exits while a callback still runs) leaves both behind, and nothing of Fast
+    DDS's removes them: over a day of killed runs they filled /dev/shm, that is memory, until the
+    kernel killed processes. A free lock means the owner is gone."""
+    removed = 0
+    now = time.time()
+    for lock_path in directory.glob("fastrtps_*_el"):
+        segment = lock_path.with_name(lock_path.name[:-3])
+        if not SHM_SEGMENT.fullmatch(segment.name):
+            continue
+        with contextlib.suppress(OSError):
+            if now - lock_path.stat().st_mtime < SHM_GRACE_S:
+                continue
+            with lock_path.open("rb") as lock:
+                try:
+                    fcntl.flock(lock, fcntl.LOCK_EX | fcntl.LOCK_NB)
+                except BlockingIOError:
+                    continue  # a live participant's
+                segment.unlink(missing_ok=True)
+                lock_path.unlink()
+                removed += 1
+    return removed
+
+
 class Launcher:
     def __init__(self, log_dir: Path | str, domain_id: int, network: str = "local"):
         self.log_dir = Path(log_dir)
         self.log_dir.mkdir(parents=True, exist_ok=True)
+        remove_stale_shm_segments()  # what killed graphs left behind
         self.env = ros_environment(domain_id, network)
         self.env.update(PYTHONUNBUFFERED="1", **{LAUNCHER_PID: str(os.getpid())})  # the nodes
         # end with this process
@@ -181,6 +216,7 @@ class Launcher:
             _signal(proc, signal.SIGINT)
         for proc in procs:
             _escalate(proc, timeout)
+        remove_stale_shm_segments()
 
 
 def _process_stats() -> dict[int, tuple[int, float]]:

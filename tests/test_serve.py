@@ -34,8 +34,8 @@ def test_replicas_of_two_serves_have_their_own_names_and_answer(tmp_path):
         serves = [_serve(domain, tmp_path / f"serve{i}") for i in range(2)]
         try:
             for proc, lines in serves:
-                until(lambda: any("serving until Ctrl-C" in line for line in lines) or
-                      proc.poll() is not None, 120, "a serve never got ready")
+                until(lambda p=proc, out=lines: any("serving until Ctrl-C" in line for line in out)
+                      or p.poll() is not None, 120, "a serve never got ready")
                 assert proc.poll() is None, proc.stderr.read()
             names = [line.split()[0] for _, lines in serves for line in lines if " serves " in line]
             assert len(names) == len(set(names)) == 4  # sim and classifier of each, all distinct
