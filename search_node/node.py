@@ -22,12 +22,10 @@ from __future__ import annotations
 
 import fcntl
 import json
-import os
 import threading
 import time
 import traceback
 from dataclasses import asdict, replace
-from pathlib import Path
 
 import numpy as np
 from rclpy.action import ActionServer, CancelResponse, GoalResponse
@@ -46,7 +44,7 @@ from ros_glue.services import ServiceTiming, call, open_client, run_node
 
 from .progress import ProgressLog, to_resume
 from .recording import RECORD_TYPE, ROLLOUT_TOPIC, McapRecorder
-from .search import SearchConfig, Stopped, check_config, run_dir, run_sweep
+from .search import SearchConfig, Stopped, check_config, checked_out_dir, run_dir, run_sweep
 
 PARTIAL_REPORT = "partial.json"  # the report of the tasks a cancelled evaluation finished
 
@@ -119,19 +117,6 @@ class GraphPipeline:
         res = self._call(Score, name, convert.score_request(frames, latents, actions, lengths))
         self.classifier_name = res.classifier
         return np.array(res.scores, np.float32).reshape(len(lengths), len(frames))
-
-
-def checked_out_dir(out_dir: str) -> Path:
-    """A goal's ``out_dir``, if it is one the node may write (else ValueError): an absolute path
-    (a relative one would land in the node's working directory, not the launcher's) without
-    control characters."""
-    if not out_dir:
-        raise ValueError("out_dir is empty")
-    if any(ord(c) < 32 or ord(c) == 127 for c in out_dir):
-        raise ValueError(f"out_dir {out_dir!r} holds control characters")
-    if not os.path.isabs(out_dir):
-        raise ValueError(f"out_dir {out_dir!r} must be absolute (phyre-ros launch resolves it)")
-    return Path(out_dir)
 
 
 def record_message(rollout, config: SearchConfig, classifier: str) -> RolloutRecord:

@@ -12,9 +12,11 @@ same tasks and actions.
 """
 from __future__ import annotations
 
+import os
 import time
 import zlib
 from dataclasses import asdict, dataclass, field, replace
+from pathlib import Path
 from typing import Callable, Protocol
 
 import numpy as np
@@ -291,6 +293,19 @@ def check_config(config: SearchConfig, cache, tau_primes) -> list[str]:
     check_resolution(config.context_resolution)
     action_mode(config.actions)
     return select_tasks(config, list(load_tasks()))
+
+
+def checked_out_dir(out_dir: str) -> Path:
+    """A goal's ``out_dir``, if it is one the node may write (else ValueError): an absolute path
+    (a relative one would land in the node's working directory, not the launcher's) without
+    control characters."""
+    if not out_dir:
+        raise ValueError("out_dir is empty")
+    if any(ord(c) < 32 or ord(c) == 127 for c in out_dir):
+        raise ValueError(f"out_dir {out_dir!r} holds control characters")
+    if not os.path.isabs(out_dir):
+        raise ValueError(f"out_dir {out_dir!r} must be absolute (phyre-ros launch resolves it)")
+    return Path(out_dir)
 
 
 class Stopped(Exception):
