@@ -8,8 +8,9 @@ process, interleaved so that a busy machine slows every variant alike:
 
 * baseline: what the nodes run (inference mode, torch threads 1, batch 50, NCHW);
 * two torch threads; channels-last memory format; ``torch.compile`` of the convolution stacks;
-  batches of 100 and 200; and, for Dec[Joint], decoding every frame (what the search did before
-  frames nobody reads were skipped).
+  batches of 100 and 200; for Dec[Joint], decoding every frame (what the search did before
+  frames nobody reads were skipped); for the DQN, every whole frame through its stem and first
+  stage (what it did before it computed them on the scene and a patch around each ball).
 
 Prints actions/s of each and its ratio to the baseline; writes bench/results/model_ideas.json.
 """
@@ -28,6 +29,7 @@ import torch
 from phyre_bench.batch import simulate_many
 from phyre_bench.cache import SHIPPED_CACHE, ActionCache
 from phyre_bench.constants import INVALID
+from phyre_bench.render import downsample
 from phyre_bench.revision import git_revision
 from phyre_bench.taskset import load_tasks
 from phyre_models import RolloutBatch, make_classifier, make_forward_model
@@ -61,11 +63,21 @@ def joint_runner(batch: int, decode_all: bool = False, compiled: bool = False):
     return run, batch, [fwd.learner.net, cls.learner.head]
 
 
-def dqn_runner(batch: int, compiled: bool = False):
+def dqn_runner(batch: int, compiled: bool = False, whole_frames: bool = False):
     dqn = make_classifier(f"dqn:{DQN}")
     actions, frames = context_frames(batch)
     if compiled:
         dqn.learner.net = torch.compile(dqn.learner.net)
+    if whole_frames:  # every frame through the stem and first stage, as before scene_features
+        net = dqn.learner.net
+        first = torch.from_numpy(downsample(np.ascontiguousarray(frames[:, 0]),
+                                            dqn.learner.data.resolution))
+        held = torch.from_numpy(actions.astype(np.float32))
+
+        @torch.no_grad()
+        def run():
+            return torch.sigmoid(net(first, held)).numpy()
+        return run, batch, [net]
     return (lambda: dqn.score_prefixes(frames, None, actions, [1])), batch, [dqn.learner.net]
 
 
@@ -111,6 +123,8 @@ def main():
                  "batch 100": make(100)[:2], "batch 200": make(200)[:2]}
         if model == "dec_joint":
             ideas["decode every frame"] = joint_runner(50, decode_all=True)[:2]
+        else:
+            ideas["whole frames"] = dqn_runner(50, whole_frames=True)[:2]
         ideas["torch.compile"] = make(50, compiled=True)[:2]
         baseline = []
         row = {}

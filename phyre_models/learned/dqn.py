@@ -11,6 +11,10 @@ Like PHYRE's DQN it trains on the action cache itself rather than on the shared 
 batch draws training tasks (those with a solving cached action) and, for each, a solving or a failing
 cached action, half and half, and renders the first frame with that ball. Needing no simulation, it
 sees all 1,000 cached actions of every training task instead of the 16 the forward models get.
+
+Serving scores a batch of one task's actions. Their frames differ only where each ball is drawn, and
+the stem and first stage come before any FiLM, so ``scene_features`` computes them once on the
+scene and again only on a patch around each ball (exactly the same numbers: see its docstring).
 """
 from __future__ import annotations
 
@@ -19,7 +23,7 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
-from phyre_bench.constants import NOT_SOLVED, NUM_COLORS, SOLVED
+from phyre_bench.constants import NOT_SOLVED, NUM_COLORS, RED, SOLVED
 from phyre_bench.render import downsample
 from phyre_learning.dataset import TRAIN, DataConfig, TrainingData
 from phyre_learning.devices import model_input, to_numpy
@@ -48,12 +52,118 @@ class FiLMResNet(nn.Module):
         self.out = nn.Linear(widths[-1], 1)
 
     def forward(self, frame, action):
+        return self.conditioned(self.frame_features(frame), action)
+
+    def frame_features(self, frame):
+        """B×H×W uint8 → B×C×H/2×W/2: the stem and the first stage, the part that sees no action."""
+        return self.stages[0](self.stem(one_hot(frame)))
+
+    def conditioned(self, features, action):
+        """frame_features and the actions → logits: FiLM after every stage."""
         film = self.action_net(action).split([2 * w for w in self.widths], dim=1)
-        x = self.stem(one_hot(frame))
-        for stage, params in zip(self.stages, film):
+        x = features
+        for i, (stage, params) in enumerate(zip(self.stages, film)):
             scale, shift = params.chunk(2, dim=1)
-            x = stage(x) * (1 + scale[:, :, None, None]) + shift[:, :, None, None]
+            x = (x if i == 0 else stage(x)) * (1 + scale[:, :, None, None]) + shift[:, :, None, None]
         return self.out(x.mean(dim=(2, 3))).squeeze(1)
+
+
+# How far a change in the input reaches in frame_features: its output row o reads input rows
+# 2o - 5 … 2o + 5 (stem: 3×3 at stride 2; first stage: two 3×3 convs), and an output computed on a
+# patch is right only 3 rows in from a side of the patch that is not the frame's edge.
+_REACH, _MARGIN = 5, 3
+WHOLE_FRAMES_ABOVE = 0.6  # a batch whose patches cover more of the frame runs on the whole frames
+
+
+def shared_background(frames: np.ndarray) -> np.ndarray:
+    """The scene under a batch of one task's frames: the first frame with its red ball's pixels
+    taken from frames whose ball is elsewhere (PHYRE draws only the action's ball red)."""
+    scene = frames[0].copy()
+    hole = scene == RED
+    for frame in frames[1:]:
+        if not hole.any():
+            break
+        fill = hole & (frame != RED)
+        scene[fill] = frame[fill]
+        hole &= ~fill
+    return scene
+
+
+def _changed_outputs(changed: np.ndarray, size: int) -> tuple[int, int] | None:
+    """Input rows (or columns) that differ from the scene → (first, last) output row they reach."""
+    where = np.flatnonzero(changed)
+    if not len(where):
+        return None
+    return max(0, -((_REACH - where[0]) // 2)), min(size - 1, (where[-1] + _REACH) // 2)
+
+
+def _patch_start(first: int, length: int, size: int) -> int:
+    return min(max(first - _MARGIN, 0), size - length)
+
+
+def scene_features(net: FiLMResNet, frames: np.ndarray) -> torch.Tensor:
+    """``net.frame_features`` of B frames of one task (B×H×W uint8), bit for bit, computed on the
+    scene once and, for each frame, on a patch around what differs from it: the ball, a fifth of
+    the frame for an average one. Patches go through the same layers in one batch of at least two
+    (oneDNN picks another kernel for a batch of one, whose sums round differently);
+    ``tests/test_learned.py`` checks the result against the whole frames'."""
+    frames = np.ascontiguousarray(frames)
+    b, height, width = frames.shape
+    if height != width or height % 2:
+        return net.frame_features(model_input(net, frames))
+    scene = shared_background(frames)
+    size = height // 2  # frame_features' side
+    spans = []  # per frame: ((first, last) output row, (first, last) output column) or None
+    for changed in frames != scene:
+        rows = _changed_outputs(changed.any(axis=1), size)
+        spans.append(None if rows is None else (rows, _changed_outputs(changed.any(axis=0), size)))
+    todo = [i for i, span in enumerate(spans) if span is not None]
+    groups = _patch_groups([spans[i] for i in todo], size)
+    if sum(len(g) * h * w for g, h, w in groups) > WHOLE_FRAMES_ABOVE * len(todo) * size * size:
+        return net.frame_features(model_input(net, frames))  # patches would save little
+    features = net.frame_features(model_input(net, np.stack([scene, scene])))
+    # In the memory layout the whole frames' features have (channels last, from one_hot), which
+    # decides the kernels of the stages after.
+    layout = torch.channels_last if features.is_contiguous(memory_format=torch.channels_last) \
+        else torch.contiguous_format
+    out = features[:1].expand(b, -1, -1, -1).clone(memory_format=layout)
+    for group, ph, pw in groups:
+        members = [todo[k] for k in group]
+        starts = [(_patch_start(spans[i][0][0], ph, size), _patch_start(spans[i][1][0], pw, size))
+                  for i in members]
+        patches = np.stack([frames[i, 2 * r:2 * (r + ph), 2 * c:2 * (c + pw)]
+                            for i, (r, c) in zip(members, starts)])
+        if len(patches) == 1:
+            patches = np.concatenate([patches, patches])
+        computed = net.frame_features(model_input(net, patches))
+        for k, (i, (r, c)) in enumerate(zip(members, starts)):
+            top, left = (0 if r == 0 else _MARGIN), (0 if c == 0 else _MARGIN)
+            bottom = ph if r + ph == size else ph - _MARGIN
+            right = pw if c + pw == size else pw - _MARGIN
+            out[i, :, r + top:r + bottom, c + left:c + right] = computed[k, :, top:bottom, left:right]
+    return out
+
+
+def _patch_groups(spans: list, size: int) -> list[tuple[list[int], int, int]]:
+    """Split the frames' spans into at most two batches of patches, small and large balls, where
+    that costs fewer pixels: [(indices into spans, patch height, patch width)]. A patch reads its
+    span plus a margin on each side; a batch shares its largest. (Two batches ran the patches 15 %
+    faster than one on the shipped DQN; a third call costs more than its pixels save.)"""
+    needs = [(min(size, rows[1] - rows[0] + 1 + 2 * _MARGIN),
+              min(size, cols[1] - cols[0] + 1 + 2 * _MARGIN)) for rows, cols in spans]
+    order = sorted(range(len(needs)), key=lambda k: needs[k][0] * needs[k][1])
+
+    def group(members):
+        return members, max(needs[k][0] for k in members), max(needs[k][1] for k in members)
+
+    best = [group(order)] if order else []
+    cost = len(order) * best[0][1] * best[0][2] if order else 0
+    for split in range(1, len(order)):
+        halves = [group(order[:split]), group(order[split:])]
+        split_cost = sum(len(g) * h * w for g, h, w in halves)
+        if split_cost < cost:
+            best, cost = halves, split_cost
+    return best
 
 
 class DQNLearner(Learner):
@@ -118,8 +228,8 @@ class DQNLearner(Learner):
         if actions is None or len(actions) != len(frames):
             raise ValueError("dqn scores (frame, action) pairs: the request must carry the actions")
         first = downsample(np.ascontiguousarray(frames[:, 0]), self.data.resolution)
-        logits = self.net(model_input(self.net, first),
-                          model_input(self.net, np.asarray(actions, np.float32)))
+        logits = self.net.conditioned(scene_features(self.net, first),
+                                      model_input(self.net, np.asarray(actions, np.float32)))
         return to_numpy(torch.sigmoid(logits))
 
 
