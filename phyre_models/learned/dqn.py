@@ -103,10 +103,10 @@ def _patch_start(first: int, length: int, size: int) -> int:
 
 def scene_features(net: FiLMResNet, frames: np.ndarray) -> torch.Tensor:
     """``net.frame_features`` of B frames of one task (B×H×W uint8), bit for bit, computed on the
-    scene once and, for each frame, on a patch around what differs from it: the ball, a fifth of
-    the frame for an average one. Patches go through the same layers in one batch of at least two
+    scene once and, for each frame, on a patch around what differs from it: the ball and a margin,
+    a fifth to a third of the frame. Patches go through the same layers in batches of at least two
     (oneDNN picks another kernel for a batch of one, whose sums round differently);
-    ``tests/test_learned.py`` checks the result against the whole frames'."""
+    ``tests/test_dqn_patches.py`` checks the result against the whole frames'."""
     frames = np.ascontiguousarray(frames)
     b, height, width = frames.shape
     if height != width or height % 2:
