@@ -2,6 +2,7 @@
 around each ball (phyre_models.learned.dqn.scene_features): the same bits as whole frames, with
 fewer pixels through the stem and the first stage."""
 import numpy as np
+import pytest
 import torch
 
 from phyre_bench.taskset import load_tasks
@@ -20,14 +21,21 @@ def _batch(task, rng, n, extra=()):
     return np.stack([initial_frame(task, a, 64) for a in actions]), actions.astype(np.float32)
 
 
-def test_patched_features_and_scores_are_bit_identical_to_whole_frames():
+@pytest.fixture
+def one_thread():
+    threads = torch.get_num_threads()
     torch.set_num_threads(1)  # as every node runs
+    yield
+    torch.set_num_threads(threads)
+
+
+def test_patched_features_and_scores_are_bit_identical_to_whole_frames(one_thread):
     learner = load_learner(DQN)
     net = learner.net.eval()
     tasks = load_tasks()
     rng = np.random.default_rng(7)
     stem_inputs = []
-    net.stem.register_forward_hook(lambda module, args, out: stem_inputs.append(args[0].shape))
+    hook = net.stem.register_forward_hook(lambda module, args, out: stem_inputs.append(args[0].shape))
     corners = [(0.0, 0.0, 1.0), (1.0, 1.0, 1.0), (0.0, 1.0, 0.0), (1.0, 0.0, 0.5)]  # balls at edges
     cases = []
     for task_id in sorted(tasks)[::167]:
@@ -53,4 +61,5 @@ def test_patched_features_and_scores_are_bit_identical_to_whole_frames():
             assert np.array_equal(learner.score(frames[:, None], actions=actions),
                                   torch.sigmoid(net(torch.from_numpy(frames),
                                                     torch.from_numpy(actions))).numpy())
+    hook.remove()
     assert patched_batches >= 25
