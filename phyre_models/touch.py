@@ -38,17 +38,20 @@ def touching(frames: np.ndarray) -> np.ndarray:
     small part of the cost (the ball and the green objects are small)."""
     frames = np.ascontiguousarray(frames, dtype=np.uint8)
     flat = frames.reshape(-1, *frames.shape[-2:])
-    height, width = flat.shape[1:]
-    area, raw, green_byte = height * width, flat.tobytes(), bytes([GREEN])
+    width = flat.shape[-1]
+    green_byte = bytes([GREEN])
     out = np.zeros(len(flat), bool)
     for n in range(len(flat)):
         # The first and last green pixel (memchr over the frame's bytes, not a numpy pass over the
         # whole frame) bound the rows that hold green; the columns come from those rows alone.
-        first = raw.find(green_byte, n * area, (n + 1) * area)
+        # One frame's bytes at a time: a copy of the whole batch (40 MB for 50 oracle rollouts)
+        # is fresh memory, whose page faults cost this machine more than the search itself.
+        raw = flat[n].tobytes()
+        first = raw.find(green_byte)
         if first < 0:
             continue
-        last = raw.rfind(green_byte, n * area, (n + 1) * area)
-        top_row, bottom_row = (first - n * area) // width, (last - n * area) // width
+        last = raw.rfind(green_byte)
+        top_row, bottom_row = first // width, last // width
         cols = np.flatnonzero((flat[n, top_row:bottom_row + 1] == GREEN).any(axis=0))
         top, left = max(top_row - REACH, 0), max(cols[0] - REACH, 0)
         window = flat[n, top:bottom_row + REACH + 1, left:cols[-1] + REACH + 1]
