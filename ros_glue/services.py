@@ -62,9 +62,30 @@ def end_with_launcher() -> None:
         os.kill(os.getpid(), signal.SIGKILL)
 
 
+# glibc's mallopt parameters; see keep_freed_memory.
+_M_TRIM_THRESHOLD, _M_MMAP_THRESHOLD = -1, -3
+KEPT_ALLOCATION_BYTES = 256 << 20  # the largest block served from the heap: any batch's arrays
+
+
+def keep_freed_memory() -> bool:
+    """Serve a node's large arrays from memory it freed before, not fresh pages. glibc gives
+    blocks over 32 MB their own mapping and returns it on free, so every batch of 50 oracle
+    rollouts (40 MB of frames) meets fresh pages, and their page faults cost this machine's VM
+    more than the work on them (decompressing such a batch: 39 ms fresh, 5 ms in reused memory).
+    → whether the C library took the settings (False off glibc, where nothing changes)."""
+    try:
+        libc = ctypes.CDLL(None)
+        mallopt = libc.mallopt
+    except (OSError, AttributeError):
+        return False
+    return bool(mallopt(_M_MMAP_THRESHOLD, KEPT_ALLOCATION_BYTES)
+                and mallopt(_M_TRIM_THRESHOLD, 2 * KEPT_ALLOCATION_BYTES))
+
+
 def run_node(node_class, args=None, threads: int = 4) -> None:
     """init → construct → spin (multi-threaded) → clean shutdown on Ctrl-C / SIGTERM."""
     end_with_launcher()
+    keep_freed_memory()
     rclpy.init(args=args)
     node = node_class()
     executor = MultiThreadedExecutor(num_threads=threads)
