@@ -570,9 +570,10 @@ class World:
 def simulate(task: Task, action=None, *, stride: int = DEFAULT_STRIDE, frames: bool = False,
              features: bool = False, early_stop: bool = True, max_steps: int = MAX_STEPS,
              resolution: int = SCENE_SIZE, max_frames: int | None = None,
-             physics: Physics = SHIPPED_PHYSICS) -> Simulation:
+             skip_frames: int = 0, physics: Physics = SHIPPED_PHYSICS) -> Simulation:
     """Simulate ``task`` with the tier-B ``action`` (None: no ball). Deterministic. Frames are
-    ``resolution`` px square (see ``World.render``); ``max_frames``: draw only the first ones (the
+    ``resolution`` px square (see ``World.render``); ``skip_frames``: leave out the first ones, but
+    never the last (see ``run_world``); ``max_frames``: draw only the first ones (the
     run still goes on to its status)."""
     ball = None
     if action is not None:
@@ -581,14 +582,17 @@ def simulate(task: Task, action=None, *, stride: int = DEFAULT_STRIDE, frames: b
             return Simulation(INVALID, reason=reason)
     return run_world(World(task, ball, physics), stride=stride, frames=frames, features=features,
                      early_stop=early_stop, max_steps=max_steps, resolution=resolution,
-                     max_frames=max_frames)
+                     max_frames=max_frames, skip_frames=skip_frames)
 
 
 def run_world(world: World, *, stride: int = DEFAULT_STRIDE, frames: bool = False,
               features: bool = False, early_stop: bool = True, max_steps: int = MAX_STEPS,
-              resolution: int = SCENE_SIZE, max_frames: int | None = None) -> Simulation:
+              resolution: int = SCENE_SIZE, max_frames: int | None = None,
+              skip_frames: int = 0) -> Simulation:
     """The step loop: record every ``stride`` steps, stop when solved or (early_stop) frozen;
-    at most ``max_frames`` frames are drawn."""
+    at most ``max_frames`` frames are drawn. The first ``skip_frames`` of them are left out, and
+    not drawn, but the last frame always stays: a run that stops early is padded with it (the
+    oracle, which is given the context frames, needs only what comes after them)."""
     room = max_steps if max_frames is None else max_frames  # frames still to draw
     if stride < 1:
         raise ValueError("stride must be >= 1")
@@ -606,6 +610,13 @@ def run_world(world: World, *, stride: int = DEFAULT_STRIDE, frames: bool = Fals
                 feature_list.extend([world.features()] * copies)
         result = world.run_blocks(early_stop, max_steps, keep if frames or features else None,
                                   stride)
+        skip = min(skip_frames, sum(copies_of) - 1)
+        while skip > 0:  # the poses of the skipped frames are not drawn
+            left_out = min(skip, copies_of[0])
+            skip -= left_out
+            copies_of[0] -= left_out
+            if not copies_of[0]:
+                del poses[0], copies_of[0]
         drawn = np.repeat(world.render_poses(poses, resolution), copies_of, axis=0) if frames \
             else None
         return Simulation(result.status, drawn,
@@ -641,7 +652,7 @@ def run_world(world: World, *, stride: int = DEFAULT_STRIDE, frames: bool = Fals
                 feature_list += [world.features()] * copies
             break
     return Simulation(status,
-                      np.stack(frame_list) if frames else None,
+                      np.stack(frame_list[min(skip_frames, len(frame_list) - 1):]) if frames else None,
                       np.stack(feature_list).astype(np.float32) if features else None,
                       steps=step + 1)
 

@@ -28,16 +28,17 @@ class OracleModel:
         tau = batch.context.shape[1]
         # Only the first τ + τ′ frames are needed: stop each run after the last of them.
         steps = (tau + batch.tau_prime - 1) * DEFAULT_STRIDE + 1
-        out = []
-        for action in batch.wanted(batch.actions):
+        wanted = batch.wanted(batch.actions)
+        out = np.empty((len(wanted), batch.tau_prime) + batch.context.shape[2:], np.uint8)
+        for k, action in enumerate(wanted):
+            # The context frames are given: they are not drawn again. A run solved within them
+            # keeps its last frame, which pads the whole rollout.
             result = simulate(batch.task, action, frames=True, max_steps=steps,
-                              resolution=batch.context.shape[-1])
+                              resolution=batch.context.shape[-1], skip_frames=tau)
             if result.frames is None:
                 raise ValueError(f"action {action.tolist()} is invalid: {result.reason}")
-            out.append(padded(result.frames, tau + batch.tau_prime)[tau:])
-        if not out:
-            return RolloutResult(np.zeros((0, batch.tau_prime) + batch.context.shape[2:], np.uint8))
-        return RolloutResult(np.stack(out))
+            out[k] = padded(result.frames, batch.tau_prime)
+        return RolloutResult(out)
 
 
 add_backend("oracle", "forward", OracleModel, "the simulator itself (the paper's oracle)")

@@ -53,6 +53,42 @@ def test_oracle_predicts_the_true_future_and_static_repeats():
         RolloutBatch(task, actions, frames[:1, :3], tau_prime=5)
 
 
+def test_the_oracle_draws_no_context_yet_gives_the_whole_runs_frames(monkeypatch):
+    """The oracle skips drawing the τ context frames (simulate's skip_frames); its rollout is still
+    the whole run's frames after the context, padded with the last, also for runs that end (solved,
+    or everything asleep) within the context."""
+    from phyre_bench.batch import padded
+    from phyre_bench.constants import INVALID, SOLVED
+    from phyre_bench.world import World, simulate
+    cache, tasks = ActionCache.load(), load_tasks()
+    oracle = make_forward_model("oracle")
+    drawn, render_poses = [], World.render_poses
+
+    def counted(world, poses, resolution=256):
+        drawn.append(len(poses))
+        return render_poses(world, poses, resolution)
+    checked = solved = 0
+    for task_id in cache.task_ids[::500]:
+        statuses = cache.statuses_for(task_id)[:1000]
+        valid = np.flatnonzero(statuses != INVALID)
+        rows = np.concatenate([valid[statuses[valid] == SOLVED][:3], valid[:3]])
+        actions = cache.actions[:1000][rows]
+        solved += int((statuses[rows] == SOLVED).sum())
+        for tau, tau_prime in ((3, 10), (10, 7)):
+            _, context, _ = simulate_many(task_id, actions, tau, frames_only=True)
+            drawn.clear()
+            with monkeypatch.context() as patch:
+                patch.setattr(World, "render_poses", counted)
+                rollout = oracle.rollout(RolloutBatch(tasks[task_id], actions, context,
+                                                      tau_prime)).frames
+            assert max(drawn) <= tau_prime  # the context's poses were not drawn
+            for action, predicted in zip(actions, rollout):
+                whole = simulate(tasks[task_id], action, frames=True).frames
+                assert np.array_equal(predicted, padded(whole, tau + tau_prime)[tau:])
+                checked += 1
+    assert checked >= 50 and solved >= 5
+
+
 def test_frames_only_runs_give_the_same_frames():
     from phyre_bench.cache import ActionCache
     cache = ActionCache.load()
