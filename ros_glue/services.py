@@ -149,33 +149,46 @@ def open_client(node, srv_type, name: str, callback_group=None):
 
 def wait_for(future, timeout: float | None = None):
     """Block a worker thread until ``future`` is done (another executor thread completes it)."""
+    return _first_done([future], timeout)
+
+
+def _first_done(futures, timeout: float | None):
+    """The result of whichever of ``futures`` is done first; TimeoutError after ``timeout`` s."""
     done = threading.Event()
-    future.add_done_callback(lambda _: done.set())
+    for future in futures:
+        future.add_done_callback(lambda _: done.set())
     if not done.wait(timeout):
         raise TimeoutError("no response in time")
-    return future.result()
+    return next(future for future in futures if future.done()).result()
 
 
-def call(client, request, timeout: float = 60.0, patience: float = 10.0, timing=None):
+def call(client, request, timeout: float = 60.0, patience: float = 10.0, timing=None,
+         on_sent=None):
     """Call an idempotent service and wait for its response.
 
     A request can be lost: sent right after discovery, while the service's reply path is still
     being matched (a known DDS race), or to a node that died and was restarted. So a call that
     stays unanswered for ``patience`` seconds is sent again (then after twice as long, and so on),
-    until ``timeout`` seconds have passed. Only use it for services whose repeated call gives the
-    same answer (all phyre services do). ``timing``, a ``ServiceTiming``, learns from the answers
-    how long this service takes, and sets the patience from that instead.
+    until ``timeout`` seconds have passed; the first answer to any of the copies is taken, so a
+    request that was only slow is not answered later than it would have been. Only use it for
+    services whose repeated call gives the same answer (all phyre services do). ``timing``, a
+    ``ServiceTiming``, learns from the answers how long this service takes, and sets the patience
+    from that instead. ``on_sent()`` is called once the first copy is sent.
     """
     deadline = time.monotonic() + timeout
     if timing is not None:
         patience = timing.patience()
+    sent_copies = []
     while True:
         remaining = deadline - time.monotonic()
         if remaining <= 0 or not client.wait_for_service(timeout_sec=remaining):
             raise TimeoutError(f"service {client.srv_name} did not answer in {timeout:.0f} s")
         sent = time.monotonic()
+        sent_copies.append(client.call_async(request))
+        if on_sent is not None and len(sent_copies) == 1:
+            on_sent()
         try:
-            response = wait_for(client.call_async(request), min(patience, remaining))
+            response = _first_done(sent_copies, min(patience, remaining))
         except TimeoutError:
             patience *= 2  # a slow batch, perhaps: give the next try longer
             continue

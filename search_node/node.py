@@ -42,6 +42,7 @@ from phyre_msgs.srv import Rollout, Score, Simulate
 from ros_glue import convert
 from ros_glue.services import ServiceTiming, call, open_client, run_node
 
+from .overlap import end_turn, wait_turn
 from .progress import ProgressLog, to_resume
 from .recording import RECORD_TYPE, ROLLOUT_TOPIC, McapRecorder
 from .search import SearchConfig, Stopped, check_config, checked_out_dir, run_dir, run_sweep
@@ -67,7 +68,15 @@ class GraphPipeline:
         self.classifier_name = ""  # as the classifier node reports it
         self._timings: dict[str, ServiceTiming] = {}  # per service: how long its answers take
 
-    def _call(self, srv_type, name: str, request):
+    def _call(self, srv_type, role: str, service: str, request):
+        """Send ``request`` to ``/NODE/service``, NODE the search's parameter ``role`` (as it is
+        now), and wait for the answer. Two batches of a stage are under way at once, yet their
+        requests reach the nodes in batch order, each sent to the node ``role`` named when the
+        earlier one was sent or later (``overlap.wait_turn``): a swap in a node or of the node
+        lands between two batches once, and the log's models change once per swap. (A batch's
+        second request, for all frames of a model without latents, has no turn.)"""
+        wait_turn()
+        name = f"/{self.node.get_parameter(role).value}/{service}"
         with self._clients_lock:
             client = self._clients.get(name)
             if client is None:
@@ -75,19 +84,18 @@ class GraphPipeline:
                     self.node, srv_type, name, callback_group=self.node.group)
                 self._timings[name] = ServiceTiming()
         response = call(client, request, self.node.get_parameter("service_timeout").value,
-                        timing=self._timings[name])
+                        timing=self._timings[name], on_sent=end_turn)
         if not response.success:
             raise RuntimeError(f"{name}: {response.message}")
         return response
 
     def simulate(self, task_id, actions, frames, resolution=SCENE_SIZE, to_end=False,
                  states=False):
-        name = f"/{self.node.get_parameter('simulator').value}/simulate"
         # The cache's actions have their statuses there: the frames are then all the search needs.
         req = Simulate.Request(task_id=task_id, actions=convert.actions_to_msg(actions), frames=frames,
                                frames_only=not to_end, resolution=resolution,
                                need_features=states)
-        res = self._call(Simulate, name, req)
+        res = self._call(Simulate, "simulator", "simulate", req)
         out = (np.array(res.statuses, np.int8),
                convert.frames_from_msg(res.frames, (len(actions), frames)))
         if not states:
@@ -97,7 +105,6 @@ class GraphPipeline:
         return out + (context_states([convert.states_from_msg(f) for f in res.features], frames),)
 
     def rollout(self, task_id, actions, context, tau_prime, frames_for=None, states=None):
-        name = f"/{self.node.get_parameter('forward_model').value}/rollout"
         req = Rollout.Request(task_id=task_id, actions=convert.actions_to_msg(actions),
                               context=convert.frames_to_msg(
                                   context, self.node.get_parameter("context_encoding").value),
@@ -106,15 +113,14 @@ class GraphPipeline:
                               frames_for=[] if frames_for is None else np.asarray(frames_for).tolist(),
                               states=[] if states is None else [convert.states_to_msg(s)
                                                                  for s in states])
-        res = self._call(Rollout, name, req)
+        res = self._call(Rollout, "forward_model", "rollout", req)
         rows = len(actions) if frames_for is None else len(frames_for)
         predicted = convert.frames_from_msg(res.predicted, (rows, tau_prime))
         return predicted, convert.latents_from_msg(res.latents, res.latent_shape), res.model, \
             res.model_version
 
     def score(self, frames, latents, actions, lengths):
-        name = f"/{self.node.get_parameter('classifier').value}/score"
-        res = self._call(Score, name, convert.score_request(frames, latents, actions, lengths))
+        res = self._call(Score, "classifier", "score", convert.score_request(frames, latents, actions, lengths))
         self.classifier_name = res.classifier
         return np.array(res.scores, np.float32).reshape(len(lengths), len(frames))
 

@@ -3,7 +3,7 @@ import threading
 
 import pytest
 
-from search_node.overlap import overlapped
+from search_node.overlap import end_turn, overlapped, wait_turn
 
 
 def test_items_come_out_in_order_through_every_stage():
@@ -73,3 +73,48 @@ def test_every_stage_starts_its_items_in_order_though_earlier_ones_finish_out_of
 
     assert list(overlapped(range(6), [make, use], in_flight=2)) == list(range(6))
     assert started == list(range(6))
+
+
+def test_a_stages_turns_come_in_item_order_though_a_later_call_gets_there_first():
+    # Item 0 reaches its turn only after item 1 has started; item 1 goes straight for its turn.
+    # Without turns, item 1 would take it first: item 0 would see that and record it.
+    item_1_started, item_1_in_turn = threading.Event(), threading.Event()
+    order = []
+
+    def send(x):
+        if x == 0:
+            assert item_1_started.wait(timeout=10)
+            item_1_in_turn.wait(timeout=0.5)  # it may not get there while item 0 has not
+        if x == 1:
+            item_1_started.set()
+        wait_turn()
+        if x == 1:
+            item_1_in_turn.set()
+        order.append(x)
+        end_turn()
+        return x
+
+    assert list(overlapped(range(6), [send], in_flight=2)) == list(range(6))
+    assert order == list(range(6))
+
+
+def test_a_turn_ends_with_its_call_and_an_item_that_failed_earlier_holds_no_turn():
+    def make(x):
+        if x == 1:
+            raise ValueError("item 1 failed")
+        return x
+
+    def use(x):  # item 0 never calls end_turn: its call's end ends its turn
+        wait_turn()
+        return x
+
+    got = []
+    with pytest.raises(ValueError, match="item 1 failed"):
+        for x in overlapped(range(6), [make, use], in_flight=2):
+            got.append(x)
+    assert got == [0]
+
+
+def test_outside_overlapped_turns_do_nothing():
+    wait_turn()
+    end_turn()
