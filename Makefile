@@ -1,6 +1,7 @@
 # One-command set-up: `make demo` and `make test` create .venv from requirements.lock, build the
 # phyre_msgs interfaces into it and install this project; a second run with nothing changed does
-# nothing (stamp files in .venv record what is installed).
+# nothing (stamp files in .venv record what is installed). The simulator's compiled step loop is
+# built into build/block_loop/ (once per version of its source).
 SHELL := /bin/bash
 PYTHON ?= python3
 VENV := .venv
@@ -12,6 +13,7 @@ export ROS_AUTOMATIC_DISCOVERY_RANGE := LOCALHOST
 .PHONY: setup demo test bench clean-build
 
 setup: $(VENV)/.deps-stamp $(VENV)/.msgs-stamp $(VENV)/.project-stamp
+	@$(BIN)/python -m phyre_bench.block_loop
 
 $(BIN)/python:
 	$(PYTHON) -m venv $(VENV)

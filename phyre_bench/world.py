@@ -23,7 +23,7 @@ from pymunk._chipmunk import ffi
 from pymunk._chipmunk import lib as chipmunk
 
 from . import actions as act
-from . import shapes
+from . import block_loop, shapes
 from .constants import (
     ANGULAR_DAMPING,
     BALL_TOUCH_THRESHOLD,
@@ -210,14 +210,29 @@ def _set_material(shape, collision_type: int, density: float | None) -> None:
         chipmunk.cpShapeSetDensity(shape, density)
 
 
+class GoalEvents(list):
+    """+step / -step (1-based) of each goal contact's begin / end, and in ``pending[0]`` how many
+    came since the compiled loop last judged them (it reads that, not the list)."""
+
+    __slots__ = ("pending",)
+
+    def __init__(self):
+        super().__init__()
+        self.pending = block_loop.ffi.new("int[1]") if block_loop.lib else [0]
+
+
 @ffi.callback("void(cpArbiter *, cpSpace *, void *)")
 def _goal_contact_begins(arbiter, space, events):
-    ffi.from_handle(events).append(chipmunk.cpSpaceGetTimestamp(space))
+    events = ffi.from_handle(events)
+    events.append(chipmunk.cpSpaceGetTimestamp(space))
+    events.pending[0] += 1
 
 
 @ffi.callback("void(cpArbiter *, cpSpace *, void *)")
 def _goal_contact_ends(arbiter, space, events):
-    ffi.from_handle(events).append(-chipmunk.cpSpaceGetTimestamp(space))
+    events = ffi.from_handle(events)
+    events.append(-chipmunk.cpSpaceGetTimestamp(space))
+    events.pending[0] += 1
 
 
 @ffi.callback("void(cpArbiter *, cpSpace *, void *)")
@@ -330,7 +345,7 @@ class World:
         self._damped = [(body, chipmunk.cpBodyGetMass(body) * physics.idle_speed ** 2)
                         for body in self.dynamic]
         self.touching = 0
-        self.touch_events: list[int] = []  # +step / -step (1-based) of each goal contact's begin / end
+        self.touch_events = GoalEvents()
         self.ball_ball = self.scene.ball_ball_goal
         handle = None
         if self.ball_ball:
@@ -380,10 +395,11 @@ class World:
 
     def run_blocks(self, early_stop: bool, max_steps: int, record=None,
                    stride: int = DEFAULT_STRIDE) -> Simulation:
-        """run_world's rule, a block of DAMPING_EVERY steps at a time: the block's first step and
-        the frozen check after it, the rest of the block in a tight loop, then the damping. A contact
-        goal is judged once per block, off the block's contact events (steps taken past the solving
-        step change nothing); a two-ball goal after every step.
+        """run_world's rule, a block of DAMPING_EVERY steps at a time, in compiled code
+        (``block_loop.c``): the block's first step and the frozen check after it, the rest of the
+        block in a tight loop, then the damping. A contact goal is judged once per block, off the
+        block's contact events (steps taken past the solving step change nothing); a two-ball goal
+        after every step.
 
         ``record(copies)``, if given, is called after every step whose index is a multiple of
         ``stride`` (itself a multiple of DAMPING_EVERY, so those are blocks' first steps), with the
@@ -391,58 +407,31 @@ class World:
         when the frames up to the last step are copies of it."""
         if record is not None and stride % DAMPING_EVERY:
             raise ValueError(f"stride must be a multiple of {DAMPING_EVERY}, not {stride}")
-        space, step, streak = self.space, chipmunk.cpSpaceStep, 0
-        sleeping, dynamic, each_step = chipmunk.cpBodyIsSleeping, self.dynamic, self.ball_ball
-        # damp_rotation and _judge_contacts' common case, inlined: Python's work per block is what
-        # separates this loop from bare stepping.
-        energy, get_spin, set_spin = chipmunk.cpBodyKineticEnergy, \
-            chipmunk.cpBodyGetAngularVelocity, chipmunk.cpBodySetAngularVelocity
-        damped, events, rest = self._damped, self.touch_events, range(DAMPING_EVERY - 1)
-        for start in range(0, max_steps, DAMPING_EVERY):
-            count = min(DAMPING_EVERY, max_steps - start)
-            recorded = record is not None and start % stride == 0
-            if each_step:
-                streak, solved = self._step_two_balls(1, streak)
-                if solved >= 0:
-                    if recorded:
-                        record(1)
-                    return Simulation(SOLVED, steps=start + 1)
-            else:
-                step(space, DT)
-            if early_stop and all(map(sleeping, dynamic)):
-                if not each_step:
-                    streak, solved = self._judge_contacts(1, streak)
-                    if solved >= 0:
-                        if recorded:
-                            record(1)
-                        return Simulation(SOLVED, steps=start + 1)
-                # Nothing moves any more: the goal keeps its current truth value to the end.
-                solvable = streak and streak + max_steps - 1 - start >= STEPS_FOR_SOLUTION
-                if record is not None:
-                    last = start + STEPS_FOR_SOLUTION - streak if solvable else max_steps - 1
-                    copies = last // stride - start // stride + recorded
-                    if copies:
-                        record(copies)
-                return Simulation(SOLVED if solvable else NOT_SOLVED, steps=start + 1)
-            if recorded:
-                record(1)
-            if each_step:
-                streak, solved = self._step_two_balls(count - 1, streak)
-                solved += solved >= 0  # an offset after the block's first step
-            else:
-                for _ in (rest if count == DAMPING_EVERY else range(count - 1)):
-                    step(space, DT)
-                if events or self.touching > 0:
-                    streak, solved = self._judge_contacts(count, streak)
-                else:  # no contact event and the goal not touching: it did not hold
-                    streak, solved = 0, -1
-            if solved >= 0:
-                return Simulation(SOLVED, steps=start + 1 + solved)
-            if count == DAMPING_EVERY:
-                for body, idle_energy in damped:
-                    if not sleeping(body) and energy(body) > idle_energy:
-                        set_spin(body, get_spin(body) * BLOCK_DAMPING)
-        return Simulation(NOT_SOLVED, steps=max_steps)
+        loop = block_loop.ffi
+        run = block_loop.Run(self, record)
+        ctx = loop.new_handle(run)
+        dynamic = loop.new("uintptr_t[]", [block_loop.address(body) for body in self.dynamic])
+        idle_energy = loop.new("double[]", [energy for _, energy in self._damped])
+        goal = [block_loop.address(body) for body in self._goal_bodies] if self.ball_ball \
+            else [0, 0]
+        state = loop.new("block_run *", {
+            "space": loop.cast("void *", block_loop.address(self.space)),
+            "dynamic": loop.cast("void **", dynamic), "idle_energy": idle_energy,
+            "n_dynamic": len(self.dynamic),
+            "ball_ball": self.ball_ball, "goal_a": loop.cast("void *", goal[0]),
+            "goal_b": loop.cast("void *", goal[1]),
+            "touch_distance": self._touch_distance if self.ball_ball else 0.0,
+            "read_ahead": self.physics.read_ahead, "pending_events": self.touch_events.pending,
+            "touching": self.touching > 0, "early_stop": early_stop, "max_steps": max_steps,
+            "stride": stride, "recording": record is not None, "dt": DT,
+            "block_damping": BLOCK_DAMPING, "damping_every": DAMPING_EVERY,
+            "steps_for_solution": STEPS_FOR_SOLUTION, "judge": block_loop.JUDGE,
+            "record": block_loop.RECORD, "exact_hypot": block_loop.EXACT_HYPOT, "ctx": ctx})
+        steps = loop.new("int *")
+        outcome = block_loop.lib.run_blocks(block_loop.api, state, steps)
+        if run.error is not None:
+            raise run.error
+        return Simulation(SOLVED if outcome == 1 else NOT_SOLVED, steps=steps[0])
 
     def _step_two_balls(self, steps: int, streak: int) -> tuple[int, int]:
         """Take ``steps`` steps, measuring the goal after each. → (the goal's streak after them, the
@@ -597,7 +586,8 @@ def run_world(world: World, *, stride: int = DEFAULT_STRIDE, frames: bool = Fals
     if stride < 1:
         raise ValueError("stride must be >= 1")
     frame_list, feature_list = [], []
-    if isinstance(world, World) and (not (frames or features) or stride % DAMPING_EVERY == 0):
+    if isinstance(world, World) and block_loop.lib is not None and \
+            (not (frames or features) or stride % DAMPING_EVERY == 0):
         poses, copies_of = [], []  # frames are drawn together at the end: see render_poses
 
         def keep(copies):

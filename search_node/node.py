@@ -120,7 +120,8 @@ class GraphPipeline:
             res.model_version
 
     def score(self, frames, latents, actions, lengths):
-        res = self._call(Score, "classifier", "score", convert.score_request(frames, latents, actions, lengths))
+        res = self._call(Score, "classifier", "score",
+                         convert.score_request(frames, latents, actions, lengths))
         self.classifier_name = res.classifier
         return np.array(res.scores, np.float32).reshape(len(lengths), len(frames))
 

@@ -14,11 +14,12 @@ import numpy as np
 import pytest
 
 from phyre_bench import actions as act
+from phyre_bench import block_loop
 from phyre_bench.cache import ActionCache
 from phyre_bench.constants import INVALID, NOT_SOLVED, SOLVED
 from phyre_bench.render import downsample
 from phyre_bench.taskset import load_tasks
-from phyre_bench.world import World, check_action, initial_frame, run_world, simulate, valid_mask
+from phyre_bench.world import BOX2D_LIKE, World, check_action, initial_frame, run_world, simulate, valid_mask
 
 FINGERPRINTS = Path(__file__).parent / "data" / "sim_fingerprints.json"
 TASKS_PER_TEMPLATE = 2
@@ -121,6 +122,45 @@ def test_block_loop_equals_the_step_by_step_loop(max_steps, early_stop, recorded
         if recorded:
             assert np.array_equal(fast.frames, slow.frames), (task_id, action)
             assert np.array_equal(fast.features, slow.features), (task_id, action)
+
+
+def test_the_compiled_loop_equals_the_step_by_step_loop_with_box2d_like_physics():
+    """Box2D-like physics reads two-ball distances ahead of the position update and stops slow
+    bounces in a contact callback: the compiled loop follows both."""
+    cache = shipped_cache()
+    compared = 0
+    for task_id, action, _ in sample_jobs()[::5]:
+        if not isinstance(action, int):
+            continue
+        task = load_tasks()[task_id]
+        ball = check_action(task, cache.actions[action])[0]
+        if ball is None:
+            continue
+        fast, slow = (run_world(world, frames=True, features=True)
+                      for world in (World(task, ball, BOX2D_LIKE),
+                                    StepByStep(World(task, ball, BOX2D_LIKE))))
+        assert (fast.status, fast.steps) == (slow.status, slow.steps), (task_id, action)
+        assert np.array_equal(fast.frames, slow.frames), (task_id, action)
+        compared += 1
+    assert compared > 25
+
+
+def test_an_error_while_recording_reaches_the_caller():
+    task = load_tasks()["00000:000"]
+    world = World(task, check_action(task, shipped_cache().actions[0])[0])
+
+    def record(copies):
+        raise MemoryError("no room for the frame")
+
+    with pytest.raises(MemoryError, match="no room for the frame"):
+        world.run_blocks(True, 1000, record)
+
+
+def test_without_a_compiler_run_world_steps_in_python_to_the_same_results(monkeypatch):
+    jobs = [job for job in sample_jobs()[::7] if isinstance(job[1], int)]
+    compiled = [fingerprint(*job) for job in jobs]
+    monkeypatch.setattr(block_loop, "lib", None)
+    assert [fingerprint(*job) for job in jobs] == compiled
 
 
 def test_check_action_agrees_with_the_vectorised_validity():

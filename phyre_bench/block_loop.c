@@ -1,0 +1,172 @@
+/* World.run_blocks' step loop in C (phyre_bench/block_loop.py loads it; world.py documents the
+ * rule). Python's work between Chipmunk steps cost a third of a status-only simulation; here the
+ * same Chipmunk calls happen in the same order with the same double arithmetic, so every run is
+ * bit for bit the Python loop's. Python is called back only for what stays there: the goal's
+ * contact events (rare, replayed by World._judge_contacts), recording a state, and a two-ball
+ * distance within rounding of the threshold (Python's math.hypot decides, as before).
+ *
+ * Built with -ffp-contract=off: a fused multiply-add would round differently from Python. */
+#include <math.h>
+
+typedef struct { double x, y; } vec;  /* cpVect */
+
+/* Chipmunk's functions, from pymunk's library (its cpSpace and cpBody as void pointers). */
+typedef struct {
+    void (*step)(void *space, double dt);
+    unsigned char (*sleeping)(void *body);
+    double (*energy)(void *body);
+    double (*get_spin)(void *body);
+    void (*set_spin)(void *body, double spin);
+    vec (*position)(void *body);
+    vec (*velocity)(void *body);
+} chipmunk_api;
+
+typedef struct {
+    void *space;
+    void **dynamic;  /* the dynamic bodies */
+    double *idle_energy;  /* per dynamic body: at or below it, angular damping skips the body */
+    int n_dynamic;
+    int ball_ball;  /* a two-ball goal (judged after every step), else a contact goal */
+    void *goal_a, *goal_b;
+    double touch_distance;
+    int read_ahead;  /* Physics.read_ahead: distances from where the next update puts a body */
+    int *pending_events;  /* goal contact events not yet judged (the contact callbacks count) */
+    int touching;  /* whether the contact goal touches now, as the last judgement left it */
+    int early_stop, max_steps, stride, recording;
+    double dt, block_damping;
+    int damping_every, steps_for_solution;
+    /* World._judge_contacts(steps, streak) → the streak; *solved: its offset or -1; *touching */
+    int (*judge)(void *ctx, int steps, int streak, int *solved, int *touching);
+    int (*record)(void *ctx, int copies);  /* nonzero: Python raised, stop */
+    double (*exact_hypot)(double dx, double dy);  /* math.hypot */
+    void *ctx;
+} block_run;
+
+enum { NOT_SOLVED_RUN = 0, SOLVED_RUN = 1, FAILED_RUN = -1 };
+
+/* World.pose's (x, y) of a body. */
+static vec where(const chipmunk_api *cp, const block_run *r, void *body) {
+    vec p = cp->position(body);
+    if (r->read_ahead && !cp->sleeping(body)) {
+        vec v = cp->velocity(body);
+        p.x = p.x + v.x * r->dt;
+        p.y = p.y + v.y * r->dt;
+    }
+    return p;
+}
+
+static int balls_touch(const chipmunk_api *cp, const block_run *r) {
+    vec a = where(cp, r, r->goal_a), b = where(cp, r, r->goal_b);
+    double dx = a.x - b.x, dy = a.y - b.y, distance = hypot(dx, dy);
+    /* libm's hypot and Python's may differ in the last bit: near the threshold, ask Python */
+    if (fabs(distance - r->touch_distance) <= 1e-12 * r->touch_distance)
+        distance = r->exact_hypot(dx, dy);
+    return distance < r->touch_distance;
+}
+
+/* World._step_two_balls: ``steps`` steps, the goal measured after each → the offset of the step
+ * whose streak reached steps_for_solution, or -1. */
+static int step_two_balls(const chipmunk_api *cp, const block_run *r, int steps, int *streak) {
+    for (int offset = 0; offset < steps; offset++) {
+        cp->step(r->space, r->dt);
+        if (balls_touch(cp, r)) {
+            if (++*streak >= r->steps_for_solution)
+                return offset;
+        } else {
+            *streak = 0;
+        }
+    }
+    return -1;
+}
+
+/* World._judge_contacts over the ``steps`` steps just taken; -2 when Python raised. */
+static int judge_contacts(block_run *r, int steps, int *streak) {
+    if (*r->pending_events) {
+        int solved = -1;
+        *r->pending_events = 0;
+        *streak = r->judge(r->ctx, steps, *streak, &solved, &r->touching);
+        return solved;
+    }
+    if (!r->touching) {
+        *streak = 0;
+        return -1;
+    }
+    *streak += steps;
+    return *streak >= r->steps_for_solution ? r->steps_for_solution - (*streak - steps) - 1 : -1;
+}
+
+static int all_asleep(const chipmunk_api *cp, const block_run *r) {
+    for (int i = 0; i < r->n_dynamic; i++)
+        if (!cp->sleeping(r->dynamic[i]))
+            return 0;
+    return 1;
+}
+
+int run_blocks(const chipmunk_api *cp, block_run *r, int *steps_taken) {
+    const int every = r->damping_every, needed = r->steps_for_solution;
+    int streak = 0, solved;
+    for (int start = 0; start < r->max_steps; start += every) {
+        int count = r->max_steps - start < every ? r->max_steps - start : every;
+        int recorded = r->recording && start % r->stride == 0;
+        if (r->ball_ball) {
+            solved = step_two_balls(cp, r, 1, &streak);
+            if (solved >= 0) {
+                if (recorded && r->record(r->ctx, 1))
+                    return FAILED_RUN;
+                *steps_taken = start + 1;
+                return SOLVED_RUN;
+            }
+        } else {
+            cp->step(r->space, r->dt);
+        }
+        if (r->early_stop && all_asleep(cp, r)) {
+            if (!r->ball_ball) {
+                solved = judge_contacts(r, 1, &streak);
+                if (solved == -2)
+                    return FAILED_RUN;
+                if (solved >= 0) {
+                    if (recorded && r->record(r->ctx, 1))
+                        return FAILED_RUN;
+                    *steps_taken = start + 1;
+                    return SOLVED_RUN;
+                }
+            }
+            /* Nothing moves any more: the goal keeps its current truth value to the end. */
+            int solvable = streak && streak + r->max_steps - 1 - start >= needed;
+            if (r->recording) {
+                int last = solvable ? start + needed - streak : r->max_steps - 1;
+                int copies = last / r->stride - start / r->stride + recorded;
+                if (copies && r->record(r->ctx, copies))
+                    return FAILED_RUN;
+            }
+            *steps_taken = start + 1;
+            return solvable ? SOLVED_RUN : NOT_SOLVED_RUN;
+        }
+        if (recorded && r->record(r->ctx, 1))
+            return FAILED_RUN;
+        if (r->ball_ball) {
+            solved = step_two_balls(cp, r, count - 1, &streak);
+            if (solved >= 0)
+                solved += 1;  /* an offset after the block's first step */
+        } else {
+            for (int k = 1; k < count; k++)
+                cp->step(r->space, r->dt);
+            solved = judge_contacts(r, count, &streak);
+            if (solved == -2)
+                return FAILED_RUN;
+        }
+        if (solved >= 0) {
+            *steps_taken = start + 1 + solved;
+            return SOLVED_RUN;
+        }
+        if (count == every) {
+            for (int i = 0; i < r->n_dynamic; i++) {
+                void *body = r->dynamic[i];
+                if (!cp->sleeping(body) && cp->energy(body) > r->idle_energy[i])
+                    cp->set_spin(body, cp->get_spin(body) * r->block_damping);
+            }
+        }
+    }
+    *steps_taken = r->max_steps;
+    return NOT_SOLVED_RUN;
+}

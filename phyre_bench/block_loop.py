@@ -1,0 +1,148 @@
+"""The step loop of ``World.run_blocks``, compiled (``block_loop.c``): built with the machine's C
+compiler on first use into ``build/block_loop/`` (one file per version of the source, so an edit
+rebuilds it; written under a temporary name and renamed, so processes starting together do not
+trip over each other), and loaded with cffi beside pymunk's Chipmunk, whose functions it calls.
+
+``lib`` is None, with ``UNAVAILABLE`` saying why, where no compiler could build it: ``run_world``
+then steps with its step-by-step loop, which gives the same results, slower."""
+from __future__ import annotations
+
+import hashlib
+import math
+import os
+import shutil
+import subprocess
+import tempfile
+from pathlib import Path
+
+import cffi
+from pymunk._chipmunk import ffi as chipmunk_ffi
+from pymunk._chipmunk import lib as chipmunk
+
+SOURCE = Path(__file__).with_name("block_loop.c")
+BUILD_DIR = Path(__file__).resolve().parent.parent / "build" / "block_loop"
+# -ffp-contract=off: a fused multiply-add would round differently from Python's arithmetic.
+CFLAGS = ["-O2", "-shared", "-fPIC", "-ffp-contract=off"]
+
+DECLARATIONS = """
+typedef struct { double x, y; } vec;
+typedef struct {
+    void (*step)(void *space, double dt);
+    unsigned char (*sleeping)(void *body);
+    double (*energy)(void *body);
+    double (*get_spin)(void *body);
+    void (*set_spin)(void *body, double spin);
+    vec (*position)(void *body);
+    vec (*velocity)(void *body);
+} chipmunk_api;
+typedef struct {
+    void *space;
+    void **dynamic;
+    double *idle_energy;
+    int n_dynamic;
+    int ball_ball;
+    void *goal_a, *goal_b;
+    double touch_distance;
+    int read_ahead;
+    int *pending_events;
+    int touching;
+    int early_stop, max_steps, stride, recording;
+    double dt, block_damping;
+    int damping_every, steps_for_solution;
+    int (*judge)(void *ctx, int steps, int streak, int *solved, int *touching);
+    int (*record)(void *ctx, int copies);
+    double (*exact_hypot)(double dx, double dy);
+    void *ctx;
+} block_run;
+int run_blocks(const chipmunk_api *cp, block_run *r, int *steps_taken);
+"""
+API_FUNCTIONS = {"step": "cpSpaceStep", "sleeping": "cpBodyIsSleeping",
+                 "energy": "cpBodyKineticEnergy", "get_spin": "cpBodyGetAngularVelocity",
+                 "set_spin": "cpBodySetAngularVelocity", "position": "cpBodyGetPosition",
+                 "velocity": "cpBodyGetVelocity"}
+
+
+def address(pointer) -> int:
+    """A pymunk cffi pointer (a cpSpace, a cpBody, a function) as an integer."""
+    return int(chipmunk_ffi.cast("uintptr_t", pointer))
+
+
+def _build() -> Path:
+    """The compiled loop of this source, built now if no process built it before."""
+    digest = hashlib.sha256(SOURCE.read_bytes() + " ".join(CFLAGS).encode()).hexdigest()[:16]
+    library = BUILD_DIR / f"block_loop_{digest}.so"
+    if library.exists():
+        return library
+    compiler = os.environ.get("CC") or shutil.which("cc") or shutil.which("gcc")
+    if compiler is None:
+        raise OSError("no C compiler (cc or gcc) to build phyre_bench/block_loop.c")
+    BUILD_DIR.mkdir(parents=True, exist_ok=True)
+    with tempfile.NamedTemporaryFile(dir=BUILD_DIR, suffix=".so", delete=False) as tmp:
+        partial = Path(tmp.name)
+    try:
+        done = subprocess.run([compiler, *CFLAGS, "-o", str(partial), str(SOURCE), "-lm"],
+                              capture_output=True, text=True)
+        if done.returncode:
+            raise OSError(f"{compiler} could not build {SOURCE.name}: {done.stderr.strip()}")
+        os.replace(partial, library)
+    finally:
+        partial.unlink(missing_ok=True)
+    return library
+
+
+def _load():
+    ffi = cffi.FFI()
+    ffi.cdef(DECLARATIONS)
+    lib = ffi.dlopen(str(_build()))
+    api = ffi.new("chipmunk_api *")
+    fields = dict(ffi.typeof("chipmunk_api").fields)
+    for field_name, function in API_FUNCTIONS.items():
+        setattr(api, field_name, ffi.cast(fields[field_name].type,
+                                          address(chipmunk_ffi.addressof(chipmunk, function))))
+    return ffi, lib, api
+
+
+class Run:
+    """What the callbacks of one run need (its ``ctx``): the world, the recorder, and an exception
+    either raised, for the caller to raise again once the C loop has returned (cffi callbacks
+    cannot raise through C)."""
+
+    def __init__(self, world, record):
+        self.world, self.record, self.error = world, record, None
+
+
+def _judge(ctx, steps, streak, solved, touching):
+    run = ffi.from_handle(ctx)
+    try:
+        streak, solved[0] = run.world._judge_contacts(steps, streak)
+        touching[0] = run.world.touching > 0
+        return streak
+    except BaseException as err:  # noqa: BLE001 - raised again by World.run_blocks
+        run.error, solved[0] = err, -2
+        return 0
+
+
+def _record(ctx, copies):
+    run = ffi.from_handle(ctx)
+    try:
+        run.record(copies)
+        return 0
+    except BaseException as err:  # noqa: BLE001 - raised again by World.run_blocks
+        run.error = err
+        return 1
+
+
+try:
+    ffi, lib, api = _load()
+    UNAVAILABLE = ""
+    JUDGE = ffi.callback("int(void *, int, int, int *, int *)", _judge)
+    RECORD = ffi.callback("int(void *, int)", _record)
+    EXACT_HYPOT = ffi.callback("double(double, double)", math.hypot)
+except OSError as err:
+    ffi = lib = api = None
+    UNAVAILABLE = str(err)
+
+
+if __name__ == "__main__":  # `make setup`: build it now, and say so when it cannot be built
+    print(f"compiled step loop: {UNAVAILABLE or 'built'}"
+          + (" (simulations step in Python, slower)" if UNAVAILABLE else ""))
