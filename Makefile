@@ -12,8 +12,7 @@ export ROS_AUTOMATIC_DISCOVERY_RANGE := LOCALHOST
 
 .PHONY: setup demo test bench clean-build
 
-setup: $(VENV)/.deps-stamp $(VENV)/.msgs-stamp $(VENV)/.project-stamp
-	@$(BIN)/python -m phyre_bench.block_loop
+setup: $(VENV)/.deps-stamp $(VENV)/.msgs-stamp $(VENV)/.project-stamp $(VENV)/.loop-stamp
 
 $(BIN)/python:
 	$(PYTHON) -m venv $(VENV)
@@ -34,6 +33,10 @@ $(VENV)/.msgs-stamp: $(VENV)/.deps-stamp $(MSG_SOURCES)
 
 $(VENV)/.project-stamp: $(VENV)/.deps-stamp pyproject.toml
 	$(BIN)/pip install --disable-pip-version-check --no-deps --no-build-isolation -q -e .
+	touch $@
+
+$(VENV)/.loop-stamp: $(VENV)/.project-stamp phyre_bench/block_loop.c phyre_bench/block_loop.py
+	$(BIN)/python -m phyre_bench.block_loop
 	touch $@
 
 # The main job: the node graph on 2 test tasks per template of ball_within_template fold 0, K = 100,
@@ -58,4 +61,4 @@ bench: setup
 	$(BIN)/python bench/sim_speed.py
 
 clean-build:
-	rm -rf build $(VENV)/.msgs-stamp
+	rm -rf build $(VENV)/.msgs-stamp $(VENV)/.loop-stamp
