@@ -1,7 +1,7 @@
 # One-command set-up: `make demo` and `make test` create .venv from requirements.lock, build the
 # phyre_msgs interfaces into it and install this project; a second run with nothing changed does
-# nothing (stamp files in .venv record what is installed). The simulator's compiled step loop is
-# built into build/block_loop/ (once per version of its source).
+# nothing (stamp files in .venv record what is installed). The simulator's compiled step loop and
+# painter are built into build/native/ (once per version of their source).
 SHELL := /bin/bash
 PYTHON ?= python3
 VENV := .venv
@@ -12,7 +12,7 @@ export ROS_AUTOMATIC_DISCOVERY_RANGE := LOCALHOST
 
 .PHONY: setup demo test bench clean-build
 
-setup: $(VENV)/.deps-stamp $(VENV)/.msgs-stamp $(VENV)/.project-stamp $(VENV)/.loop-stamp
+setup: $(VENV)/.deps-stamp $(VENV)/.msgs-stamp $(VENV)/.project-stamp $(VENV)/.native-stamp
 
 $(BIN)/python:
 	$(PYTHON) -m venv $(VENV)
@@ -35,8 +35,8 @@ $(VENV)/.project-stamp: $(VENV)/.deps-stamp pyproject.toml
 	$(BIN)/pip install --disable-pip-version-check --no-deps --no-build-isolation -q -e .
 	touch $@
 
-$(VENV)/.loop-stamp: $(VENV)/.project-stamp phyre_bench/block_loop.c phyre_bench/block_loop.py
-	$(BIN)/python -m phyre_bench.block_loop
+$(VENV)/.native-stamp: $(VENV)/.project-stamp phyre_bench/native.c phyre_bench/native.py
+	$(BIN)/python -m phyre_bench.native
 	touch $@
 
 # The main job: the node graph on 2 test tasks per template of ball_within_template fold 0, K = 100,
@@ -61,4 +61,4 @@ bench: setup
 	$(BIN)/python bench/sim_speed.py
 
 clean-build:
-	rm -rf build $(VENV)/.msgs-stamp $(VENV)/.loop-stamp
+	rm -rf build $(VENV)/.msgs-stamp $(VENV)/.native-stamp

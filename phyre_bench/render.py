@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from . import native
 from .constants import COLOR_RGB, SCENE_SIZE
 
 
@@ -68,25 +69,57 @@ def _paint_frames(images, ranks_map, step: int, offset: int, frames_items, ranks
                   update_ranks: bool = False) -> None:
     """Paint each frame's (parts, color) items, one rank per item, into ``images[f]`` (F×R×R,
     changed in place) where no pixel of a higher rank lies in ``ranks_map``: the R×R ranks of what
-    every frame already holds. ``update_ranks`` (one frame only): record what is painted in it."""
-    polygons: dict[int, list] = {}  # vertex count → [(frame, rank, vertices)]
-    circles, colors = [], {}
+    every frame already holds. ``update_ranks`` (one frame only): record what is painted in it.
+    Compiled (``native.c``, the same arithmetic) where it could be built, else numpy."""
+    polygons, polygon_points, circles, circle_shapes = [], [], [], []
     for frame, items in enumerate(frames_items):
         for (parts, color), rank in zip(items, ranks):
             if color == 0:
                 continue
-            colors[rank] = color
             for kind, pts, radius in parts:
                 if kind == "circle":
-                    circles.append((frame, rank, pts, radius))
+                    circles.append((pts[0], pts[1], radius))
+                    circle_shapes.append((frame, rank, color))
                 else:
-                    polygons.setdefault(len(pts), []).append((frame, rank, pts))
-    spans = [_polygon_spans(group, step, offset) for group in polygons.values()]
+                    polygons.append((frame, rank, color, len(pts)))
+                    polygon_points.append(pts)
+    if not polygons and not circles:
+        return
+    if native.lib is None:
+        _paint_with_numpy(images, ranks_map, step, offset, polygons, polygon_points, circles,
+                          circle_shapes, update_ranks)
+        return
+    ffi = native.ffi
+    shapes = np.array([p[:3] for p in polygons] + circle_shapes, dtype=np.intc).reshape(-1, 3)
+    frame, rank, color = (np.ascontiguousarray(shapes[:, i]) for i in range(3))
+    counts = np.array([p[3] for p in polygons], dtype=np.intc)
+    points = np.concatenate(polygon_points).astype(np.float64, copy=False) if polygons \
+        else np.zeros((0, 2))
+    circle_values = np.array(circles, dtype=np.float64).reshape(-1, 3)
+    native.lib.paint_frames(
+        ffi.from_buffer("uint8_t[]", images), images.shape[-1],
+        ffi.from_buffer("int16_t[]", ranks_map), step, offset, len(polygons),
+        ffi.from_buffer("int[]", counts), ffi.from_buffer("double[]", points), len(circles),
+        ffi.from_buffer("double[]", circle_values), ffi.from_buffer("int[]", frame),
+        ffi.from_buffer("int[]", rank), ffi.from_buffer("int[]", color), update_ranks)
+
+
+def _paint_with_numpy(images, ranks_map, step, offset, polygons, polygon_points, circles,
+                      circle_shapes, update_ranks) -> None:
+    """``_paint_frames`` in numpy: the spans of every shape computed together."""
+    by_count: dict[int, list] = {}  # vertex count → [(frame, rank, vertices)]
+    colors = {}
+    for (frame, rank, color, count), pts in zip(polygons, polygon_points):
+        by_count.setdefault(count, []).append((frame, rank, pts))
+        colors[rank] = color
+    for frame, rank, color in circle_shapes:
+        colors[rank] = color
+    spans = [_polygon_spans(group, step, offset) for group in by_count.values()]
     if circles:
-        spans.append(_circle_spans(circles, step, offset))
-    if spans:
-        _paint([np.concatenate(column) for column in zip(*spans)], colors, images, ranks_map,
-               step, offset, update_ranks)
+        spans.append(_circle_spans([(frame, rank, (x, y), radius) for (frame, rank, _), (x, y, radius)
+                                    in zip(circle_shapes, circles)], step, offset))
+    _paint([np.concatenate(column) for column in zip(*spans)], colors, images, ranks_map,
+           step, offset, update_ranks)
 
 
 def _sampled_rows(first: np.ndarray, last: np.ndarray, step: int, offset: int):

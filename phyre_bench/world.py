@@ -23,7 +23,7 @@ from pymunk._chipmunk import ffi
 from pymunk._chipmunk import lib as chipmunk
 
 from . import actions as act
-from . import block_loop, shapes
+from . import native, shapes
 from .constants import (
     ANGULAR_DAMPING,
     BALL_TOUCH_THRESHOLD,
@@ -77,6 +77,16 @@ BLOCK_DAMPING = (1.0 + DT * ANGULAR_DAMPING) ** -DAMPING_EVERY
 GOAL_A, GOAL_B = 1, 2  # pymunk collision types of the two goal bodies
 ANY_TYPE = int(ffi.cast("uintptr_t", ~0))  # Chipmunk's CP_WILDCARD_COLLISION_TYPE
 cpVect = collections.namedtuple("cpVect", "x y")  # a position as cpBodyGetPosition returns it
+
+
+def address(pointer) -> int:
+    """A pymunk cffi pointer (a cpSpace, a cpBody, a function) as an integer."""
+    return int(ffi.cast("uintptr_t", pointer))
+
+
+# The compiled step loop's view of pymunk's Chipmunk (None without the compiled loop).
+CHIPMUNK_API = native.chipmunk_api(lambda name: address(ffi.addressof(chipmunk, name))) \
+    if native.lib else None
 
 
 def _wall_parts():
@@ -218,7 +228,7 @@ class GoalEvents(list):
 
     def __init__(self):
         super().__init__()
-        self.pending = block_loop.ffi.new("int[1]") if block_loop.lib else [0]
+        self.pending = native.ffi.new("int[1]") if native.lib else [0]
 
 
 @ffi.callback("void(cpArbiter *, cpSpace *, void *)")
@@ -396,7 +406,7 @@ class World:
     def run_blocks(self, early_stop: bool, max_steps: int, record=None,
                    stride: int = DEFAULT_STRIDE) -> Simulation:
         """run_world's rule, a block of DAMPING_EVERY steps at a time, in compiled code
-        (``block_loop.c``): the block's first step and the frozen check after it, the rest of the
+        (``native.c``): the block's first step and the frozen check after it, the rest of the
         block in a tight loop, then the damping. A contact goal is judged once per block, off the
         block's contact events (steps taken past the solving step change nothing); a two-ball goal
         after every step.
@@ -407,15 +417,15 @@ class World:
         when the frames up to the last step are copies of it."""
         if record is not None and stride % DAMPING_EVERY:
             raise ValueError(f"stride must be a multiple of {DAMPING_EVERY}, not {stride}")
-        loop = block_loop.ffi
-        run = block_loop.Run(self, record)
+        loop = native.ffi
+        run = native.Run(self, record)
         ctx = loop.new_handle(run)
-        dynamic = loop.new("uintptr_t[]", [block_loop.address(body) for body in self.dynamic])
+        dynamic = loop.new("uintptr_t[]", [address(body) for body in self.dynamic])
         idle_energy = loop.new("double[]", [energy for _, energy in self._damped])
-        goal = [block_loop.address(body) for body in self._goal_bodies] if self.ball_ball \
+        goal = [address(body) for body in self._goal_bodies] if self.ball_ball \
             else [0, 0]
         state = loop.new("block_run *", {
-            "space": loop.cast("void *", block_loop.address(self.space)),
+            "space": loop.cast("void *", address(self.space)),
             "dynamic": loop.cast("void **", dynamic), "idle_energy": idle_energy,
             "n_dynamic": len(self.dynamic),
             "ball_ball": self.ball_ball, "goal_a": loop.cast("void *", goal[0]),
@@ -425,10 +435,10 @@ class World:
             "touching": self.touching > 0, "early_stop": early_stop, "max_steps": max_steps,
             "stride": stride, "recording": record is not None, "dt": DT,
             "block_damping": BLOCK_DAMPING, "damping_every": DAMPING_EVERY,
-            "steps_for_solution": STEPS_FOR_SOLUTION, "judge": block_loop.JUDGE,
-            "record": block_loop.RECORD, "exact_hypot": block_loop.EXACT_HYPOT, "ctx": ctx})
+            "steps_for_solution": STEPS_FOR_SOLUTION, "judge": native.JUDGE,
+            "record": native.RECORD, "exact_hypot": native.EXACT_HYPOT, "ctx": ctx})
         steps = loop.new("int *")
-        outcome = block_loop.lib.run_blocks(block_loop.api, state, steps)
+        outcome = native.lib.run_blocks(CHIPMUNK_API, state, steps)
         if run.error is not None:
             raise run.error
         return Simulation(SOLVED if outcome == 1 else NOT_SOLVED, steps=steps[0])
@@ -586,7 +596,7 @@ def run_world(world: World, *, stride: int = DEFAULT_STRIDE, frames: bool = Fals
     if stride < 1:
         raise ValueError("stride must be >= 1")
     frame_list, feature_list = [], []
-    if isinstance(world, World) and block_loop.lib is not None and \
+    if isinstance(world, World) and native.lib is not None and \
             (not (frames or features) or stride % DAMPING_EVERY == 0):
         poses, copies_of = [], []  # frames are drawn together at the end: see render_poses
 

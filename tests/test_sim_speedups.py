@@ -14,7 +14,8 @@ import numpy as np
 import pytest
 
 from phyre_bench import actions as act
-from phyre_bench import block_loop
+from phyre_bench import native
+from phyre_bench import world as world_module
 from phyre_bench.cache import ActionCache
 from phyre_bench.constants import INVALID, NOT_SOLVED, SOLVED
 from phyre_bench.render import downsample
@@ -103,7 +104,7 @@ class StepByStep:
     (1000, True, False, 60), (1000, False, False, 60), (185, True, False, 60), (9, True, False, 60),
     (11, False, False, 60), (1, True, False, 60), (1000, True, True, 60), (1000, False, True, 60),
     (721, True, True, 60), (181, True, True, 30), (1, True, True, 60)])
-def test_block_loop_equals_the_step_by_step_loop(max_steps, early_stop, recorded, stride):
+def test_native_equals_the_step_by_step_loop(max_steps, early_stop, recorded, stride):
     """Status and steps, and with ``recorded`` the frames and features, of World's block loop
     equal those of the step-by-step loop."""
     cache = shipped_cache()
@@ -156,11 +157,32 @@ def test_an_error_while_recording_reaches_the_caller():
         world.run_blocks(True, 1000, record)
 
 
-def test_without_a_compiler_run_world_steps_in_python_to_the_same_results(monkeypatch):
+def test_without_a_compiler_run_world_steps_and_paints_in_python_to_the_same_results(monkeypatch):
     jobs = [job for job in sample_jobs()[::7] if isinstance(job[1], int)]
     compiled = [fingerprint(*job) for job in jobs]
-    monkeypatch.setattr(block_loop, "lib", None)
+    monkeypatch.setattr(native, "lib", None)
+    world_module._STATIC_LAYERS.clear()  # static layers painted again, by numpy
     assert [fingerprint(*job) for job in jobs] == compiled
+
+
+@pytest.mark.parametrize("resolution", [256, 64, 32, 1])
+def test_the_compiled_painter_paints_what_numpy_paints(monkeypatch, resolution):
+    """Frames along runs, the static layers among them, at each resolution: pixel for pixel."""
+    cache, frames = shipped_cache(), {}
+    jobs = [(task_id, action) for task_id, action, _ in sample_jobs()[::4]
+            if isinstance(action, int)]
+    for painter in ("compiled", "numpy"):
+        if painter == "numpy":
+            monkeypatch.setattr(native, "lib", None)
+        world_module._STATIC_LAYERS.clear()
+        frames[painter] = [simulate(load_tasks()[task_id], cache.actions[action], frames=True,
+                                    stride=30, resolution=resolution).frames
+                           for task_id, action in jobs]
+    drawn = [f for f in frames["compiled"] if f is not None]
+    assert sum(len(f) for f in drawn) > 500
+    for (task_id, action), mine, theirs in zip(jobs, frames["compiled"], frames["numpy"]):
+        assert (mine is None) == (theirs is None)
+        assert mine is None or np.array_equal(mine, theirs), (task_id, action)
 
 
 def test_check_action_agrees_with_the_vectorised_validity():

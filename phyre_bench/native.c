@@ -1,5 +1,8 @@
-/* World.run_blocks' step loop in C (phyre_bench/block_loop.py loads it; world.py documents the
- * rule). Python's work between Chipmunk steps cost a third of a status-only simulation; here the
+/* The simulator's hot loops in C (phyre_bench/native.py builds and loads them): World.run_blocks'
+ * step loop and render.py's painter.
+ *
+ * The step loop (world.py documents the rule). Python's work between Chipmunk steps cost a third
+ * of a status-only simulation; here the
  * same Chipmunk calls happen in the same order with the same double arithmetic, so every run is
  * bit for bit the Python loop's. Python is called back only for what stays there: the goal's
  * contact events (rare, replayed by World._judge_contacts), recording a state, and a two-ball
@@ -7,6 +10,7 @@
  *
  * Built with -ffp-contract=off: a fused multiply-add would round differently from Python. */
 #include <math.h>
+#include <stdint.h>
 
 typedef struct { double x, y; } vec;  /* cpVect */
 
@@ -169,4 +173,108 @@ int run_blocks(const chipmunk_api *cp, block_run *r, int *steps_taken) {
     }
     *steps_taken = r->max_steps;
     return NOT_SOLVED_RUN;
+}
+
+
+/* render.py's painter (_paint_frames): F frames over one static layer, each shape scan-converted
+ * on the sampled rows and columns of a 256-px scene (every step-th, from offset), the highest
+ * rank covering a pixel showing, unless the layer holds a higher rank there. The arithmetic is
+ * numpy's, operation for operation, so every frame is bit for bit the numpy painter's.
+ *
+ * polygons: count vertices each, their x, y in ``points`` (all polygons one after the other);
+ * circles: x, y, radius each. ``shape_frame``, ``shape_rank`` and ``shape_color`` run over the
+ * polygons, then the circles. ``update_ranks`` (one frame only): record what is painted in
+ * ``ranks``. */
+#define SCENE 256
+
+static void paint_span(uint8_t *image, int16_t *ranks, int size, int step, int offset, int frame,
+                       int rank, int color, int row, double start, double stop, int update_ranks) {
+    if (row < 0 || row >= SCENE || !(stop > start))
+        return;
+    double first_column = ceil((start - offset) / step), end_column = ceil((stop - offset) / step);
+    long first = first_column < 0 ? 0 : first_column > size ? size : (long)first_column;
+    long end = end_column < 0 ? 0 : end_column > size ? size : (long)end_column;
+    long area = (long)size * size, line = (long)((row - offset) / step) * size;
+    uint8_t *pixels = image + frame * area + line;
+    int16_t *below = ranks + line;
+    for (long j = first; j < end; j++) {
+        if (below[j] < rank) {
+            pixels[j] = (uint8_t)color;
+            if (update_ranks)
+                below[j] = (int16_t)rank;
+        }
+    }
+}
+
+/* The first sampled row at or above ``row``: row + (offset - row) mod step, Python's modulo. */
+static long first_sampled(long row, int step, int offset) {
+    long gap = (offset - row) % step;
+    return row + (gap < 0 ? gap + step : gap);
+}
+
+static void paint_polygon(uint8_t *image, int16_t *ranks, int size, int step, int offset,
+                          int frame, int rank, int color, const double *xy, int count,
+                          int update_ranks) {
+    double low = xy[1], high = xy[1];
+    for (int k = 1; k < count; k++) {
+        low = xy[2 * k + 1] < low ? xy[2 * k + 1] : low;
+        high = xy[2 * k + 1] > high ? xy[2 * k + 1] : high;
+    }
+    double top = ceil(low - 0.5), bottom = floor(high - 0.5);
+    long y0 = (long)(top > 0 ? top : 0), y1 = (long)(bottom < SCENE - 1 ? bottom : SCENE - 1);
+    for (long row = first_sampled(y0, step, offset); row <= y1; row += step) {
+        double yc = row + 0.5, left = INFINITY, right = -INFINITY;
+        for (int k = 0; k < count; k++) {
+            const double *a = xy + 2 * k, *b = xy + 2 * ((k + 1) % count);
+            double lo = a[1] < b[1] ? a[1] : b[1], hi = a[1] > b[1] ? a[1] : b[1], dy = b[1] - a[1];
+            if (yc >= lo && yc <= hi && dy != 0) {
+                double t = (yc - a[1]) / dy, x = a[0] + t * (b[0] - a[0]);
+                left = x < left ? x : left;
+                right = x > right ? x : right;
+            }
+        }
+        if (isfinite(left) && isfinite(right))
+            paint_span(image, ranks, size, step, offset, frame, rank, color, (int)row, rint(left),
+                       rint(right), update_ranks);
+    }
+}
+
+static void paint_circle(uint8_t *image, int16_t *ranks, int size, int step, int offset,
+                         int frame, int rank, int color, const double *circle, int update_ranks) {
+    double cx = circle[0] - 0.5, cy = circle[1] - 0.5, radius = circle[2];
+    long y0 = (long)ceil(cy - radius), y1 = (long)floor(cy + radius);
+    for (long row = first_sampled(y0, step, offset); row <= y1; row += step) {
+        double dy = row - cy, square = radius * radius - dy * dy;
+        double half = sqrt(square > 0.0 ? square : 0.0);
+        paint_span(image, ranks, size, step, offset, frame, rank, color, (int)row,
+                   ceil(cx - half), floor(cx + half) + 1, update_ranks);
+    }
+}
+
+void paint_frames(uint8_t *images, int size, int16_t *ranks, int step, int offset,
+                  int n_polygons, const int *counts, const double *points, int n_circles,
+                  const double *circles, const int *shape_frame, const int *shape_rank,
+                  const int *shape_color, int update_ranks) {
+    int n_shapes = n_polygons + n_circles, lowest = 0x7fff, highest = -1;
+    for (int i = 0; i < n_shapes; i++) {
+        lowest = shape_rank[i] < lowest ? shape_rank[i] : lowest;
+        highest = shape_rank[i] > highest ? shape_rank[i] : highest;
+    }
+    /* Ranks in increasing order, each painted where the layer holds no higher rank: the highest
+     * rank covering a pixel wins (ranks are few: one per object). */
+    for (int rank = lowest; rank <= highest; rank++) {
+        const double *xy = points;
+        for (int i = 0; i < n_polygons; i++) {
+            if (shape_rank[i] == rank)
+                paint_polygon(images, ranks, size, step, offset, shape_frame[i], rank,
+                              shape_color[i], xy, counts[i], update_ranks);
+            xy += 2 * counts[i];
+        }
+        for (int i = 0; i < n_circles; i++) {
+            int at = n_polygons + i;
+            if (shape_rank[at] == rank)
+                paint_circle(images, ranks, size, step, offset, shape_frame[at], rank,
+                             shape_color[at], circles + 3 * i, update_ranks);
+        }
+    }
 }

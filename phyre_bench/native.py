@@ -1,10 +1,12 @@
-"""The step loop of ``World.run_blocks``, compiled (``block_loop.c``): built with the machine's C
-compiler on first use into ``build/block_loop/`` (one file per version of the source, so an edit
-rebuilds it; written under a temporary name and renamed, so processes starting together do not
-trip over each other), and loaded with cffi beside pymunk's Chipmunk, whose functions it calls.
+"""The simulator's hot loops, compiled (``native.c``): ``World.run_blocks``' step loop and
+``render``'s painter. Built with the machine's C compiler on first use into ``build/native/`` (one
+file per version of the source, so an edit rebuilds it; written under a temporary name and
+renamed, so processes starting together do not trip over each other), and loaded with cffi beside
+pymunk's Chipmunk, whose functions the step loop calls.
 
 ``lib`` is None, with ``UNAVAILABLE`` saying why, where no compiler could build it: ``run_world``
-then steps with its step-by-step loop, which gives the same results, slower."""
+then steps with its step-by-step loop and ``render`` paints with numpy, to the same results,
+slower."""
 from __future__ import annotations
 
 import hashlib
@@ -16,11 +18,9 @@ import tempfile
 from pathlib import Path
 
 import cffi
-from pymunk._chipmunk import ffi as chipmunk_ffi
-from pymunk._chipmunk import lib as chipmunk
 
-SOURCE = Path(__file__).with_name("block_loop.c")
-BUILD_DIR = Path(__file__).resolve().parent.parent / "build" / "block_loop"
+SOURCE = Path(__file__).with_name("native.c")
+BUILD_DIR = Path(__file__).resolve().parent.parent / "build" / "native"
 # -ffp-contract=off: a fused multiply-add would round differently from Python's arithmetic.
 CFLAGS = ["-O2", "-shared", "-fPIC", "-ffp-contract=off"]
 
@@ -55,27 +55,27 @@ typedef struct {
     void *ctx;
 } block_run;
 int run_blocks(const chipmunk_api *cp, block_run *r, int *steps_taken);
+void paint_frames(uint8_t *images, int size, int16_t *ranks, int step, int offset,
+                  int n_polygons, const int *counts, const double *points, int n_circles,
+                  const double *circles, const int *shape_frame, const int *shape_rank,
+                  const int *shape_color, int update_ranks);
 """
+# chipmunk_api's fields: the Chipmunk functions of pymunk's library they point to
 API_FUNCTIONS = {"step": "cpSpaceStep", "sleeping": "cpBodyIsSleeping",
                  "energy": "cpBodyKineticEnergy", "get_spin": "cpBodyGetAngularVelocity",
                  "set_spin": "cpBodySetAngularVelocity", "position": "cpBodyGetPosition",
                  "velocity": "cpBodyGetVelocity"}
 
 
-def address(pointer) -> int:
-    """A pymunk cffi pointer (a cpSpace, a cpBody, a function) as an integer."""
-    return int(chipmunk_ffi.cast("uintptr_t", pointer))
-
-
 def _build() -> Path:
     """The compiled loop of this source, built now if no process built it before."""
     digest = hashlib.sha256(SOURCE.read_bytes() + " ".join(CFLAGS).encode()).hexdigest()[:16]
-    library = BUILD_DIR / f"block_loop_{digest}.so"
+    library = BUILD_DIR / f"native_{digest}.so"
     if library.exists():
         return library
     compiler = os.environ.get("CC") or shutil.which("cc") or shutil.which("gcc")
     if compiler is None:
-        raise OSError("no C compiler (cc or gcc) to build phyre_bench/block_loop.c")
+        raise OSError("no C compiler (cc or gcc) to build phyre_bench/native.c")
     BUILD_DIR.mkdir(parents=True, exist_ok=True)
     with tempfile.NamedTemporaryFile(dir=BUILD_DIR, suffix=".so", delete=False) as tmp:
         partial = Path(tmp.name)
@@ -93,13 +93,17 @@ def _build() -> Path:
 def _load():
     ffi = cffi.FFI()
     ffi.cdef(DECLARATIONS)
-    lib = ffi.dlopen(str(_build()))
+    return ffi, ffi.dlopen(str(_build()))
+
+
+def chipmunk_api(address_of):
+    """The chipmunk_api struct, ``address_of(name)`` giving each function's address in pymunk's
+    library (world.py has pymunk; this module does not import it, so the painter does not)."""
     api = ffi.new("chipmunk_api *")
     fields = dict(ffi.typeof("chipmunk_api").fields)
     for field_name, function in API_FUNCTIONS.items():
-        setattr(api, field_name, ffi.cast(fields[field_name].type,
-                                          address(chipmunk_ffi.addressof(chipmunk, function))))
-    return ffi, lib, api
+        setattr(api, field_name, ffi.cast(fields[field_name].type, address_of(function)))
+    return api
 
 
 class Run:
@@ -133,16 +137,16 @@ def _record(ctx, copies):
 
 
 try:
-    ffi, lib, api = _load()
+    ffi, lib = _load()
     UNAVAILABLE = ""
     JUDGE = ffi.callback("int(void *, int, int, int *, int *)", _judge)
     RECORD = ffi.callback("int(void *, int)", _record)
     EXACT_HYPOT = ffi.callback("double(double, double)", math.hypot)
 except OSError as err:
-    ffi = lib = api = None
+    ffi = lib = None
     UNAVAILABLE = str(err)
 
 
 if __name__ == "__main__":  # `make setup`: build it now, and say so when it cannot be built
-    print(f"compiled step loop: {UNAVAILABLE or 'built'}"
-          + (" (simulations step in Python, slower)" if UNAVAILABLE else ""))
+    print(f"compiled step loop and painter: {UNAVAILABLE or 'built'}"
+          + (" (simulations step and paint in Python, slower)" if UNAVAILABLE else ""))
