@@ -432,7 +432,7 @@ def build_parser() -> Parser:
     s.add_argument("--cache", metavar="FILE", help="action cache for the search node")
     s.add_argument("--all-frames", action="store_true",
                    help="make and record every rollout's predicted frames, also where the "
-                        "classifier reads none (by default the log then holds only the FPA "
+                        "classifier reads none (by default the log holds only the FPA "
                         "samples'); needed to replay the log with a pixel classifier")
     s.add_argument("--record-latents", action="store_true",
                    help="record every rollout's latents (needed to replay it with a latent "

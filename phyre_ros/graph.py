@@ -153,8 +153,10 @@ def describe_graph(specs: list[NodeSpec], domain: int, network: str = "local") -
 def frames_policy(specs: list[NodeSpec], all_frames: bool) -> None:
     """Set the search node's ``predicted_frames``: "sampled" (only the FPA samples' frames are
     made) when its classifier reads no predicted frames of its forward model, unless
-    ``all_frames`` or the graph config says otherwise; and its ``context_resolution``: the size
-    its two models work at (``registry.context_resolution``), unless the graph config sets it."""
+    ``all_frames`` or the graph config says otherwise; its ``record_frames``: "all" with
+    ``all_frames`` (else the node's default, the FPA samples'), unless the graph config sets it;
+    and its ``context_resolution``: the size its two models work at
+    (``registry.context_resolution``), unless the graph config sets it."""
     by_name = {spec.name: spec for spec in specs}
     for search in (s for s in specs if s.kind == "search"):
         fwd = by_name.get(search.params.get("forward_model", "fwd"))
@@ -163,6 +165,8 @@ def frames_policy(specs: list[NodeSpec], all_frames: bool) -> None:
         if "predicted_frames" not in search.params:
             needed = all_frames or models is None or scores_predicted_frames(*models)
             search.params["predicted_frames"] = "all" if needed else "sampled"
+        if all_frames:
+            search.params.setdefault("record_frames", "all")
         if "context_resolution" not in search.params:
             search.params["context_resolution"] = SCENE_SIZE if models is None else \
                 context_resolution(*models)

@@ -108,7 +108,7 @@ def check_replayable(records, classifier: ModelSpec) -> None:
     if missing_frames:
         raise ValueError(f"{classifier.name} scores predicted frames, and the log holds none for "
                          f"{missing_frames} of {len(records)} rollouts (only the FPA samples' "
-                         f"were made): launch with --all-frames to replay it")
+                         f"were recorded): launch with --all-frames to replay it")
 
 
 def replay_attempts(records, scores: np.ndarray) -> dict[str, list[int]]:

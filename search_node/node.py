@@ -10,8 +10,10 @@ Parameters
     evaluation runs: every batch goes, whole, to the node named at its start.
   cache (str), batch (int), gt_samples (int), service_timeout (float, s),
   record_latents (bool): also record each rollout's latents (needed to replay latent classifiers)
-  predicted_frames (str): "all" (every rollout's predicted frames are made and recorded) or
-    "sampled" (only those of the FPA samples, for classifiers that read latents or the first frame)
+  predicted_frames (str): "all" (every rollout's predicted frames are made) or "sampled" (only
+    those of the FPA samples, for classifiers that read latents or the first frame)
+  record_frames (str): "sampled" (the log holds the predicted frames of the FPA samples) or "all"
+    (of every rollout whose frames were made: what a replay through a frame classifier needs)
   context_resolution (int): side in px of the context frames (256, or the smaller size that the
     models read; predictions come back at it)
   context_encoding (str): how the context frames of Rollout requests travel, "zstd" (the
@@ -134,7 +136,7 @@ def record_message(rollout, config: SearchConfig, classifier: str) -> RolloutRec
                         score=rollout.score, gt_status=rollout.gt_status,
                         simulate_ms=rollout.timings_ms["simulate"],
                         rollout_ms=rollout.timings_ms["rollout"], score_ms=rollout.timings_ms["score"])
-    if rollout.predicted is not None:  # None: not made (predicted_frames = "sampled")
+    if rollout.predicted is not None:  # None: not made or not recorded (a rollout FPA skips)
         msg.predicted = convert.frames_to_msg(rollout.predicted)
     if rollout.gt_frames is not None:
         msg.gt_frames = convert.frames_to_msg(rollout.gt_frames)
@@ -154,6 +156,7 @@ class SearchNode(Node):
         self.declare_parameter("gt_samples", 4)
         self.declare_parameter("record_latents", False)
         self.declare_parameter("predicted_frames", "all")
+        self.declare_parameter("record_frames", "sampled")
         self.declare_parameter("context_resolution", SCENE_SIZE)
         # How the context frames of Rollout requests travel: "zstd" (the default) or "raw", for
         # a forward model that cannot decompress zstd (examples/my_forward_model)
@@ -214,6 +217,7 @@ class SearchNode(Node):
                               gt_samples=self.get_parameter("gt_samples").value,
                               record_latents=self.get_parameter("record_latents").value,
                               predicted_frames=self.get_parameter("predicted_frames").value,
+                              record_frames=self.get_parameter("record_frames").value,
                               context_resolution=self.get_parameter("context_resolution").value)
         sweep = sorted(set(goal.tau_primes))
         tau_primes = sweep or [goal.tau_prime]

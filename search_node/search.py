@@ -50,10 +50,14 @@ class SearchConfig:
     classifier: str = "touch"
     gt_samples: int = 4  # rollouts per task whose ground-truth frames are recorded (for FPA)
     record_latents: bool = False  # also record the forward model's latents (large for pixel models)
-    # Which rollouts' predicted frames are made (and recorded): "all", or "sampled", the
-    # gt_samples rollouts per task that FPA compares with the truth. "sampled" is for classifiers
-    # that score latents or the first frame only; a forward model's decoder is then idle.
+    # Which rollouts' predicted frames are made: "all", or "sampled", the gt_samples rollouts per
+    # task that FPA compares with the truth. "sampled" is for classifiers that score latents or
+    # the first frame only; a forward model's decoder is then idle.
     predicted_frames: str = "all"
+    # Which rollouts' predicted frames the log holds: "sampled" (those FPA reads) or "all" (every
+    # one made, which a replay through a frame classifier needs). Compressing every rollout's
+    # frames took most of the search node's time for the oracle.
+    record_frames: str = "sampled"
     # Side in px of the context frames the simulator draws (a divisor of 256). The forward model
     # predicts at it and the classifier reads it: the launcher picks the size both models read
     # (``registry.context_resolution``), so a 64-px model gets no 256-px frames to shrink. The
@@ -64,7 +68,7 @@ class SearchConfig:
     actions: str = "cache"
 
 
-PREDICTED_FRAMES = ("all", "sampled")
+PREDICTED_FRAMES = ("all", "sampled")  # the values of predicted_frames and record_frames
 MAX_SWEEP = 32  # τ′ values one goal may ask for: each gets a directory and a log of its own
 UNKNOWN = 2  # a sampled action's status before the simulator gives it (never a real status)
 REFINE_TOP = 10  # refine: the first round's best-scored actions the second round is drawn around
@@ -254,6 +258,8 @@ class _Ranking:
         truth = dict(zip(b.sampled.tolist(), b.truth if b.truth is not None else []))
         rows = {j: j for j in range(len(b.index))} if b.frames_for is None else \
             {int(j): n for n, j in enumerate(b.frames_for)}
+        if self.config.record_frames == "sampled":
+            rows = {j: rows[j] for j in b.sampled.tolist() if j in rows}
         for tau_prime, batch_scores in zip(self.tau_primes, b.scores):
             kept = trim_latents(b.latents, self.horizon - tau_prime)
             for j, i in enumerate(b.index):
@@ -288,8 +294,9 @@ def check_config(config: SearchConfig, cache, tau_primes) -> list[str]:
     if config.tau + max(tau_primes) > MAX_FRAMES:
         raise ValueError(f"tau + tau_prime must be at most {MAX_FRAMES}: the frames of a whole "
                          f"run at 1 fps")
-    if config.predicted_frames not in PREDICTED_FRAMES:
-        raise ValueError(f"predicted_frames must be one of {', '.join(PREDICTED_FRAMES)}")
+    for name in ("predicted_frames", "record_frames"):
+        if getattr(config, name) not in PREDICTED_FRAMES:
+            raise ValueError(f"{name} must be one of {', '.join(PREDICTED_FRAMES)}")
     check_resolution(config.context_resolution)
     action_mode(config.actions)
     return select_tasks(config, list(load_tasks()))

@@ -154,7 +154,8 @@ def test_example_serves_an_evaluation_of_the_real_graph(tmp_path):
     ids = select_tasks(SearchConfig(tasks_per_template=1), list(load_tasks()))[:2]
     cache_path = tmp_path / "cache.npz"
     build_cache(ids, 100, workers=1, work_dir=tmp_path / "work", progress=False).save(cache_path)
-    specs = load_graph_config(DEFAULT_CONFIG, {"search": {"cache": str(cache_path), "batch": 8}})
+    specs = load_graph_config(DEFAULT_CONFIG, {"search": {"cache": str(cache_path), "batch": 8,
+                                                          "record_frames": "all"}})
     log = tmp_path / "my_fwd.log"
     with domain_id() as domain, Graph(tmp_path / "graph", specs, domain) as graph:
         # as the README says: start the node, then point the search node at it

@@ -36,7 +36,9 @@ def graph(tmp_path_factory):
     # The tests' own checkpoints live under pytest's temporary directory.
     roots = {"checkpoint_roots": os.pathsep.join((CHECKPOINT_ROOTS,
                                                   str(tmp_path_factory.getbasetemp())))}
-    specs = load_graph_config(DEFAULT_CONFIG, {"search": {"cache": str(cache_path), "batch": 8},
+    # record_frames "all": the end-to-end test replays the log through a frame classifier.
+    specs = load_graph_config(DEFAULT_CONFIG, {"search": {"cache": str(cache_path), "batch": 8,
+                                                          "record_frames": "all"},
                                                "sim": {"workers": 2}, "fwd": roots,
                                                "classifier": roots})
     with domain_id() as domain, Graph(out, specs, domain) as g:

@@ -39,3 +39,22 @@ def test_a_latent_classifier_needs_the_latents_of_a_model_that_gives_them():
 
 def test_the_first_frame_is_enough_for_dqn():
     check_replayable([_record("dec_joint", False, False)], ModelSpec("dqn", "unused.pt"))
+
+
+@pytest.mark.parametrize("all_frames,fwd,classifier,made,recorded", [
+    (False, "oracle", "touch", "all", None),  # the node's default: the FPA samples' frames
+    (True, "oracle", "touch", "all", "all"),
+    (False, "dec_joint:checkpoints/dec_joint_within_f0.pt",
+     "conv3d_latent:checkpoints/dec_joint_within_f0.pt", "sampled", None),
+    (True, "dec_joint:checkpoints/dec_joint_within_f0.pt",
+     "conv3d_latent:checkpoints/dec_joint_within_f0.pt", "all", "all")])
+def test_all_frames_makes_and_records_every_rollouts_frames(all_frames, fwd, classifier, made,
+                                                            recorded):
+    from phyre_ros.graph import DEFAULT_CONFIG, frames_policy, graph_overrides
+    from phyre_ros.launch import load_graph_config
+    specs = load_graph_config(DEFAULT_CONFIG, graph_overrides(ModelSpec.parse(fwd),
+                                                              ModelSpec.parse(classifier)))
+    frames_policy(specs, all_frames)
+    search = next(s for s in specs if s.kind == "search").params
+    assert search["predicted_frames"] == made
+    assert search.get("record_frames") == recorded

@@ -134,7 +134,7 @@ def test_a_sweep_from_one_rollout_equals_one_run_per_tau_prime(tmp_path):
         assert report["attempts"] == alone["attempts"] and report["auccess"] == alone["auccess"]
         assert report["config"]["tau_prime"] == tau_prime
         rollouts = [r for t, r in recorded if t == tau_prime]
-        assert {r.predicted.shape[0] for r in rollouts} == {tau_prime}
+        assert {r.predicted.shape[0] for r in rollouts if r.predicted is not None} == {tau_prime}
         assert {r.gt_frames.shape[0] for r in rollouts if r.gt_frames is not None} == {tau_prime}
     scores = {t: [r.score for u, r in recorded if u == t] for t in sweep}
     assert scores[0] != scores[6]  # the longer prefix is really scored, not the same one again
@@ -151,8 +151,8 @@ def test_a_latent_classifier_ranks_the_same_without_the_frames_it_never_reads(tm
     runs = {}
     for frames in ("all", "sampled"):
         recorded = []
-        report = run_search(replace(cfg, predicted_frames=frames), cache, pipeline,
-                            record=recorded.append, task_ids=fold_ids)
+        report = run_search(replace(cfg, predicted_frames=frames, record_frames="all"), cache,
+                            pipeline, record=recorded.append, task_ids=fold_ids)
         runs[frames] = report, recorded
     (full, all_rec), (lean, lean_rec) = runs["all"], runs["sampled"]
     assert lean["attempts"] == full["attempts"]
@@ -162,6 +162,30 @@ def test_a_latent_classifier_ranks_the_same_without_the_frames_it_never_reads(tm
     assert len(made) == 2 * 2 and all(r.gt_frames is not None for r in made)
     by_action = {(r.task_id, tuple(r.action)): r.predicted for r in all_rec}
     assert all((by_action[(r.task_id, tuple(r.action))] == r.predicted).all() for r in made)
+
+
+def test_the_log_holds_the_fpa_samples_predicted_frames_unless_asked_for_all(tmp_path):
+    """record_frames: the default log keeps the predicted frames of the FPA samples only (every
+    rollout is still recorded, with its score); "all" keeps every rollout's. The scores and the
+    samples' frames are the same either way."""
+    cfg = SearchConfig(tasks_per_template=1, k=30, tau=1, tau_prime=3, batch=16, gt_samples=2)
+    fold_ids = select_tasks(cfg, list(load_tasks()))[:2]
+    cache = build_cache(fold_ids, 30, workers=1, work_dir=tmp_path, progress=False)
+    pipeline = InProcessPipeline("oracle", "touch")
+    logs = {}
+    for kept in ("sampled", "all"):
+        logs[kept] = []
+        run_search(replace(cfg, record_frames=kept), cache, pipeline, record=logs[kept].append,
+                   task_ids=fold_ids)
+    lean, full = logs["sampled"], logs["all"]
+    assert len(lean) == len(full) > 2 * 2
+    assert [r.score for r in lean] == [r.score for r in full]
+    assert all(r.predicted is not None for r in full)
+    kept = [r for r in lean if r.predicted is not None]
+    assert len(kept) == 2 * 2 and all(r.gt_frames is not None for r in kept)
+    assert all(r.context is not None for r in lean)
+    frames = {(r.task_id, tuple(r.action)): r.predicted for r in full}
+    assert all(np.array_equal(frames[(r.task_id, tuple(r.action))], r.predicted) for r in kept)
 
 
 def test_a_frame_classifier_refuses_a_batch_without_predicted_frames():
@@ -249,8 +273,8 @@ def test_context_drawn_at_the_models_size_scores_the_same(tmp_path, joint_checkp
     runs = {}
     for size in (256, 32):
         recorded = []
-        report = run_search(replace(cfg, context_resolution=size), cache, pipeline,
-                            record=recorded.append, task_ids=fold_ids)
+        report = run_search(replace(cfg, context_resolution=size, record_frames="all"), cache,
+                            pipeline, record=recorded.append, task_ids=fold_ids)
         runs[size] = report, recorded
     (full, full_rec), (small, small_rec) = runs[256], runs[32]
     assert small["attempts"] == full["attempts"]
