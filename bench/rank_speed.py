@@ -164,8 +164,8 @@ def model_alone(pipeline: InProcessPipeline, config: SearchConfig, cache, task_i
     def run():
         predicted, latents, _, _ = pipeline.rollout(task_id, actions, context, config.tau_prime,
                                                     frames_for, **states)
-        frames = context if frames_for is not None else np.concatenate([context, predicted], 1)
-        pipeline.score(frames, latents, actions, lengths)
+        pipeline.score(context, None if frames_for is not None else predicted, latents, actions,
+                       lengths)
 
     run()  # warm-up
     counter = FlopCounterMode(display=False)

@@ -442,14 +442,14 @@ def replay(config: ReplayConfig) -> dict:
             # Context and predicted frames, or the context alone where the run did not make
             # every rollout's frames (check_replayable let through only a classifier that reads
             # none of them then).
-            whole = all(r.predicted.count or not r.tau_prime for r in chunk)
-            frames = np.stack([np.concatenate([convert.frames_from_msg(r.context),
-                                               convert.frames_from_msg(r.predicted)])
-                               if whole else convert.frames_from_msg(r.context) for r in chunk])
+            whole = all(r.predicted.count for r in chunk)
+            context = np.stack([convert.frames_from_msg(r.context) for r in chunk])
+            predicted = np.stack([convert.frames_from_msg(r.predicted) for r in chunk]) \
+                if whole else None
             latents = [convert.latents_from_msg(r.latents, r.latent_shape) for r in chunk]
             actions = np.stack([np.asarray(r.action, np.float32) for r in chunk])
             res = call(client, convert.score_request(
-                frames, None if latents[0] is None else np.stack(latents), actions,
+                context, predicted, None if latents[0] is None else np.stack(latents), actions,
                 [chunk[0].tau + chunk[0].tau_prime]), 120)
             if not res.success:
                 raise RuntimeError(f"classifier: {res.message}")

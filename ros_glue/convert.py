@@ -142,11 +142,44 @@ def latents_from_msg(values, shape) -> np.ndarray | None:
     return flat.reshape(tuple(shape))
 
 
-def score_request(frames: np.ndarray, latents: np.ndarray | None, actions: np.ndarray,
-                  prefixes=()) -> Score.Request:
-    """A ``Score`` request for K rollouts: K×T×H×W frames (context + rollout), their latents, the
-    K×3 actions and, for a τ′ sweep, the prefix lengths to score each rollout on."""
+def rollout_frames_to_msg(context: np.ndarray, predicted: np.ndarray | None,
+                          encoding: str = "zstd") -> Frames:
+    """K×τ×H×W context frames and K×τ′×H×W predicted ones → Frames of the K×(τ+τ′), each
+    rollout's context then its prediction, as ``np.concatenate(axis=1)`` lays them out, without
+    making that array (a batch's is tens of MB): compressed rollout by rollout into one stream.
+    ``predicted`` None: the context alone."""
+    if predicted is None:
+        return frames_to_msg(context, encoding)
+    context = np.ascontiguousarray(context, dtype=np.uint8)
+    predicted = np.ascontiguousarray(predicted, dtype=np.uint8)
+    if context.ndim != 4 or predicted.ndim != 4 or len(context) != len(predicted) or \
+            context.shape[2:] != predicted.shape[2:]:
+        raise ValueError(f"context {context.shape} and predicted {predicted.shape} frames are not "
+                         f"K×T×H×W of the same K rollouts and frame size")
+    if encoding not in FRAME_ENCODINGS:
+        raise ValueError(f"unknown frame encoding {encoding!r}")
+    # The size up front: it goes into the frame's header, so the reader decompresses straight
+    # into a buffer of the right size instead of growing one.
+    stream = _zstd().compressor.compressobj(size=context.nbytes + predicted.nbytes) \
+        if encoding == "zstd" else None
+    parts = []
+    for own_context, own_prediction in zip(context, predicted):
+        for block in (own_context, own_prediction):
+            parts.append(stream.compress(block.data) if stream else block.tobytes())
+    if stream:
+        parts.append(stream.flush())
+    h, w = context.shape[2:]
+    return Frames(count=len(context) * (context.shape[1] + predicted.shape[1]), height=h, width=w,
+                  encoding=encoding, data=b"".join(parts))
+
+
+def score_request(context: np.ndarray, predicted: np.ndarray | None,
+                  latents: np.ndarray | None, actions: np.ndarray, prefixes=()) -> Score.Request:
+    """A ``Score`` request for K rollouts: their K×τ×H×W context frames and K×τ′×H×W predicted
+    ones (None: the context alone, for a classifier that reads latents), their latents, the K×3
+    actions and, for a τ′ sweep, the prefix lengths to score each rollout on."""
     values, shape = latents_to_msg(latents)
-    return Score.Request(rollouts=len(frames), frames=frames_to_msg(frames), latents=values,
+    return Score.Request(rollouts=len(context),
+                         frames=rollout_frames_to_msg(context, predicted), latents=values,
                          latent_shape=shape, actions=actions_to_msg(actions),
                          prefixes=list(prefixes))

@@ -121,11 +121,11 @@ class GraphPipeline:
         return predicted, convert.latents_from_msg(res.latents, res.latent_shape), res.model, \
             res.model_version
 
-    def score(self, frames, latents, actions, lengths):
+    def score(self, context, predicted, latents, actions, lengths):
         res = self._call(Score, "classifier", "score",
-                         convert.score_request(frames, latents, actions, lengths))
+                         convert.score_request(context, predicted, latents, actions, lengths))
         self.classifier_name = res.classifier
-        return np.array(res.scores, np.float32).reshape(len(lengths), len(frames))
+        return np.array(res.scores, np.float32).reshape(len(lengths), len(context))
 
 
 def record_message(rollout, config: SearchConfig, classifier: str) -> RolloutRecord:

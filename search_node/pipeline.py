@@ -5,6 +5,8 @@ It is the reference the ROS graph is measured against (same batches, same code p
 """
 from __future__ import annotations
 
+import numpy as np
+
 from phyre_bench.batch import context_states, simulate_many
 from phyre_bench.constants import SCENE_SIZE
 from phyre_bench.taskset import load_tasks
@@ -42,6 +44,7 @@ class InProcessPipeline:
                                                  frames_for, states))
         return result.frames, result.latents, self.model.name, self.model.version
 
-    def score(self, frames, latents, actions, lengths):
+    def score(self, context, predicted, latents, actions, lengths):
+        frames = context if predicted is None else np.concatenate([context, predicted], axis=1)
         check_frameless_request(self.classifier, frames.shape[1], latents, lengths)
         return self.classifier.score_prefixes(frames, latents, actions, lengths)

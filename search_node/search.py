@@ -114,11 +114,12 @@ class Pipeline(Protocol):
         None, model name, model version). ``states``: the context's object states, as
         ``simulate`` gave them (passed only to a pipeline that ``reads_states``)."""
 
-    def score(self, frames: np.ndarray, latents: np.ndarray | None, actions: np.ndarray,
-              lengths: list[int]) -> np.ndarray:
-        """K×T×H×W frames (context + rollout, or the context alone when the latents are all the
-        classifier reads), the forward model's latents, K×3 actions → P×K scores: each rollout
-        scored on its first n frames for every n of the P ``lengths``."""
+    def score(self, context: np.ndarray, predicted: np.ndarray | None,
+              latents: np.ndarray | None, actions: np.ndarray, lengths: list[int]) -> np.ndarray:
+        """K×τ×H×W context frames and K×τ′×H×W predicted ones (None when the latents are all the
+        classifier reads), the forward model's latents, K×3 actions → P×K scores: each rollout,
+        its context then its prediction, scored on its first n frames for every n of the P
+        ``lengths``."""
 
 
 def action_mode(actions: str) -> tuple[str, int | None]:
@@ -246,9 +247,9 @@ class _Ranking:
         """One classifier call scores every τ′. Without every rollout's frames, the classifier
         gets the context frames and the latents, which are all it reads."""
         t0 = time.perf_counter()
-        frames = b.context if b.frames_for is not None else \
-            np.concatenate([b.context, b.predicted], axis=1)
-        b.scores = self.pipeline.score(frames, b.latents, self.actions[b.task_id][b.index],
+        predicted = None if b.frames_for is not None else b.predicted
+        b.scores = self.pipeline.score(b.context, predicted, b.latents,
+                                       self.actions[b.task_id][b.index],
                                        [self.config.tau + t for t in self.tau_primes])
         b.timings_ms["score"] = 1e3 * (time.perf_counter() - t0) / len(b.index)
         return b

@@ -68,3 +68,19 @@ def test_zstd_frames_that_decompress_to_the_wrong_size_are_refused():
     wrong = convert.frames_to_msg(np.zeros((3, 4, 4), np.uint8))
     with pytest.raises(ValueError):
         convert.frames_from_msg(Frames(count=2, height=4, width=4, encoding="zstd", data=wrong.data))
+
+
+@pytest.mark.parametrize("encoding", ["zstd", "raw"])
+def test_a_score_requests_frames_are_each_rollouts_context_then_prediction(encoding):
+    rng = np.random.default_rng(0)
+    context = rng.integers(0, 7, (5, 3, 16, 16), dtype=np.uint8)
+    predicted = rng.integers(0, 7, (5, 4, 16, 16), dtype=np.uint8)
+    msg = convert.rollout_frames_to_msg(context, predicted, encoding)
+    whole = convert.frames_from_msg(msg, (5, 7))
+    assert np.array_equal(whole, np.concatenate([context, predicted], axis=1))
+    alone = convert.frames_from_msg(convert.rollout_frames_to_msg(context, None, encoding), (5, 3))
+    assert np.array_equal(alone, context)
+    with pytest.raises(ValueError, match="same K rollouts"):
+        convert.rollout_frames_to_msg(context, predicted[:4], encoding)
+    with pytest.raises(ValueError, match="same K rollouts"):
+        convert.rollout_frames_to_msg(context, predicted[..., :8], encoding)

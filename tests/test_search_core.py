@@ -240,7 +240,7 @@ def test_a_long_search_keeps_only_the_batches_under_way_in_memory():
             self.latents.append(weakref.ref(latents))
             return np.zeros((len(actions), tau_prime, 8, 8), np.uint8), latents, "m", "v"
 
-        def score(self, frames, latents, actions, lengths):
+        def score(self, context, predicted, latents, actions, lengths):
             return np.zeros((len(lengths), len(actions)))
 
     pipeline, alive = Pipeline(), []
