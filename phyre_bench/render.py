@@ -55,14 +55,22 @@ class Canvas:
         _paint_frames(self.image[None], self.ranks, self.step, self.offset, [items], ranks,
                       update_ranks=True)
 
-    def draw_frames(self, frames_items, ranks) -> np.ndarray:
+    def draw_frames(self, frames_items, ranks, out: np.ndarray | None = None) -> np.ndarray:
         """F frames, each this canvas with the items of one entry of ``frames_items`` drawn over it
-        at ``ranks`` (as ``draw_all`` on a copy would draw them) → F×R×R colour codes. The spans of
-        all frames are computed and painted together: numpy's per-call cost, not the pixels,
-        dominates a frame of a few small shapes."""
-        images = np.repeat(self.image[None], len(frames_items), axis=0)
-        _paint_frames(images, self.ranks, self.step, self.offset, frames_items, ranks)
-        return images
+        at ``ranks`` (as ``draw_all`` on a copy would draw them) → F×R×R colour codes, drawn into
+        ``out`` (a C-contiguous F×R×R uint8 array) when given. The spans of all frames are
+        computed and painted together: numpy's per-call cost, not the pixels, dominates a frame
+        of a few small shapes."""
+        if out is None:
+            out = np.repeat(self.image[None], len(frames_items), axis=0)
+        else:
+            if out.shape != (len(frames_items),) + self.image.shape or out.dtype != np.uint8 \
+                    or not out.flags.c_contiguous:
+                raise ValueError(f"cannot draw {len(frames_items)} frames into a {out.dtype} "
+                                 f"array of shape {out.shape}")
+            out[:] = self.image
+        _paint_frames(out, self.ranks, self.step, self.offset, frames_items, ranks)
+        return out
 
 
 def _paint_frames(images, ranks_map, step: int, offset: int, frames_items, ranks,

@@ -535,9 +535,11 @@ class World:
         """What ``render_poses`` needs of the moving objects' present poses."""
         return self._parts_of(self._dynamic_ranks)
 
-    def render_poses(self, poses: list, resolution: int = SCENE_SIZE) -> np.ndarray:
-        """F frames from F ``moving_parts()`` taken along a run, drawn together (F×R×R)."""
-        return self.static_layer(resolution).draw_frames(poses, self._dynamic_ranks)
+    def render_poses(self, poses: list, resolution: int = SCENE_SIZE,
+                     out: np.ndarray | None = None) -> np.ndarray:
+        """F frames from F ``moving_parts()`` taken along a run, drawn together (F×R×R), into
+        ``out`` when given."""
+        return self.static_layer(resolution).draw_frames(poses, self._dynamic_ranks, out)
 
     def static_layer(self, resolution: int) -> Canvas:
         """The scene's static objects painted at ``resolution``, kept for the STATIC_LAYERS
@@ -569,11 +571,12 @@ class World:
 def simulate(task: Task, action=None, *, stride: int = DEFAULT_STRIDE, frames: bool = False,
              features: bool = False, early_stop: bool = True, max_steps: int = MAX_STEPS,
              resolution: int = SCENE_SIZE, max_frames: int | None = None,
-             skip_frames: int = 0, physics: Physics = SHIPPED_PHYSICS) -> Simulation:
+             skip_frames: int = 0, physics: Physics = SHIPPED_PHYSICS,
+             frames_into: np.ndarray | None = None) -> Simulation:
     """Simulate ``task`` with the tier-B ``action`` (None: no ball). Deterministic. Frames are
     ``resolution`` px square (see ``World.render``); ``skip_frames``: leave out the first ones, but
     never the last (see ``run_world``); ``max_frames``: draw only the first ones (the
-    run still goes on to its status)."""
+    run still goes on to its status); ``frames_into``: see ``run_world``."""
     ball = None
     if action is not None:
         ball, reason = check_action(task, action)
@@ -581,17 +584,25 @@ def simulate(task: Task, action=None, *, stride: int = DEFAULT_STRIDE, frames: b
             return Simulation(INVALID, reason=reason)
     return run_world(World(task, ball, physics), stride=stride, frames=frames, features=features,
                      early_stop=early_stop, max_steps=max_steps, resolution=resolution,
-                     max_frames=max_frames, skip_frames=skip_frames)
+                     max_frames=max_frames, skip_frames=skip_frames, frames_into=frames_into)
 
 
 def run_world(world: World, *, stride: int = DEFAULT_STRIDE, frames: bool = False,
               features: bool = False, early_stop: bool = True, max_steps: int = MAX_STEPS,
               resolution: int = SCENE_SIZE, max_frames: int | None = None,
-              skip_frames: int = 0) -> Simulation:
+              skip_frames: int = 0, frames_into: np.ndarray | None = None) -> Simulation:
     """The step loop: record every ``stride`` steps, stop when solved or (early_stop) frozen;
     at most ``max_frames`` frames are drawn. The first ``skip_frames`` of them are left out, and
     not drawn, but the last frame always stays: a run that stops early is padded with it (the
-    oracle, which is given the context frames, needs only what comes after them)."""
+    oracle, which is given the context frames, needs only what comes after them).
+
+    ``frames_into``: a T×R×R uint8 array (C-contiguous) that receives the frames after the
+    skipped ones, the first T, padded with the last to T, drawn straight into it (the oracle's
+    rollout array: no frame is copied on its way there); it is the result's ``frames``."""
+    if frames_into is not None:
+        frames = len(frames_into) > 0  # none wanted (τ′ = 0): the run gives its status only
+        limit = skip_frames + len(frames_into)
+        max_frames = limit if max_frames is None else min(max_frames, limit)
     room = max_steps if max_frames is None else max_frames  # frames still to draw
     if stride < 1:
         raise ValueError("stride must be >= 1")
@@ -617,8 +628,12 @@ def run_world(world: World, *, stride: int = DEFAULT_STRIDE, frames: bool = Fals
             copies_of[0] -= left_out
             if not copies_of[0]:
                 del poses[0], copies_of[0]
-        drawn = np.repeat(world.render_poses(poses, resolution), copies_of, axis=0) if frames \
-            else None
+        if frames_into is not None:
+            drawn = _draw_into(world, poses, copies_of, resolution, frames_into) if frames \
+                else frames_into
+        else:
+            drawn = np.repeat(world.render_poses(poses, resolution), copies_of, axis=0) \
+                if frames else None
         return Simulation(result.status, drawn,
                           np.stack(feature_list).astype(np.float32) if features else None,
                           steps=result.steps)
@@ -651,10 +666,30 @@ def run_world(world: World, *, stride: int = DEFAULT_STRIDE, frames: bool = Fals
             if features and copies:
                 feature_list += [world.features()] * copies
             break
-    return Simulation(status,
-                      np.stack(frame_list[min(skip_frames, len(frame_list) - 1):]) if frames else None,
+    drawn = np.stack(frame_list[min(skip_frames, len(frame_list) - 1):]) if frames else None
+    if frames_into is not None:
+        if frames:
+            frames_into[:] = drawn[np.minimum(np.arange(len(frames_into)), len(drawn) - 1)]
+        drawn = frames_into
+    return Simulation(status, drawn,
                       np.stack(feature_list).astype(np.float32) if features else None,
                       steps=step + 1)
+
+
+def _draw_into(world: World, poses: list, copies_of: list, resolution: int,
+               out: np.ndarray) -> np.ndarray:
+    """The run's frames (pose i standing for copies_of[i] frames in a row) drawn into ``out``,
+    padded with the last: each distinct pose painted once, at the front, then moved out to its
+    place from the back (a pose's place is never before its own index)."""
+    distinct = len(poses)
+    world.render_poses(poses, resolution, out=out[:distinct])
+    start = sum(copies_of)
+    for i in reversed(range(distinct)):
+        start -= copies_of[i]
+        if start != i or copies_of[i] > 1:
+            out[start:start + copies_of[i]] = out[i]
+    out[sum(copies_of):] = out[sum(copies_of) - 1]
+    return out
 
 
 def initial_frame(task: Task, action=None, resolution: int = SCENE_SIZE) -> np.ndarray:

@@ -20,7 +20,6 @@ class OracleModel:
     def rollout(self, batch: RolloutBatch) -> RolloutResult:
         # Imported here, not with the module: the registry imports every backend module, and a
         # forward-model node serving a learned model needs no simulator.
-        from phyre_bench.batch import padded
         from phyre_bench.world import simulate
 
         if batch.task is None:
@@ -32,12 +31,12 @@ class OracleModel:
         out = np.empty((len(wanted), batch.tau_prime) + batch.context.shape[2:], np.uint8)
         for k, action in enumerate(wanted):
             # The context frames are given: they are not drawn again. A run solved within them
-            # keeps its last frame, which pads the whole rollout.
-            result = simulate(batch.task, action, frames=True, max_steps=steps,
-                              resolution=batch.context.shape[-1], skip_frames=tau)
+            # keeps its last frame, which pads the whole rollout. Each rollout is drawn straight
+            # into its row of the batch's array.
+            result = simulate(batch.task, action, max_steps=steps, skip_frames=tau,
+                              resolution=batch.context.shape[-1], frames_into=out[k])
             if result.frames is None:
                 raise ValueError(f"action {action.tolist()} is invalid: {result.reason}")
-            out[k] = padded(result.frames, batch.tau_prime)
         return RolloutResult(out)
 
 

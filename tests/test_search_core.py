@@ -64,9 +64,9 @@ def test_the_oracle_draws_no_context_yet_gives_the_whole_runs_frames(monkeypatch
     oracle = make_forward_model("oracle")
     drawn, render_poses = [], World.render_poses
 
-    def counted(world, poses, resolution=256):
+    def counted(world, poses, resolution=256, out=None):
         drawn.append(len(poses))
-        return render_poses(world, poses, resolution)
+        return render_poses(world, poses, resolution, out)
     checked = solved = 0
     for task_id in cache.task_ids[::500]:
         statuses = cache.statuses_for(task_id)[:1000]

@@ -273,3 +273,27 @@ def test_frames_drawn_together_equal_frames_drawn_one_by_one():
                 alone.draw_all(parts, world._dynamic_ranks)
                 assert np.array_equal(frame, alone.image), (task_id, resolution)
     assert static_on_top >= 5  # the rank rule is exercised, not only plain overpainting
+
+
+@pytest.mark.parametrize("count,skip", [(0, 3), (1, 0), (5, 3), (17, 0), (20, 2)])
+def test_frames_drawn_into_an_array_are_the_runs_frames_padded(count, skip):
+    """``frames_into`` (the oracle's rollout rows): the frames after the skipped ones, padded with
+    the last, as drawing them and padding would give, in the block loop and the step-by-step one."""
+    from phyre_bench.batch import padded
+    cache, compared = shipped_cache(), 0
+    for task_id, action, _ in sample_jobs()[::6]:
+        if not isinstance(action, int):
+            continue
+        task = load_tasks()[task_id]
+        ball = check_action(task, cache.actions[action])[0]
+        if ball is None:
+            continue
+        drawn = run_world(World(task, ball), frames=True, skip_frames=skip,
+                          max_frames=skip + count).frames[:count]
+        for world in (World(task, ball), StepByStep(World(task, ball))):
+            out = np.full((count, 256, 256), 99, np.uint8)
+            result = run_world(world, skip_frames=skip, frames_into=out)
+            assert result.frames is out
+            assert np.array_equal(out, padded(drawn, count)), (task_id, action)
+        compared += 1
+    assert compared > 30
