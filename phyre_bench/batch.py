@@ -35,17 +35,17 @@ def context_states(features: list, count: int, rows: int | None = None) -> np.nd
     return out
 
 
-def _one(job):
+def _one(job, into: np.ndarray | None = None):
+    """One action's (status, frames, features); its frames drawn into ``into`` (its row of the
+    batch's array, zeros) when given, else returned (from a pool's worker)."""
     task_id, action, n_frames, need_features, frames_only, resolution = job
     # The last requested frame is recorded at step (n_frames - 1) * stride.
     steps = (n_frames - 1) * DEFAULT_STRIDE + 1 if frames_only and n_frames else MAX_STEPS
-    result = simulate(load_tasks()[task_id], action, frames=n_frames > 0, features=need_features,
-                      max_steps=steps, resolution=resolution, max_frames=n_frames)
-    if result.status == INVALID:
-        return INVALID, np.zeros((n_frames, resolution, resolution), np.uint8), None
-    frames = padded(result.frames, n_frames) if n_frames else \
-        np.zeros((0, resolution, resolution), np.uint8)
-    return result.status, frames, result.features
+    if into is None:
+        into = np.zeros((n_frames, resolution, resolution), np.uint8)
+    result = simulate(load_tasks()[task_id], action, features=need_features, max_steps=steps,
+                      resolution=resolution, frames_into=into)
+    return result.status, into, None if result.status == INVALID else result.features
 
 
 def simulate_many(task_id: str, actions: np.ndarray, n_frames: int = 0,
@@ -63,9 +63,14 @@ def simulate_many(task_id: str, actions: np.ndarray, n_frames: int = 0,
     check_resolution(resolution)
     jobs = [(task_id, np.asarray(a, np.float64), n_frames, need_features or i in features_of,
              frames_only, resolution) for i, a in enumerate(actions)]
-    results = pool.map(_one, jobs) if pool is not None and len(jobs) > 1 else map(_one, jobs)
-    statuses, frames, features = zip(*results)
-    return (np.array(statuses, np.int8), np.stack(frames),
+    if pool is not None and len(jobs) > 1:
+        statuses, frames, features = zip(*pool.map(_one, jobs))
+        frames = np.stack(frames)
+    else:  # each run drawn straight into its row
+        frames = np.zeros((len(jobs), n_frames, resolution, resolution), np.uint8)
+        statuses, _, features = zip(*(_one(job, row) for job, row in zip(jobs, frames))) \
+            if jobs else ((), (), ())
+    return (np.array(statuses, np.int8), frames,
             list(features) if need_features or len(features_of) else None)
 
 
