@@ -1,5 +1,5 @@
-/* The simulator's hot loops in C (phyre_bench/native.py builds and loads them): World.run_blocks'
- * step loop and render.py's painter.
+/* The hot loops in C (phyre_bench/native.py builds and loads them): World.run_blocks' step loop,
+ * render.py's painter and the touch classifier's test.
  *
  * The step loop (world.py documents the rule). Python's work between Chipmunk steps cost a third
  * of a status-only simulation; here the
@@ -9,8 +9,10 @@
  * distance within rounding of the threshold (Python's math.hypot decides, as before).
  *
  * Built with -ffp-contract=off: a fused multiply-add would round differently from Python. */
+#define _GNU_SOURCE  /* memrchr */
 #include <math.h>
 #include <stdint.h>
+#include <string.h>
 
 typedef struct { double x, y; } vec;  /* cpVect */
 
@@ -275,6 +277,43 @@ void paint_frames(uint8_t *images, int size, int16_t *ranks, int step, int offse
             if (shape_rank[at] == rank)
                 paint_circle(images, ranks, size, step, offset, shape_frame[at], rank,
                              shape_color[at], circles + 3 * i, update_ranks);
+        }
+    }
+}
+
+/* phyre_models/touch.py's test, frame by frame: does a goal pixel (``goal_a`` or ``goal_b``) lie
+ * within Manhattan distance ``reach`` of a green one (what ``reach`` 4-neighbour dilations of the
+ * green pixels cover)? Only the rows between the frame's first and last green pixel are looked
+ * at, as in touch.py. ``flags``: one byte per frame. */
+void touching_frames(const uint8_t *frames, long n_frames, int height, int width, int green,
+                     int goal_a, int goal_b, int reach, uint8_t *flags) {
+    long area = (long)height * width;
+    for (long n = 0; n < n_frames; n++) {
+        const uint8_t *frame = frames + n * area;
+        const uint8_t *first = memchr(frame, green, area);
+        flags[n] = 0;
+        if (!first)
+            continue;
+        const uint8_t *last = memrchr(frame, green, area);
+        int top = (int)((first - frame) / width), bottom = (int)((last - frame) / width);
+        for (int y = top; y <= bottom && !flags[n]; y++) {
+            const uint8_t *row = frame + (long)y * width;
+            for (int x = 0; x < width && !flags[n]; x++) {
+                if (row[x] != green)
+                    continue;
+                for (int dy = -reach; dy <= reach && !flags[n]; dy++) {
+                    int yy = y + dy, span = reach - (dy < 0 ? -dy : dy);
+                    if (yy < 0 || yy >= height)
+                        continue;
+                    const uint8_t *near = frame + (long)yy * width;
+                    for (int xx = x - span; xx <= x + span; xx++) {
+                        if (xx >= 0 && xx < width && (near[xx] == goal_a || near[xx] == goal_b)) {
+                            flags[n] = 1;
+                            break;
+                        }
+                    }
+                }
+            }
         }
     }
 }

@@ -1,12 +1,12 @@
-"""The simulator's hot loops, compiled (``native.c``): ``World.run_blocks``' step loop and
-``render``'s painter. Built with the machine's C compiler on first use into ``build/native/`` (one
-file per version of the source, so an edit rebuilds it; written under a temporary name and
-renamed, so processes starting together do not trip over each other), and loaded with cffi beside
-pymunk's Chipmunk, whose functions the step loop calls.
+"""The hot loops, compiled (``native.c``): ``World.run_blocks``' step loop, ``render``'s painter
+and the ``touch`` classifier's test. Built with the machine's C compiler on first use into
+``build/native/`` (one file per version of the source, so an edit rebuilds it; written under a
+temporary name and renamed, so processes starting together do not trip over each other), and
+loaded with cffi; the step loop calls pymunk's Chipmunk.
 
 ``lib`` is None, with ``UNAVAILABLE`` saying why, where no compiler could build it: ``run_world``
-then steps with its step-by-step loop and ``render`` paints with numpy, to the same results,
-slower."""
+then steps with its step-by-step loop, ``render`` paints with numpy and ``touch`` looks with
+numpy, to the same results, slower."""
 from __future__ import annotations
 
 import hashlib
@@ -59,6 +59,8 @@ void paint_frames(uint8_t *images, int size, int16_t *ranks, int step, int offse
                   int n_polygons, const int *counts, const double *points, int n_circles,
                   const double *circles, const int *shape_frame, const int *shape_rank,
                   const int *shape_color, int update_ranks);
+void touching_frames(const uint8_t *frames, long n_frames, int height, int width, int green,
+                     int goal_a, int goal_b, int reach, uint8_t *flags);
 """
 # chipmunk_api's fields: the Chipmunk functions of pymunk's library they point to
 API_FUNCTIONS = {"step": "cpSpaceStep", "sleeping": "cpBodyIsSleeping",

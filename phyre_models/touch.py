@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from phyre_bench import native
 from phyre_bench.constants import BLUE, GREEN, PURPLE, SCENE_SIZE
 
 from .interfaces import score_each_prefix
@@ -31,12 +32,24 @@ def _dilate(mask: np.ndarray, reach: int) -> np.ndarray:
 
 
 def touching(frames: np.ndarray) -> np.ndarray:
-    """K×T×H×W frames → K×T booleans: green within REACH px of blue or purple.
-
-    Only the window around a frame's green pixels (their bounding box, REACH px wider) can hold
-    a touching pixel, so each frame is judged there: the same answer as on the whole frame at a
-    small part of the cost (the ball and the green objects are small)."""
+    """K×T×H×W frames → K×T booleans: green within REACH px of blue or purple (the pixels that
+    REACH 4-neighbour dilations of green cover). Compiled (``phyre_bench/native.c``, the same
+    test on the rows between a frame's first and last green pixel) where it could be built."""
     frames = np.ascontiguousarray(frames, dtype=np.uint8)
+    if native.lib is None:
+        return _touching_with_numpy(frames)
+    flags = np.zeros(frames.shape[:-2], np.uint8)
+    height, width = frames.shape[-2:]
+    native.lib.touching_frames(native.ffi.from_buffer("uint8_t[]", frames), flags.size, height,
+                               width, GREEN, BLUE, PURPLE, REACH,
+                               native.ffi.from_buffer("uint8_t[]", flags))
+    return flags.astype(bool)
+
+
+def _touching_with_numpy(frames: np.ndarray) -> np.ndarray:
+    """``touching`` in numpy. Only the window around a frame's green pixels (their bounding box,
+    REACH px wider) can hold a touching pixel, so each frame is judged there: the same answer as
+    on the whole frame at a small part of the cost (the ball and the green objects are small)."""
     flat = frames.reshape(-1, *frames.shape[-2:])
     width = flat.shape[-1]
     green_byte = bytes([GREEN])

@@ -204,7 +204,12 @@ def _touching_on_whole_frames(frames):
     return (green & ((frames == BLUE) | (frames == PURPLE))).any(axis=(-2, -1))
 
 
-def test_touch_judged_near_green_equals_the_whole_frame_rule():
+@pytest.mark.parametrize("compiled", [True, False])
+def test_touch_judged_near_green_equals_the_whole_frame_rule(compiled, monkeypatch):
+    from phyre_bench import native
+    assert native.lib is not None  # this machine builds it: both paths are tested
+    if not compiled:
+        monkeypatch.setattr(native, "lib", None)
     rng = np.random.default_rng(0)
     from phyre_bench.constants import BLUE
     frames = np.zeros((40, 6, 32, 32), np.uint8)
