@@ -35,7 +35,8 @@ $(VENV)/.project-stamp: $(VENV)/.deps-stamp pyproject.toml
 	$(BIN)/pip install --disable-pip-version-check --no-deps --no-build-isolation -q -e .
 	touch $@
 
-$(VENV)/.native-stamp: $(VENV)/.project-stamp phyre_bench/native.c phyre_bench/native.py
+$(VENV)/.native-stamp: $(VENV)/.project-stamp phyre_bench/native.c phyre_bench/native.h \
+		phyre_bench/native.py
 	$(BIN)/python -m phyre_bench.native
 	touch $@
 

@@ -14,39 +14,7 @@
 #include <stdint.h>
 #include <string.h>
 
-typedef struct { double x, y; } vec;  /* cpVect */
-
-/* Chipmunk's functions, from pymunk's library (its cpSpace and cpBody as void pointers). */
-typedef struct {
-    void (*step)(void *space, double dt);
-    unsigned char (*sleeping)(void *body);
-    double (*energy)(void *body);
-    double (*get_spin)(void *body);
-    void (*set_spin)(void *body, double spin);
-    vec (*position)(void *body);
-    vec (*velocity)(void *body);
-} chipmunk_api;
-
-typedef struct {
-    void *space;
-    void **dynamic;  /* the dynamic bodies */
-    double *idle_energy;  /* per dynamic body: at or below it, angular damping skips the body */
-    int n_dynamic;
-    int ball_ball;  /* a two-ball goal (judged after every step), else a contact goal */
-    void *goal_a, *goal_b;
-    double touch_distance;
-    int read_ahead;  /* Physics.read_ahead: distances from where the next update puts a body */
-    int *pending_events;  /* goal contact events not yet judged (the contact callbacks count) */
-    int touching;  /* whether the contact goal touches now, as the last judgement left it */
-    int early_stop, max_steps, stride, recording;
-    double dt, block_damping;
-    int damping_every, steps_for_solution;
-    /* World._judge_contacts(steps, streak) → the streak; *solved: its offset or -1; *touching */
-    int (*judge)(void *ctx, int steps, int streak, int *solved, int *touching);
-    int (*record)(void *ctx, int copies);  /* nonzero: Python raised, stop */
-    double (*exact_hypot)(double dx, double dy);  /* math.hypot */
-    void *ctx;
-} block_run;
+#include "native.h"
 
 enum { NOT_SOLVED_RUN = 0, SOLVED_RUN = 1, FAILED_RUN = -1 };
 

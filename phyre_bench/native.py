@@ -24,44 +24,7 @@ BUILD_DIR = Path(__file__).resolve().parent.parent / "build" / "native"
 # -ffp-contract=off: a fused multiply-add would round differently from Python's arithmetic.
 CFLAGS = ["-O2", "-shared", "-fPIC", "-ffp-contract=off"]
 
-DECLARATIONS = """
-typedef struct { double x, y; } vec;
-typedef struct {
-    void (*step)(void *space, double dt);
-    unsigned char (*sleeping)(void *body);
-    double (*energy)(void *body);
-    double (*get_spin)(void *body);
-    void (*set_spin)(void *body, double spin);
-    vec (*position)(void *body);
-    vec (*velocity)(void *body);
-} chipmunk_api;
-typedef struct {
-    void *space;
-    void **dynamic;
-    double *idle_energy;
-    int n_dynamic;
-    int ball_ball;
-    void *goal_a, *goal_b;
-    double touch_distance;
-    int read_ahead;
-    int *pending_events;
-    int touching;
-    int early_stop, max_steps, stride, recording;
-    double dt, block_damping;
-    int damping_every, steps_for_solution;
-    int (*judge)(void *ctx, int steps, int streak, int *solved, int *touching);
-    int (*record)(void *ctx, int copies);
-    double (*exact_hypot)(double dx, double dy);
-    void *ctx;
-} block_run;
-int run_blocks(const chipmunk_api *cp, block_run *r, int *steps_taken);
-void paint_frames(uint8_t *images, int size, int16_t *ranks, int step, int offset,
-                  int n_polygons, const int *counts, const double *points, int n_circles,
-                  const double *circles, const int *shape_frame, const int *shape_rank,
-                  const int *shape_color, int update_ranks);
-void touching_frames(const uint8_t *frames, long n_frames, int height, int width, int green,
-                     int goal_a, int goal_b, int reach, uint8_t *flags);
-"""
+HEADER = SOURCE.with_name("native.h")  # the declarations C and cffi share
 # chipmunk_api's fields: the Chipmunk functions of pymunk's library they point to
 API_FUNCTIONS = {"step": "cpSpaceStep", "sleeping": "cpBodyIsSleeping",
                  "energy": "cpBodyKineticEnergy", "get_spin": "cpBodyGetAngularVelocity",
@@ -71,7 +34,8 @@ API_FUNCTIONS = {"step": "cpSpaceStep", "sleeping": "cpBodyIsSleeping",
 
 def _build() -> Path:
     """The compiled loop of this source, built now if no process built it before."""
-    digest = hashlib.sha256(SOURCE.read_bytes() + " ".join(CFLAGS).encode()).hexdigest()[:16]
+    digest = hashlib.sha256(SOURCE.read_bytes() + HEADER.read_bytes()
+                            + " ".join(CFLAGS).encode()).hexdigest()[:16]
     library = BUILD_DIR / f"native_{digest}.so"
     if library.exists():
         return library
@@ -94,7 +58,8 @@ def _build() -> Path:
 
 def _load():
     ffi = cffi.FFI()
-    ffi.cdef(DECLARATIONS)
+    # cffi parses the comments away, but not preprocessor lines, which the header has none of.
+    ffi.cdef(HEADER.read_text())
     return ffi, ffi.dlopen(str(_build()))
 
 
@@ -150,5 +115,5 @@ except OSError as err:
 
 
 if __name__ == "__main__":  # `make setup`: build it now, and say so when it cannot be built
-    print(f"compiled step loop and painter: {UNAVAILABLE or 'built'}"
-          + (" (simulations step and paint in Python, slower)" if UNAVAILABLE else ""))
+    print(f"compiled step loop, painter and touch test: {UNAVAILABLE or 'built'}"
+          + (" (they run in Python and numpy, slower)" if UNAVAILABLE else ""))

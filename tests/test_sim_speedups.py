@@ -90,6 +90,19 @@ def test_simulations_are_bit_identical_to_the_recorded_fingerprints():
     assert not mismatches, mismatches[:5]
 
 
+def valid_ball_jobs(every: int):
+    """(task id, cache action index, task, ball) of every ``every``-th fingerprinted job whose
+    cached action places a ball."""
+    cache = shipped_cache()
+    for task_id, action, _ in sample_jobs()[::every]:
+        if not isinstance(action, int):
+            continue
+        task = load_tasks()[task_id]
+        ball = check_action(task, cache.actions[action])[0]
+        if ball is not None:
+            yield task_id, action, task, ball
+
+
 class StepByStep:
     """A World seen only through run_world's generic interface, so run_world takes it one step at a
     time instead of World's block loop."""
@@ -104,17 +117,10 @@ class StepByStep:
     (1000, True, False, 60), (1000, False, False, 60), (185, True, False, 60), (9, True, False, 60),
     (11, False, False, 60), (1, True, False, 60), (1000, True, True, 60), (1000, False, True, 60),
     (721, True, True, 60), (181, True, True, 30), (1, True, True, 60)])
-def test_native_equals_the_step_by_step_loop(max_steps, early_stop, recorded, stride):
+def test_the_compiled_loop_equals_the_step_by_step_loop(max_steps, early_stop, recorded, stride):
     """Status and steps, and with ``recorded`` the frames and features, of World's block loop
     equal those of the step-by-step loop."""
-    cache = shipped_cache()
-    for task_id, action, _ in sample_jobs()[::9]:
-        if not isinstance(action, int):
-            continue
-        task = load_tasks()[task_id]
-        ball = check_action(task, cache.actions[action])[0]
-        if ball is None:
-            continue
+    for task_id, action, task, ball in valid_ball_jobs(9):
         runs = [run_world(world, early_stop=early_stop, max_steps=max_steps, frames=recorded,
                           features=recorded, stride=stride)
                 for world in (World(task, ball), StepByStep(World(task, ball)))]
@@ -128,15 +134,8 @@ def test_native_equals_the_step_by_step_loop(max_steps, early_stop, recorded, st
 def test_the_compiled_loop_equals_the_step_by_step_loop_with_box2d_like_physics():
     """Box2D-like physics reads two-ball distances ahead of the position update and stops slow
     bounces in a contact callback: the compiled loop follows both."""
-    cache = shipped_cache()
     compared = 0
-    for task_id, action, _ in sample_jobs()[::5]:
-        if not isinstance(action, int):
-            continue
-        task = load_tasks()[task_id]
-        ball = check_action(task, cache.actions[action])[0]
-        if ball is None:
-            continue
+    for task_id, action, task, ball in valid_ball_jobs(5):
         fast, slow = (run_world(world, frames=True, features=True)
                       for world in (World(task, ball, BOX2D_LIKE),
                                     StepByStep(World(task, ball, BOX2D_LIKE))))
@@ -280,14 +279,8 @@ def test_frames_drawn_into_an_array_are_the_runs_frames_padded(count, skip):
     """``frames_into`` (the oracle's rollout rows): the frames after the skipped ones, padded with
     the last, as drawing them and padding would give, in the block loop and the step-by-step one."""
     from phyre_bench.batch import padded
-    cache, compared = shipped_cache(), 0
-    for task_id, action, _ in sample_jobs()[::6]:
-        if not isinstance(action, int):
-            continue
-        task = load_tasks()[task_id]
-        ball = check_action(task, cache.actions[action])[0]
-        if ball is None:
-            continue
+    compared = 0
+    for task_id, action, task, ball in valid_ball_jobs(6):
         drawn = run_world(World(task, ball), frames=True, skip_frames=skip,
                           max_frames=skip + count).frames[:count]
         for world in (World(task, ball), StepByStep(World(task, ball))):
