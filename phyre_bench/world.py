@@ -76,7 +76,6 @@ DAMPING_EVERY = 10  # steps between angular-damping updates (compounded factor);
 BLOCK_DAMPING = (1.0 + DT * ANGULAR_DAMPING) ** -DAMPING_EVERY
 GOAL_A, GOAL_B = 1, 2  # pymunk collision types of the two goal bodies
 ANY_TYPE = int(ffi.cast("uintptr_t", ~0))  # Chipmunk's CP_WILDCARD_COLLISION_TYPE
-cpVect = collections.namedtuple("cpVect", "x y")  # a position as cpBodyGetPosition returns it
 
 
 def address(pointer) -> int:
@@ -443,29 +442,9 @@ class World:
             raise run.error
         return Simulation(SOLVED if outcome == 1 else NOT_SOLVED, steps=steps[0])
 
-    def _step_two_balls(self, steps: int, streak: int) -> tuple[int, int]:
-        """Take ``steps`` steps, measuring the goal after each. → (the goal's streak after them, the
-        offset of the step whose streak reached STEPS_FOR_SOLUTION, or -1)."""
-        space, step, position, hypot = self.space, chipmunk.cpSpaceStep, chipmunk.cpBodyGetPosition, \
-            math.hypot
-        (a_body, b_body), limit = self._goal_bodies, self._touch_distance
-        if self.physics.read_ahead:  # read-outs through pose(); the loop below is the hot path
-            def position(body, pose=self.pose):
-                x, y, _ = pose(body)
-                return cpVect(x, y)
-        for offset in range(steps):
-            step(space, DT)
-            a, b = position(a_body), position(b_body)
-            if hypot(a.x - b.x, a.y - b.y) < limit:
-                streak += 1
-                if streak >= STEPS_FOR_SOLUTION:
-                    return streak, offset
-            else:
-                streak = 0
-        return streak, -1
-
     def _judge_contacts(self, steps: int, streak: int) -> tuple[int, int]:
-        """The contact goal over the ``steps`` steps just taken, as ``_step_two_balls`` returns it."""
+        """The contact goal over the ``steps`` steps just taken → (the goal's streak after them,
+        the offset of the step whose streak reached STEPS_FOR_SOLUTION, or -1)."""
         if self.touch_events:
             return self._replay_touch_events(steps, streak)
         if self.touching <= 0:  # the goal did not hold, or held, throughout
