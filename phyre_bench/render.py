@@ -97,6 +97,8 @@ def _paint_frames(images, ranks_map, step: int, offset: int, frames_items, ranks
         _paint_with_numpy(images, ranks_map, step, offset, polygons, polygon_points, circles,
                           circle_shapes, update_ranks)
         return
+    if not (images.flags.c_contiguous and ranks_map.flags.c_contiguous):
+        raise ValueError("the compiled painter paints C-contiguous frames and ranks only")
     ffi = native.ffi
     shapes = np.array([p[:3] for p in polygons] + circle_shapes, dtype=np.intc).reshape(-1, 3)
     frame, rank, color = (np.ascontiguousarray(shapes[:, i]) for i in range(3))
