@@ -74,19 +74,19 @@ def chipmunk_api(address_of):
 
 
 class Run:
-    """What the callbacks of one run need (its ``ctx``): the world, the recorder, and an exception
-    either raised, for the caller to raise again once the C loop has returned (cffi callbacks
-    cannot raise through C)."""
+    """What the callbacks of one run need (its ``ctx``): ``judge(steps, streak)`` → (streak, the
+    solving step's offset or -1, whether the goal touches now), ``record(copies)``, and an
+    exception either raised, for the caller to raise again once the C loop has returned (cffi
+    callbacks cannot raise through C)."""
 
-    def __init__(self, world, record):
-        self.world, self.record, self.error = world, record, None
+    def __init__(self, judge, record):
+        self.judge, self.record, self.error = judge, record, None
 
 
 def _judge(ctx, steps, streak, solved, touching):
     run = ffi.from_handle(ctx)
     try:
-        streak, solved[0] = run.world._judge_contacts(steps, streak)
-        touching[0] = run.world.touching > 0
+        streak, solved[0], touching[0] = run.judge(steps, streak)
         return streak
     except BaseException as err:  # noqa: BLE001 - raised again by World.run_blocks
         run.error, solved[0] = err, -2

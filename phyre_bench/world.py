@@ -417,7 +417,7 @@ class World:
         if record is not None and stride % DAMPING_EVERY:
             raise ValueError(f"stride must be a multiple of {DAMPING_EVERY}, not {stride}")
         loop = native.ffi
-        run = native.Run(self, record)
+        run = native.Run(self._judge_for_compiled_loop, record)
         ctx = loop.new_handle(run)
         dynamic = loop.new("uintptr_t[]", [address(body) for body in self.dynamic])
         idle_energy = loop.new("double[]", [energy for _, energy in self._damped])
@@ -441,6 +441,11 @@ class World:
         if run.error is not None:
             raise run.error
         return Simulation(SOLVED if outcome == 1 else NOT_SOLVED, steps=steps[0])
+
+    def _judge_for_compiled_loop(self, steps: int, streak: int) -> tuple[int, int, bool]:
+        """``_judge_contacts``, and whether the goal touches now (the compiled loop keeps that)."""
+        streak, solved = self._judge_contacts(steps, streak)
+        return streak, solved, self.touching > 0
 
     def _judge_contacts(self, steps: int, streak: int) -> tuple[int, int]:
         """The contact goal over the ``steps`` steps just taken → (the goal's streak after them,
