@@ -45,7 +45,7 @@ from phyre_bench.taskset import load_tasks
 from phyre_models import ModelSpec
 from phyre_models.registry import context_resolution, scores_predicted_frames
 from phyre_ros.graph import LaunchConfig, run_launch
-from ros_glue.services import keep_freed_memory
+from ros_glue.services import MALLOC_ENVIRONMENT
 from search_node.node import record_message
 from search_node.pipeline import InProcessPipeline
 from search_node.recording import RECORD_TYPE, ROLLOUT_TOPIC, McapRecorder
@@ -209,9 +209,12 @@ def main():
     unknown = [n for n in names if n not in AGENTS]
     if unknown:
         ap.error(f"unknown agents {unknown}; known: {', '.join(AGENTS)}")
+    if any(os.environ.get(k) != v for k, v in MALLOC_ENVIRONMENT.items()):
+        # Start again with the heap settings every node starts with (glibc reads them before any
+        # thread exists), so in-process and graph allocate alike.
+        os.execve(sys.executable, [sys.executable, *sys.argv], {**os.environ, **MALLOC_ENVIRONMENT})
     os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
     torch.set_num_threads(args.threads)
-    keep_freed_memory()  # as every node does, so in-process and graph allocate alike
     cache = ActionCache.load(SHIPPED_CACHE)
     tasks = spread_tasks(args.tasks)
     full = full_fold_actions(cache)

@@ -18,9 +18,15 @@ HISTORY = 3  # frames every pixel model reads
 
 
 def one_hot(frames):
-    """uint8 tensor (…, H, W) → float tensor (…, 7, H, W)."""
-    out = torch.nn.functional.one_hot(frames.long(), NUM_COLORS)  # …×H×W×7
-    return out.movedim(-1, -3).float()
+    """uint8 tensor (…, H, W) → float tensor (…, 7, H, W), its colour axis innermost in memory:
+    the layout that picks the convolution kernels after it (another would change their rounding).
+    Compares with the seven codes instead of ``torch.nn.functional.one_hot``, which goes through
+    int64 (8 × the float output's memory): the same tensor in two thirds of the time."""
+    if frames.numel() and int(frames.max()) >= NUM_COLORS:
+        raise ValueError(f"frames hold colour code {int(frames.max())}; the codes are "
+                         f"0..{NUM_COLORS - 1}")
+    codes = torch.arange(NUM_COLORS, dtype=frames.dtype, device=frames.device)
+    return (frames.unsqueeze(-1) == codes).float().movedim(-1, -3)  # …×H×W×7 in memory
 
 
 def first_max(logits: torch.Tensor, dim: int) -> torch.Tensor:

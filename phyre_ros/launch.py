@@ -22,7 +22,7 @@ from pathlib import Path
 
 import yaml
 
-from ros_glue.services import LAUNCHER_PID
+from ros_glue.services import LAUNCHER_PID, MALLOC_ENVIRONMENT
 
 DDS_PROFILES = "FASTRTPS_DEFAULT_PROFILES_FILE"
 CONFIGS = Path(__file__).resolve().parent.parent / "configs"
@@ -65,7 +65,10 @@ class NodeSpec:
     threads: int = 1
 
     def environment(self, base: dict) -> dict:
-        return dict(base, OMP_NUM_THREADS=str(self.threads), MKL_NUM_THREADS=str(self.threads))
+        """The node's environment: ``base``, its thread count, and glibc's heap settings from the
+        process's start (``ros_glue.services.keep_freed_memory`` says why)."""
+        return dict(base, **MALLOC_ENVIRONMENT, OMP_NUM_THREADS=str(self.threads),
+                    MKL_NUM_THREADS=str(self.threads))
 
     def command(self) -> list[str]:
         cmd = [sys.executable, "-m", MODULES[self.kind], "--ros-args", "-r", f"__node:={self.name}"]

@@ -63,8 +63,12 @@ def end_with_launcher() -> None:
 
 
 # glibc's mallopt parameters; see keep_freed_memory.
-_M_TRIM_THRESHOLD, _M_MMAP_THRESHOLD = -1, -3
+_M_TRIM_THRESHOLD, _M_MMAP_THRESHOLD, _M_ARENA_MAX = -1, -3, -8
 KEPT_ALLOCATION_BYTES = 256 << 20  # the largest block served from the heap: any batch's arrays
+# keep_freed_memory's settings as the environment variables glibc reads when a process starts.
+MALLOC_ENVIRONMENT = {"MALLOC_ARENA_MAX": "1",
+                      "MALLOC_MMAP_THRESHOLD_": str(KEPT_ALLOCATION_BYTES),
+                      "MALLOC_TRIM_THRESHOLD_": str(2 * KEPT_ALLOCATION_BYTES)}
 
 
 def keep_freed_memory() -> bool:
@@ -72,6 +76,12 @@ def keep_freed_memory() -> bool:
     blocks over 32 MB their own mapping and returns it on free, so every batch of 50 oracle
     rollouts (40 MB of frames) meets fresh pages, and their page faults cost this machine's VM
     more than the work on them (decompressing such a batch: 39 ms fresh, 5 ms in reused memory).
+    Every thread allocates from the one main heap: a node's callbacks run in its executor's
+    threads, and glibc's heaps for other threads grow only to 64 MB, so larger blocks there are
+    mapped afresh whatever the threshold (a Conv3D-Pixel batch's one-hot input, 150 MB, took 192
+    ms in a thread and 51 ms in the main one). A thread that allocated before this call keeps its
+    own heap, and later threads may share it: the launcher therefore also starts its nodes with
+    ``MALLOC_ENVIRONMENT``, which glibc reads before any thread exists.
     → whether the C library took the settings (False off glibc, where nothing changes)."""
     try:
         libc = ctypes.CDLL(None)
@@ -79,7 +89,8 @@ def keep_freed_memory() -> bool:
     except (OSError, AttributeError):
         return False
     return bool(mallopt(_M_MMAP_THRESHOLD, KEPT_ALLOCATION_BYTES)
-                and mallopt(_M_TRIM_THRESHOLD, 2 * KEPT_ALLOCATION_BYTES))
+                and mallopt(_M_TRIM_THRESHOLD, 2 * KEPT_ALLOCATION_BYTES)
+                and mallopt(_M_ARENA_MAX, 1))
 
 
 def run_node(node_class, args=None, threads: int = 4) -> None:

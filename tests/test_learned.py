@@ -317,3 +317,15 @@ def test_every_learner_computes_the_same_on_the_gpu_as_on_the_cpu(name, data):
                           for learner in (cpu, gpu))
         assert isinstance(on_gpu.frames, np.ndarray) and on_gpu.frames.shape == on_cpu.frames.shape
         assert (on_gpu.frames == on_cpu.frames).mean() > 0.99
+
+
+def test_one_hot_is_torchs_one_hot_in_the_same_memory_layout():
+    # The layout matters as much as the values: it picks the convolution kernels that follow.
+    from phyre_learning.frames import one_hot
+    codes = torch.from_numpy(np.random.default_rng(0).integers(0, 7, (2, 3, 8, 8), np.uint8))
+    reference = torch.nn.functional.one_hot(codes.long(), 7).movedim(-1, -3).float()
+    out = one_hot(codes)
+    assert torch.equal(out, reference) and out.stride() == reference.stride()
+    assert out.dtype == torch.float32
+    with pytest.raises(ValueError, match="colour code 7"):
+        one_hot(torch.full((4, 4), 7, dtype=torch.uint8))
