@@ -11,7 +11,7 @@ Parameters
 from __future__ import annotations
 
 import numpy as np
-from rclpy.callback_groups import MutuallyExclusiveCallbackGroup
+from rclpy.callback_groups import ReentrantCallbackGroup
 from rclpy.node import Node
 
 from phyre_models import ModelSpec, make_classifier
@@ -29,37 +29,41 @@ class ClassifierNode(Node):
         self.declare_parameter("max_batch", 1000)
         self.classifier = SwappableBackend(self, make_classifier, ModelSpec, "classifier",
                                            "classifier")
-        serve(self, Score, "~/score", self.on_score,
-                  callback_group=MutuallyExclusiveCallbackGroup())
+        # Reentrant: up to BATCHES_AT_ONCE batches at a time (SwappableBackend.use says why).
+        serve(self, Score, "~/score", self.on_score, callback_group=ReentrantCallbackGroup())
         self.get_logger().info(f"classifier {self.classifier.backend.name} ready")
 
     def on_score(self, request, response):
         try:
-            k = request.rollouts
-            if k == 0 or request.frames.count == 0:
-                raise ValueError("the batch is empty")
-            if k > self.get_parameter("max_batch").value:
-                raise ValueError(f"batch of {k} is larger than max_batch")
-            if request.frames.count % k:
-                raise ValueError(f"{request.frames.count} frames do not split into {k} rollouts")
-            frames = convert.frames_from_msg(request.frames, (k, request.frames.count // k))
-            latents = convert.latents_from_msg(request.latents, request.latent_shape)
-            actions = convert.actions_from_msg(request.actions) if len(request.actions) else None
-            if actions is not None and len(actions) != k:
-                raise ValueError(f"{len(actions)} actions for {k} rollouts")
-            lengths = list(request.prefixes) or [frames.shape[1]]
-            if not all(n >= 1 for n in lengths):
-                raise ValueError(f"prefixes {lengths} must be at least 1 frame long")
+            # Taken first: the classifier serving as the batch arrives scores all of it.
             with self.classifier.use() as classifier:
-                check_frames(frames, getattr(classifier, "frame_size", FOLLOWS_INPUT))
-                check_frameless_request(classifier, frames.shape[1], latents, lengths)
-                scores = classifier.score_prefixes(frames, latents, actions, lengths)
+                scores = self._score(request, classifier)
         except (ValueError, RuntimeError) as err:  # RuntimeError: torch refused the input
             response.success, response.message = False, str(err)
             return response
         response.success, response.classifier = True, classifier.name
         response.scores = np.asarray(scores, np.float32).ravel().tolist()
         return response
+
+    def _score(self, request, classifier) -> np.ndarray:
+        k = request.rollouts
+        if k == 0 or request.frames.count == 0:
+            raise ValueError("the batch is empty")
+        if k > self.get_parameter("max_batch").value:
+            raise ValueError(f"batch of {k} is larger than max_batch")
+        if request.frames.count % k:
+            raise ValueError(f"{request.frames.count} frames do not split into {k} rollouts")
+        frames = convert.frames_from_msg(request.frames, (k, request.frames.count // k))
+        latents = convert.latents_from_msg(request.latents, request.latent_shape)
+        actions = convert.actions_from_msg(request.actions) if len(request.actions) else None
+        if actions is not None and len(actions) != k:
+            raise ValueError(f"{len(actions)} actions for {k} rollouts")
+        lengths = list(request.prefixes) or [frames.shape[1]]
+        if not all(n >= 1 for n in lengths):
+            raise ValueError(f"prefixes {lengths} must be at least 1 frame long")
+        check_frames(frames, getattr(classifier, "frame_size", FOLLOWS_INPUT))
+        check_frameless_request(classifier, frames.shape[1], latents, lengths)
+        return classifier.score_prefixes(frames, latents, actions, lengths)
 
 
 def main(args=None):

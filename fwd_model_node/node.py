@@ -12,7 +12,7 @@ Parameters
 from __future__ import annotations
 
 import numpy as np
-from rclpy.callback_groups import MutuallyExclusiveCallbackGroup
+from rclpy.callback_groups import ReentrantCallbackGroup
 from rclpy.node import Node
 
 from phyre_models import ModelSpec, RolloutBatch, make_forward_model
@@ -31,9 +31,10 @@ class ForwardModelNode(Node):
         self.declare_parameter("tau_prime", 20)
         self.declare_parameter("max_batch", 1000)
         self.model = SwappableBackend(self, make_forward_model, ModelSpec, "model", "forward model")
-        # A group of its own: a rollout and a load never run at the same time (a lock also guards).
-        serve(self, Rollout, "~/rollout", self.on_rollout,
-                  callback_group=MutuallyExclusiveCallbackGroup())
+        # A group of its own, reentrant: up to BATCHES_AT_ONCE batches at a time, each wholly on
+        # the model that served as it started, while a load builds the next model beside them
+        # (SwappableBackend.use says why).
+        serve(self, Rollout, "~/rollout", self.on_rollout, callback_group=ReentrantCallbackGroup())
         model = self.model.backend
         self.get_logger().info(f"forward model {model.name} ({model.version}) ready")
 

@@ -259,13 +259,22 @@ class SpecParameterService(ParameterService):
         return response
 
 
+BATCHES_AT_ONCE = 2  # batches a model node serves at the same time (SwappableBackend)
+
+
 class SwappableBackend:
     """A node's model (a forward model or a classifier), the two parameters that name it
     (``name_parameter``, e.g. ``model``, and ``checkpoint``), and the ``~/load`` service
     (``phyre_msgs/srv/Load``). Setting either parameter, or calling ``~/load``, builds the backend
     they name and swaps it in place; a backend that fails to build is refused with its reason, and
-    the old one keeps serving, so the parameters always name what serves. ``use()`` holds a lock
-    for one batch, so a swap never lands in the middle of one.
+    the old one keeps serving, so the parameters always name what serves.
+
+    ``use()`` gives one batch the backend that serves as it starts, which serves the whole batch:
+    a swap applies to the batches that start after it. Up to ``BATCHES_AT_ONCE`` batches use the
+    backend at once (the node serves its compute service from a ``ReentrantCallbackGroup``): the
+    search keeps two calls of each stage in flight, and when this node is the graph's bottleneck
+    the second one runs on the core that the other nodes leave idle, as the search's second
+    stage thread does in-process (``bench/rank_speed.py``).
 
     The node declares both parameters and is created with ``start_parameter_services=False``: this
     starts its parameter services (``SpecParameterService``), which set the two together."""
@@ -278,7 +287,7 @@ class SwappableBackend:
                              "SwappableBackend starts them")
         self._node, self._spec_type, self._label = node, spec_type, label
         self._parameters = (name_parameter, "checkpoint")
-        self._lock = threading.Lock()
+        self._batches = threading.BoundedSemaphore(BATCHES_AT_ONCE)
         # Read-only: a client that could widen the roots could load any file of the host.
         node.declare_parameter("checkpoint_roots", CHECKPOINT_ROOTS,
                                ParameterDescriptor(read_only=True))
@@ -297,7 +306,7 @@ class SwappableBackend:
 
     @contextlib.contextmanager
     def use(self):
-        with self._lock:
+        with self._batches:
             yield self.backend
 
     def _on_set_parameters(self, parameters) -> SetParametersResult:
@@ -310,8 +319,7 @@ class SwappableBackend:
             backend = self._make(spec)
         except Exception as err:  # any failed load is refused: the old model goes on serving
             return SetParametersResult(successful=False, reason=str(err) or type(err).__name__)
-        with self._lock:
-            self.backend = backend
+        self.backend = backend  # batches under way keep the one they started with
         self._node.get_logger().info(f"loaded {self._label} {backend.name} ({backend.version})")
         return SetParametersResult(successful=True)
 
