@@ -23,7 +23,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import math
 import os
 import sys
 import tempfile
@@ -39,6 +38,7 @@ from torch.utils.flop_counter import FlopCounterMode
 from phyre_bench.batch import make_pool
 from phyre_bench.cache import SHIPPED_CACHE, ActionCache
 from phyre_bench.constants import INVALID
+from phyre_bench.figures import cut
 from phyre_bench.folds import get_fold
 from phyre_bench.revision import git_revision
 from phyre_bench.taskset import load_tasks
@@ -87,14 +87,6 @@ def matmul_gflops(size: int = 2048, repeats: int = 5) -> float:
     return 2 * size ** 3 / best / 1e9
 
 
-def down(value: float, digits: int = 0) -> str:
-    """``value`` cut (not rounded) to ``digits`` decimals: a printed figure never claims more."""
-    if value != value:  # nan: not measured
-        return "–"
-    scale = 10 ** digits
-    return f"{math.floor(value * scale) / scale:.{digits}f}"
-
-
 def table(results: dict) -> str:
     """The README's table of one run's results (every figure cut, not rounded)."""
     lines = ["| agent | in-process actions/s | graph actions/s | graph/in-process time | "
@@ -102,13 +94,13 @@ def table(results: dict) -> str:
              "|---|---|---|---|---|---|---|"]
     for name, row in results["agents"].items():
         alone, graph = row["model_alone"], row.get("graph")
-        share = f"{down(100 * alone['fraction_of_matmul'])} %" if alone["fraction_of_matmul"] \
+        share = f"{cut(100 * alone['fraction_of_matmul'])} %" if alone["fraction_of_matmul"] \
             else "–"
-        lines.append(f"| {name} | {down(row['in_process']['actions_per_s'])} | "
-                     f"{down(graph['actions_per_s'] if graph else float('nan'))} | "
-                     f"{down(row.get('graph_over_in_process_time', float('nan')), 2)} | "
-                     f"{down(alone['flops_per_action'] / 1e9, 3)} | {share} | "
-                     f"{down(row['projected_full_fold_min'], 1)} |")
+        lines.append(f"| {name} | {cut(row['in_process']['actions_per_s'])} | "
+                     f"{cut(graph['actions_per_s'] if graph else float('nan'))} | "
+                     f"{cut(row.get('graph_over_in_process_time', float('nan')), 2)} | "
+                     f"{cut(alone['flops_per_action'] / 1e9, 3)} | {share} | "
+                     f"{cut(row['projected_full_fold_min'], 1)} |")
     return "\n".join(lines)
 
 

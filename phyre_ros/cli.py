@@ -13,6 +13,7 @@ import numpy as np
 from phyre_bench.baselines import EvalConfig, evaluate, write_report
 from phyre_bench.cache import SHIPPED_CACHE, ActionCache, build_cache
 from phyre_bench.constants import COLOR_NAMES, STATUS_NAMES, TAU_PRIME_SWEEP
+from phyre_bench.figures import cut
 from phyre_bench.folds import NUM_FOLDS, SETUPS, parse_folds
 from phyre_bench.render import save_gif, save_png
 from phyre_bench.selection import assemble_taskset, select_template
@@ -167,8 +168,8 @@ def cmd_eval(args):
     report = evaluate(config, cache)
     path = write_report(report, args.out)
     print(f"{args.agent} {args.setup} folds {args.folds}: AUCCESS "
-          f"{100 * report['auccess_mean']:.2f} ± {100 * report['auccess_std']:.2f}, success@10 "
-          f"{100 * report['success_at_10_mean']:.2f} → {path}")
+          f"{cut(100 * report['auccess_mean'], 2)} ± {cut(100 * report['auccess_std'], 2)}, success@10 "
+          f"{cut(100 * report['success_at_10_mean'], 2)} → {path}")
 
 
 def cmd_baselines(args):
@@ -187,8 +188,8 @@ def cmd_baselines(args):
     print("| setup | agent | AUCCESS | success@10 | folds | test tasks/fold |")
     print("|---|---|---|---|---|---|")
     for setup, name, r in rows:
-        print(f"| {setup} | {name} | {100 * r['auccess_mean']:.1f} ± {100 * r['auccess_std']:.1f} "
-              f"| {100 * r['success_at_10_mean']:.1f} ± {100 * r['success_at_10_std']:.1f} "
+        print(f"| {setup} | {name} | {cut(100 * r['auccess_mean'], 1)} ± {cut(100 * r['auccess_std'], 1)} "
+              f"| {cut(100 * r['success_at_10_mean'], 1)} ± {cut(100 * r['success_at_10_std'], 1)} "
               f"| {len(r['folds'])} | {r['folds'][0]['num_tasks']} |")
 
 
@@ -278,14 +279,14 @@ def cmd_fpa(args):
     if args.json:
         print(json.dumps(table))
         return
-    print(f"FPA over {table['rollouts']} rollouts with ground truth (mean {table['mean']:.2f} %; "
-          f"no motion, the last context frame repeated: {table['no_motion_mean']:.2f} %)")
+    print(f"FPA over {table['rollouts']} rollouts with ground truth (mean {cut(table['mean'], 2)} %; "
+          f"no motion, the last context frame repeated: {cut(table['no_motion_mean'], 2)} %)")
     print("| second | " + " | ".join(str(i + 1) for i in range(len(table["per_second"]))) + " |")
     print("|---" * (len(table["per_second"]) + 1) + "|")
-    print("| FPA % | " + " | ".join(f"{v:.2f}" for v in table["per_second"]) + " |")
+    print("| FPA % | " + " | ".join(f"{cut(v, 2)}" for v in table["per_second"]) + " |")
     print("\n| template | FPA % |\n|---|---|")
     for t, v in table["per_template"].items():
-        print(f"| {t} | {v:.2f} |")
+        print(f"| {t} | {cut(v, 2)} |")
     print(f"plot: {png}")
 
 
@@ -294,8 +295,8 @@ def cmd_replay(args):
                                  classifier=ModelSpec.parse(args.classifier),
                                  cache=Path(args.cache) if args.cache else None))
     print(f"replayed {report['num_tasks']} tasks through {report['config']['classifier']}: "
-          f"AUCCESS {100 * report['auccess']:.2f} (OPTIMAL {100 * report['optimal_auccess']:.2f}, "
-          f"RAND {100 * report['rand_auccess']:.2f}) → {Path(args.out) / 'report.json'}")
+          f"AUCCESS {cut(100 * report['auccess'], 2)} (OPTIMAL {cut(100 * report['optimal_auccess'], 2)}, "
+          f"RAND {cut(100 * report['rand_auccess'], 2)}) → {Path(args.out) / 'report.json'}")
 
 
 def _settings(pairs: list[str]) -> dict:
@@ -341,7 +342,7 @@ def cmd_study(args):
     config = StudyConfig(setup=args.setup, fold=args.fold, preset=args.config,
                          test_tasks=args.test_tasks, k=args.k)
     log = run_study(config, Path(args.out), pick_agents(args.agents), device=args.device)
-    print(f"study done in {log['total_s'] / 3600:.2f} h of stages; `phyre-ros report {args.out} "
+    print(f"study done in {cut(log['total_s'] / 3600, 2)} h of stages; `phyre-ros report {args.out} "
           f"--out DIR` makes the tables and figures")
 
 
@@ -356,7 +357,7 @@ def cmd_checkpoints_ship(args):
     from phyre_learning.checkpoints import ship
     entry = ship(Path(args.run), args.name)
     print(f"checkpoints/{entry['file']}: {entry['model']} {entry['setup']} fold {entry['fold']}, "
-          f"{entry['steps']} steps, {entry['bytes'] / 1e6:.1f} MB, metrics {entry['metrics']}")
+          f"{entry['steps']} steps, {cut(entry['bytes'] / 1e6, 1)} MB, metrics {entry['metrics']}")
 
 
 def build_parser() -> Parser:

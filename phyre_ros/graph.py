@@ -22,6 +22,7 @@ from tqdm import tqdm
 
 from phyre_bench.cache import SHIPPED_CACHE, ActionCache
 from phyre_bench.constants import SCENE_SIZE
+from phyre_bench.figures import cut
 from phyre_models import ModelSpec
 from phyre_models.registry import context_resolution, scores_predicted_frames
 from phyre_msgs.action import Evaluate
@@ -407,16 +408,16 @@ def launch_summary(config: LaunchConfig, result: LaunchResult) -> str:
     agent = f"{config.fwd or 'oracle'} + {config.classifier or 'touch'}"
     drawn = "" if config.actions == "cache" else f" ({config.actions} actions)"
     lines = [f"{last['num_tasks']} tasks of {where}, K={config.k}{drawn}, tau={config.tau} "
-             f"({result.seconds:.0f} s)",
+             f"({int(result.seconds)} s)",  # truncated: never rounded up
              f"| tau' | {agent} AUCCESS | OPTIMAL({config.k}) | RAND |\n|---|---|---|---|"]
-    lines += [f"| {tau_prime} | {100 * rep['auccess']:.1f} | {100 * rep['optimal_auccess']:.1f} "
-              f"| {100 * rep['rand_auccess']:.1f} |" for tau_prime, rep in result.reports.items()]
+    lines += [f"| {tau_prime} | {cut(100 * rep['auccess'], 1)} | {cut(100 * rep['optimal_auccess'], 1)} "
+              f"| {cut(100 * rep['rand_auccess'], 1)} |" for tau_prime, rep in result.reports.items()]
     if config.sweep:
         lines.append(f"one run per tau' in {Path(config.out).resolve()}/tau_prime_N/, all from one "
                      f"rollout per action")
     if result.node_cpu_s:
         lines.append("CPU time of the nodes during the evaluation: " + ", ".join(
-            f"{name} {cpu:.1f} s" for name, cpu in sorted(result.node_cpu_s.items())))
+            f"{name} {cut(cpu, 1)} s" for name, cpu in sorted(result.node_cpu_s.items())))
     lines.append(f"report: {result.report_path}\nrollouts: {result.mcap_path} (look at it with "
                  f"`phyre-ros fpa {result.mcap_path}`, the `mcap` CLI, or Foxglove)")
     return "\n".join(lines)

@@ -22,6 +22,7 @@ import numpy as np
 from phyre_bench import agents
 from phyre_bench.baselines import EvalConfig, mem_rankings, per_template
 from phyre_bench.cache import SHIPPED_CACHE, ActionCache
+from phyre_bench.figures import cut
 from phyre_bench.folds import get_fold
 from phyre_bench.metrics import auccess, success_at
 from phyre_bench.taskset import load_tasks
@@ -144,7 +145,7 @@ def _table1(table1: dict) -> list[str]:
     lines = ["### Table 1 (analogue of the seed paper's)", "", head,
              "|---" * (1 + 2 * len(setups)) + "|"]
     for row, by_setup in table1.items():
-        cells = [f"{by_setup[s][0]:.1f} | {by_setup[s][1]:.1f}" if s in by_setup else "– | –"
+        cells = [f"{cut(by_setup[s][0], 1)} | {cut(by_setup[s][1], 1)}" if s in by_setup else "– | –"
                  for s in setups]
         lines.append(f"| {row} | " + " | ".join(cells) + " |")
     return lines
@@ -158,16 +159,16 @@ def _sweep_table(sweeps: dict, names: dict) -> list[str]:
              "|---" * (1 + len(taus)) + "|"]
     for agent, values in sweeps.items():
         lines.append(f"| {names[agent]} | " +
-                     " | ".join(f"{values[t]:.1f}" if t in values else "–" for t in taus) + " |")
+                     " | ".join(f"{cut(values[t], 1)}" if t in values else "–" for t in taus) + " |")
     return lines
 
 
 def _stage_table(log: dict) -> list[str]:
     """Wall time of every stage the study ran (study.json), and their sum."""
     lines = ["Wall time of each stage (`study.json`):", "", "| stage | minutes |", "|---|---|"]
-    lines += [f"| {stage} | {seconds / 60:.1f} |" for stage, seconds in log["stages"].items()]
+    lines += [f"| {stage} | {cut(seconds / 60, 1)} |" for stage, seconds in log["stages"].items()]
     total = sum(log["stages"].values())
-    return lines + [f"| **all stages** | **{total / 60:.1f}** ({total / 3600:.2f} h) |"]
+    return lines + [f"| **all stages** | **{cut(total / 60, 1)}** ({cut(total / 3600, 2)} h) |"]
 
 
 def _fpa_table(fpa: dict, names: dict) -> list[str]:
@@ -179,9 +180,9 @@ def _fpa_table(fpa: dict, names: dict) -> list[str]:
              "| model | mean | no motion | " + " | ".join(str(s + 1) for s in range(seconds)) + " |",
              "|---" * (3 + seconds) + "|"]
     for agent, table in fpa.items():
-        lines.append(f"| {names[agent]} | {table['mean']:.2f} | "
-                     f"{table['no_motion_mean']:.2f} | " +
-                     " | ".join(f"{v:.2f}" for v in table["per_second"]) + " |")
+        lines.append(f"| {names[agent]} | {cut(table['mean'], 2)} | "
+                     f"{cut(table['no_motion_mean'], 2)} | " +
+                     " | ".join(f"{cut(v, 2)}" for v in table["per_second"]) + " |")
     return lines
 
 

@@ -93,3 +93,12 @@ def test_optimal_and_mem():
     scores = agents.mem_scores(train)
     np.testing.assert_allclose(scores, [2 / 4, 2 / 4, 0 / 3, 0 / 3])
     assert list(agents.ranked(scores)) == [0, 1, 2, 3]
+
+
+def test_printed_figures_are_cut_never_rounded_up():
+    from phyre_bench.figures import cut
+    assert cut(71.48065, 1) == "71.4"
+    assert cut(0.29 * 100, 0) == "29"  # 28.999999999999996: the product's error is not a cut
+    assert cut(96.019, 2) == "96.01"
+    assert cut(5.0, 2) == "5.00"
+    assert cut(float("nan")) == "–"
