@@ -174,19 +174,40 @@ class SearchParams:
 
 
 @dataclass(frozen=True)
+class Conventions:
+    """How a task set turns a template's grids into candidates, and which candidates it skips
+    besides those its build function skips. The shipped set's differ from PHYRE's
+    (docs/template_fidelity.md, "Global differences" 1 and 2); the ``phyre`` set, being rebuilt
+    to PHYRE's facts (issue 14), follows PHYRE's."""
+
+    # PHYRE's order: the product over the parameter names sorted alphabetically, its indices
+    # sorted by the md5 of the bare index (str(i)). Otherwise the shipped set's: the names in
+    # declaration order, the indices sorted by the md5 of "TTTTT:i".
+    phyre_order: bool
+    skip_outside: bool  # skip a candidate with a dynamic body outside the scene (PHYRE does not)
+    skip_overlaps: bool  # reject one whose bodies overlap at the start (PHYRE does not)
+
+
+CONVENTIONS = {"shipped": Conventions(phyre_order=False, skip_outside=True, skip_overlaps=True),
+               "phyre": Conventions(phyre_order=True, skip_outside=False, skip_overlaps=False)}
+
+
+@dataclass(frozen=True)
 class Template:
     template_id: str
     build: Callable
     grids: dict
     search: SearchParams
+    conventions: Conventions = CONVENTIONS["shipped"]
 
     def candidates(self) -> list[dict]:
-        """The Cartesian product of the parameter grids in PHYRE's stable-shuffled order."""
-        names = list(self.grids)
+        """The Cartesian product of the parameter grids in the task set's shuffled order."""
+        names = sorted(self.grids) if self.conventions.phyre_order else list(self.grids)
         combos = [dict(zip(names, values))
                   for values in itertools.product(*(self.grids[n] for n in names))]
-        order = sorted(range(len(combos)), key=lambda i: hashlib.md5(
-            f"{self.template_id}:{i}".encode()).hexdigest())
+        salt = "" if self.conventions.phyre_order else f"{self.template_id}:"
+        order = sorted(range(len(combos)),
+                       key=lambda i: hashlib.md5(f"{salt}{i}".encode()).hexdigest())
         return [combos[i] for i in order]
 
     def make(self, params: dict, task_id: str = "") -> Task:
@@ -198,22 +219,29 @@ class Template:
         clean = {k: (float(v) if isinstance(v, float) or hasattr(v, "dtype") else v)
                  for k, v in params.items()}
         task = Task(task_id or f"{self.template_id}:???", builder.objects, builder.goal, clean)
-        for obj in task.objects:
-            if obj.dynamic and (obj.left < 0 or obj.right > SCENE_SIZE
-                                or obj.bottom < 0 or obj.top > SCENE_SIZE):
-                raise Skip("a dynamic object is outside the scene")
+        if self.conventions.skip_outside:
+            for obj in task.objects:
+                if obj.dynamic and (obj.left < 0 or obj.right > SCENE_SIZE
+                                    or obj.bottom < 0 or obj.top > SCENE_SIZE):
+                    raise Skip("a dynamic object is outside the scene")
         return task
 
 
-TEMPLATES: dict[str, Template] = {}
+# Every task set's templates by id: "shipped" (phyre_bench.templates, the task set every shipped
+# number comes from) and "phyre" (phyre_bench.templates_phyre, PHYRE's task scripts' facts).
+TEMPLATE_SETS: dict[str, dict[str, Template]] = {name: {} for name in CONVENTIONS}
+TEMPLATES = TEMPLATE_SETS["shipped"]
 
 
-def template(template_id: str, search: SearchParams = SearchParams(), **grids):
-    """Register ``build`` as template ``template_id`` with the given parameter grids."""
+def template(template_id: str, search: SearchParams = SearchParams(), task_set: str = "shipped",
+             **grids):
+    """Register ``build`` as template ``template_id`` of ``task_set`` with the given parameter
+    grids, under that set's conventions."""
 
     def register(build):
-        TEMPLATES[template_id] = Template(template_id, build, {k: list(v) for k, v in grids.items()},
-                                          search)
+        TEMPLATE_SETS[task_set][template_id] = Template(
+            template_id, build, {k: list(v) for k, v in grids.items()}, search,
+            CONVENTIONS[task_set])
         return build
 
     return register

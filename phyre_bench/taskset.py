@@ -15,9 +15,10 @@ TASKSET_VERSION = 1
 
 
 def build_candidate(template: Template, params: dict, task_id: str = "") -> Task:
-    """A template's task for ``params``; raises Skip if it is invalid or objects overlap at start."""
+    """A template's task for ``params``; raises Skip if it is invalid or, in a task set that
+    rejects them, objects overlap at start."""
     task = template.make(params, task_id)
-    overlaps = initial_overlaps(task)
+    overlaps = initial_overlaps(task) if template.conventions.skip_overlaps else None
     if overlaps:
         raise Skip(f"objects overlap at the start: {overlaps}")
     return task
