@@ -14,13 +14,22 @@ from phyre_bench.templates_phyre import TEMPLATES as PHYRE
 
 pytestmark = pytest.mark.fast
 
-# Our name of each parameter of the two templates where no geometric difference was found.
+# What PHYRE's own task scripts build on their grids (docs/template_fidelity.md, from running them).
+PHYRE_BUILDS = {"00000": 4690, "00002": 245, "00003": 320, "00005": 315, "00007": 360,
+                "00009": 1280, "00011": 9040, "00014": 640, "00015": 500, "00017": 625}
+# Our (shipped) name of each of PHYRE's parameters, where they differ.
 SHIPPED_NAMES = {
+    "00000": {},
+    "00002": {"obstacle_width": "width", "obstacle_x": "x", "obstacle_y": "y"},
     "00009": {"obstacle_x": "platform_x", "obstacle_width": "platform_width",
-              "bar_scale": "bar_length", "platform_y": "platform_y"},
-    "00017": {"bar_height": "bar_height", "bar_x": "bar_x", "ball_size": "ball_scale",
-              "ramp_size": "ramp_length"},
+              "bar_scale": "bar_length"},
+    "00011": {"angle_left": "right_angle", "angle_right": "left_angle",
+              "length_left": "left_length"},
+    "00017": {"ball_size": "ball_scale", "ramp_size": "ramp_length"},
 }
+# How many of the candidates in PHYRE's search window (its first max_search buildable ones) are
+# also in the shipped set's window.
+WINDOW_IN_COMMON = {"00000": 7, "00002": 163, "00009": 780, "00011": 107, "00017": 56}
 
 
 def _builds(template: Template) -> int:
@@ -50,34 +59,37 @@ def test_candidates_come_in_phyres_order():
     assert shipped.candidates() != template.candidates()  # the shipped set's own order
 
 
-def test_00000_builds_what_phyres_script_builds():
-    # PHYRE's edge-gap and scene-edge skips, run on PHYRE's grid: 4,690 of 16,245; the shipped
-    # template's centre-distance and out-of-scene skips keep 5,985.
-    assert len(PHYRE["00000"].candidates()) == 16245
-    assert _builds(PHYRE["00000"]) == 4690
+@pytest.mark.parametrize("template_id", sorted(PHYRE_BUILDS))
+def test_each_template_builds_what_phyres_script_builds(template_id):
+    assert _builds(PHYRE[template_id]) == PHYRE_BUILDS[template_id]
+
+
+def test_the_shipped_templates_build_what_the_harness_found():
+    # The other side of the same comparison: 00000's centre-distance rule keeps 5,985, and 00011
+    # builds all 10,000 combinations, 190 of which the overlap rule then rejects.
     assert _builds(SHIPPED["00000"]) == 5985
+    assert _builds(SHIPPED["00011"]) == 10000
+    assert len(list(buildable_candidates(SHIPPED["00011"]))) == 9810
 
 
-@pytest.mark.parametrize("template_id, in_common", [("00009", 780), ("00017", 56)])
-def test_the_search_window_shares_with_the_shipped_one_what_phyres_does(template_id, in_common):
-    # The window PHYRE evaluates (its first max_search buildable candidates) had 780 of 1,000
-    # (00009) and 56 of 200 (00017) combinations in common with the shipped set's window.
+@pytest.mark.parametrize("template_id", sorted(WINDOW_IN_COMMON))
+def test_the_search_window_shares_with_the_shipped_one_what_phyres_does(template_id):
     window = PHYRE[template_id].search.max_search
     ours = {_key(params, SHIPPED_NAMES[template_id])
             for _, params, _ in buildable_candidates(PHYRE[template_id], window)}
     shipped = {_key(params) for _, params, _ in buildable_candidates(SHIPPED[template_id], window)}
     assert len(ours) == len(shipped) == window
-    assert len(ours & shipped) == in_common
+    assert len(ours & shipped) == WINDOW_IN_COMMON[template_id]
 
 
-@pytest.mark.parametrize("template_id", sorted(SHIPPED_NAMES))
+@pytest.mark.parametrize("template_id", ["00009", "00017"])
 def test_scenes_equal_the_shipped_ones_where_no_difference_was_found(template_id):
     names = SHIPPED_NAMES[template_id]
     for _, params, task in buildable_candidates(PHYRE[template_id], 200):
-        shipped = SHIPPED[template_id].make({names[k]: v for k, v in params.items()})
+        shipped = SHIPPED[template_id].make({names.get(k, k): v for k, v in params.items()})
         assert task.goal == shipped.goal
         assert [(o.shape, o.dynamic, o.color) for o in task.objects] == \
             [(o.shape, o.dynamic, o.color) for o in shipped.objects]
-        np.testing.assert_allclose([(o.scale, o.x, o.y, o.angle) for o in task.objects],
-                                   [(o.scale, o.x, o.y, o.angle) for o in shipped.objects],
+        np.testing.assert_allclose([(o.scale, o.x, o.y, o.angle % (2 * np.pi)) for o in task.objects],
+                                   [(o.scale, o.x, o.y, o.angle % (2 * np.pi)) for o in shipped.objects],
                                    atol=1e-9)

@@ -14,6 +14,6 @@ def build(C, bar_height, bar_x, ball_size, ramp_size):
     bar = C.add("dynamic bar", bar_height, angle=90, center_x=bar_x * C.width, bottom=floor.top)
     ball = C.add("dynamic ball", ball_size, center_x=bar.center_x, bottom=bar.top)
     C.add("static bar", 1.0, left=0, bottom=ball.top + 0.01 * C.height)
-    C.add("static bar", ramp_size, angle=-45, left=0, bottom=floor.top)
+    C.add("static bar", ramp_size, angle=360 - 45, left=0, bottom=floor.top)
     C.add("static bar", ramp_size, angle=45, right=C.width, bottom=floor.top)
     C.set_goal(ball, floor)
