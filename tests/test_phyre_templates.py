@@ -15,8 +15,9 @@ from phyre_bench.templates_phyre import TEMPLATES as PHYRE
 pytestmark = pytest.mark.fast
 
 # What PHYRE's own task scripts build on their grids (docs/template_fidelity.md, from running them).
-PHYRE_BUILDS = {"00000": 4690, "00002": 245, "00003": 320, "00005": 315, "00007": 360,
-                "00009": 1280, "00011": 9040, "00014": 640, "00015": 500, "00017": 625}
+PHYRE_BUILDS = {"00000": 4690, "00001": 1848, "00002": 245, "00003": 320, "00004": 4320,
+                "00005": 315, "00006": 448, "00007": 360, "00008": 636, "00009": 1280,
+                "00011": 9040, "00014": 640, "00015": 500, "00017": 625}
 # Our (shipped) name of each of PHYRE's parameters, where they differ.
 SHIPPED_NAMES = {
     "00000": {},
@@ -93,3 +94,14 @@ def test_scenes_equal_the_shipped_ones_where_no_difference_was_found(template_id
         np.testing.assert_allclose([(o.scale, o.x, o.y, o.angle % (2 * np.pi)) for o in task.objects],
                                    [(o.scale, o.x, o.y, o.angle % (2 * np.pi)) for o in shipped.objects],
                                    atol=1e-9)
+
+
+def test_bodies_turned_after_placing_them_turn_about_their_origin():
+    # PHYRE sets an angle after placing a body, turning it about its origin: 00006's upside-down
+    # jar then spans 170.7-209.1 px in height, and 00008's first step pokes 0.15 px past the left
+    # edge (placed at 0, then tilted).
+    _, _, task = next(buildable_candidates(PHYRE["00006"]))
+    jar = task.objects[task.goal[1]]
+    assert (round(jar.bottom, 1), round(jar.top, 1)) == (170.7, 209.1)
+    _, _, task = next(buildable_candidates(PHYRE["00008"]))
+    assert round(task.objects[0].left, 2) == -0.15
