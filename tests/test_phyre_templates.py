@@ -17,7 +17,7 @@ pytestmark = pytest.mark.fast
 # What PHYRE's own task scripts build on their grids (docs/template_fidelity.md, from running them).
 PHYRE_BUILDS = {"00000": 4690, "00001": 1848, "00002": 245, "00003": 320, "00004": 4320,
                 "00005": 315, "00006": 448, "00007": 360, "00008": 636, "00009": 1280,
-                "00011": 9040, "00014": 640, "00015": 500, "00017": 625}
+                "00010": 540, "00011": 9040, "00012": 1000, "00014": 640, "00015": 500, "00017": 625}
 # Our (shipped) name of each of PHYRE's parameters, where they differ.
 SHIPPED_NAMES = {
     "00000": {},
@@ -105,3 +105,14 @@ def test_bodies_turned_after_placing_them_turn_about_their_origin():
     assert (round(jar.bottom, 1), round(jar.top, 1)) == (170.7, 209.1)
     _, _, task = next(buildable_candidates(PHYRE["00008"]))
     assert round(task.objects[0].left, 2) == -0.15
+
+
+def test_plinko_draws_its_pegs_as_phyres_generator_does():
+    # Over PHYRE's 1,000 seeds of 00012: 16-32 pegs per task, their centres 4.8-214.7 px high.
+    counts, heights = [], []
+    for _, _, task in buildable_candidates(PHYRE["00012"]):
+        pegs = [o for o in task.objects if o.shape == "ball" and not o.dynamic]
+        counts.append(len(pegs))
+        heights += [o.y for o in pegs]
+    assert (min(counts), max(counts)) == (16, 32)
+    assert (round(min(heights), 1), round(max(heights), 1)) == (4.8, 214.7)
