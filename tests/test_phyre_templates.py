@@ -1,6 +1,7 @@
 """The ``phyre`` task set (issue 14: tier B rebuilt from PHYRE's task scripts) against the facts
 docs/template_fidelity.md records from running PHYRE's own scripts: its candidate order, what its
 templates build, and the scenes of the templates where no geometric difference was found."""
+import collections
 import hashlib
 import itertools
 
@@ -17,7 +18,8 @@ pytestmark = pytest.mark.fast
 # What PHYRE's own task scripts build on their grids (docs/template_fidelity.md, from running them).
 PHYRE_BUILDS = {"00000": 4690, "00001": 1848, "00002": 245, "00003": 320, "00004": 4320,
                 "00005": 315, "00006": 448, "00007": 360, "00008": 636, "00009": 1280,
-                "00010": 540, "00011": 9040, "00012": 1000, "00014": 640, "00015": 500, "00017": 625}
+                "00010": 540, "00011": 9040, "00012": 1000, "00013": 300, "00014": 640,
+                "00015": 500, "00016": 900, "00017": 625}
 # Our (shipped) name of each of PHYRE's parameters, where they differ.
 SHIPPED_NAMES = {
     "00000": {},
@@ -116,3 +118,18 @@ def test_plinko_draws_its_pegs_as_phyres_generator_does():
         heights += [o.y for o in pegs]
     assert (min(counts), max(counts)) == (16, 32)
     assert (round(min(heights), 1), round(max(heights), 1)) == (4.8, 214.7)
+
+
+def test_branching_pegs_grow_as_phyres_chains_do():
+    # Over PHYRE's 300 seeds of 00013: 32-60 pegs per task, 1-18 of them exact repeats of an
+    # earlier peg (median 9; a chain that jumps back repeats the peg it jumps to), none higher than
+    # 168 px.
+    counts, repeats, highest = [], [], 0.0
+    for _, _, task in buildable_candidates(PHYRE["00013"]):
+        pegs = [(o.x, o.y) for o in task.objects if o.shape == "ball" and not o.dynamic]
+        counts.append(len(pegs))
+        repeats.append(sum(n - 1 for n in collections.Counter(pegs).values()))
+        highest = max(highest, max(y for _, y in pegs))
+    assert (min(counts), max(counts)) == (32, 60)
+    assert (min(repeats), max(repeats), float(np.median(repeats))) == (1, 18, 9.0)
+    assert round(highest) == 168
