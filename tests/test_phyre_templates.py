@@ -13,13 +13,14 @@ from phyre_bench.taskset import buildable_candidates
 from phyre_bench.templates import TEMPLATES as SHIPPED
 from phyre_bench.templates_phyre import TEMPLATES as PHYRE
 
-pytestmark = pytest.mark.fast
+pytestmark = pytest.mark.slow  # builds every candidate of 17 templates (65,536 of 00019)
 
 # What PHYRE's own task scripts build on their grids (docs/template_fidelity.md, from running them).
 PHYRE_BUILDS = {"00000": 4690, "00001": 1848, "00002": 245, "00003": 320, "00004": 4320,
                 "00005": 315, "00006": 448, "00007": 360, "00008": 636, "00009": 1280,
                 "00010": 540, "00011": 9040, "00012": 1000, "00013": 300, "00014": 640,
-                "00015": 500, "00016": 900, "00017": 625}
+                "00015": 500, "00016": 900, "00017": 625, "00018": 1242, "00019": 65536,
+                "00020": 200}
 # Our (shipped) name of each of PHYRE's parameters, where they differ.
 SHIPPED_NAMES = {
     "00000": {},
@@ -28,11 +29,16 @@ SHIPPED_NAMES = {
               "bar_scale": "bar_length"},
     "00011": {"angle_left": "right_angle", "angle_right": "left_angle",
               "length_left": "left_length"},
+    "00004": {"bar_y": "shelf_y", "bar_center": "fulcrum_x", "bar_scale": "beam_length"},
     "00017": {"ball_size": "ball_scale", "ramp_size": "ramp_length"},
+    "00018": {"bar_y": "shelf_y", "bottom_jar_scale": "jar_scale", "bottom_jar_x": "jar_x",
+              "right_diag_angle": "bar_angle", "bar_offset": "shelf_offset"},
+    "00019": {"lower_ball_y": "lower_y"},
 }
 # How many of the candidates in PHYRE's search window (its first max_search buildable ones) are
 # also in the shipped set's window.
-WINDOW_IN_COMMON = {"00000": 7, "00002": 163, "00009": 780, "00011": 107, "00017": 56}
+WINDOW_IN_COMMON = {"00000": 7, "00002": 163, "00004": 238, "00009": 780, "00011": 107,
+                    "00017": 56, "00018": 33, "00019": 20}
 
 
 def _builds(template: Template) -> int:
