@@ -20,7 +20,7 @@ PHYRE_BUILDS = {"00000": 4690, "00001": 1848, "00002": 245, "00003": 320, "00004
                 "00005": 315, "00006": 448, "00007": 360, "00008": 636, "00009": 1280,
                 "00010": 540, "00011": 9040, "00012": 1000, "00013": 300, "00014": 640,
                 "00015": 500, "00016": 900, "00017": 625, "00018": 1242, "00019": 65536,
-                "00020": 200}
+                "00020": 200, "00021": 126, "00022": 30300, "00023": 7020, "00024": 696}
 # Our (shipped) name of each of PHYRE's parameters, where they differ.
 SHIPPED_NAMES = {
     "00000": {},
@@ -34,11 +34,13 @@ SHIPPED_NAMES = {
     "00018": {"bar_y": "shelf_y", "bottom_jar_scale": "jar_scale", "bottom_jar_x": "jar_x",
               "right_diag_angle": "bar_angle", "bar_offset": "shelf_offset"},
     "00019": {"lower_ball_y": "lower_y"},
+    "00022": {"jar_position": "jar_x", "angle": "ramp_angle", "shift_right": "obstacle_shift"},
+    "00023": {"step_diff": "height_diff", "step_base": "base", "left_side": "step_x"},
 }
 # How many of the candidates in PHYRE's search window (its first max_search buildable ones) are
 # also in the shipped set's window.
 WINDOW_IN_COMMON = {"00000": 7, "00002": 163, "00004": 238, "00009": 780, "00011": 107,
-                    "00017": 56, "00018": 33, "00019": 20}
+                    "00017": 56, "00018": 33, "00019": 20, "00022": 22, "00023": 104}
 
 
 def _builds(template: Template) -> int:
@@ -54,6 +56,11 @@ def _builds(template: Template) -> int:
 
 def _key(params: dict, names: dict | None = None) -> tuple:
     return tuple(sorted(((names or {}).get(k, k), round(float(v), 12)) for k, v in params.items()))
+
+
+def test_every_template_of_tier_b_is_in_the_set():
+    assert sorted(PHYRE) == sorted(SHIPPED) == [f"{i:05d}" for i in range(25)]
+    assert sorted(PHYRE_BUILDS) == sorted(PHYRE)
 
 
 def test_candidates_come_in_phyres_order():
