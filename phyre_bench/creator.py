@@ -171,6 +171,9 @@ class SearchParams:
     max_search: int = 200  # PHYRE's max_search_tasks
     budget: int = 2000  # valid random actions at most per candidate (PHYRE: >= 10,000)
     give_up: int = 0  # reject after this many valid actions without a single solve (0: budget / 2)
+    # False: PHYRE's script declares no search settings (00001, 00020 in PHYRE): no solvability is
+    # asked for, and the first 100 candidates of the window are the template's tasks.
+    required: bool = True
 
 
 @dataclass(frozen=True)
@@ -186,10 +189,16 @@ class Conventions:
     phyre_order: bool
     skip_outside: bool  # skip a candidate with a dynamic body outside the scene (PHYRE does not)
     skip_overlaps: bool  # reject one whose bodies overlap at the start (PHYRE does not)
+    # PHYRE's search window: selection looks at exactly the first max_search buildable candidates,
+    # and the diversity filter at every one of them that passes. Otherwise the shipped set's: up to
+    # three times the window, and the diversity filter at the first 150 that pass.
+    phyre_window: bool
 
 
-CONVENTIONS = {"shipped": Conventions(phyre_order=False, skip_outside=True, skip_overlaps=True),
-               "phyre": Conventions(phyre_order=True, skip_outside=False, skip_overlaps=False)}
+CONVENTIONS = {"shipped": Conventions(phyre_order=False, skip_outside=True, skip_overlaps=True,
+                                      phyre_window=False),
+               "phyre": Conventions(phyre_order=True, skip_outside=False, skip_overlaps=False,
+                                    phyre_window=True)}
 
 
 @dataclass(frozen=True)

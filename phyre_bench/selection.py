@@ -17,10 +17,15 @@ order and stop as soon as the verdict is clear:
 * for templates with the diversity filter, every candidate also sees at least the first 500 pool
   entries, so the diversity filter compares all candidates on the same actions.
 
-A template keeps its first 100 accepted candidates in PHYRE's shuffled order, or, with the diversity
+A template keeps its first 100 accepted candidates in its shuffled order, or, with the diversity
 filter, it accepts up to 150 and then drops tasks that share "problem" actions (actions solving more
-than 30 % of the remaining tasks) until 100 remain. Every evaluated candidate is logged, one JSON line
-each, so an interrupted selection resumes where it stopped.
+than 30 % of the remaining tasks) until 100 remain. A task set under PHYRE's conventions
+(``Conventions.phyre_window``, the ``phyre`` set) looks, as PHYRE does, at exactly the first
+``max_search`` buildable candidates, and filters for diversity among all of them that pass; a
+template whose PHYRE script asks for nothing (``SearchParams.required`` false) takes the first 100
+candidates unevaluated. Every evaluated candidate is logged, one JSON line each, so an interrupted
+selection resumes where it stopped. Each task set keeps its selection in its own directory
+(``taskset.task_set_dir``).
 """
 from __future__ import annotations
 
@@ -36,8 +41,7 @@ import numpy as np
 from . import actions as act
 from .constants import SCENE_SIZE, SOLVED
 from .creator import Template
-from .taskset import DATA_DIR, TASKS_FILE, TASKSET_VERSION, build_candidate, buildable_candidates
-from .templates import TEMPLATES
+from .taskset import TASKSET_VERSION, build_candidate, buildable_candidates, task_set_dir, templates_of
 from .world import World, compile_scene, run_world, simulate, valid_mask
 
 TASKS_PER_TEMPLATE = 100
@@ -49,8 +53,13 @@ DIVERSITY_POOL = 150
 PROBLEM_SHARE = 0.30
 CHECK_EVERY = 25
 ACCEPTED = ("GOOD_STABLE", "GOOD")
-SELECTION_DIR = DATA_DIR / "selection"
-WORK_DIR = SELECTION_DIR / "in_progress"  # tracked, so a selection resumes in a later session
+UNCHECKED = "UNCHECKED"  # the verdict of a candidate taken without evaluation (required false)
+SELECTION_DIR = task_set_dir("shipped") / "selection"
+IN_PROGRESS = "in_progress"  # tracked, so a selection resumes in a later session
+
+
+def selection_dir(task_set: str) -> Path:
+    return task_set_dir(task_set) / "selection"
 
 
 @dataclass
@@ -66,12 +75,12 @@ class CandidateStats:
     verdict: str = ""  # GOOD_STABLE | GOOD | TRIVIAL | REJECTED
 
 
-def action_pool(template_id: str) -> np.ndarray:
+def action_pool(template: Template) -> np.ndarray:
     """The template's fixed random action pool (float32, in-scene), seed 1000 + template number.
 
     Its length is 3 × the template's budget; a longer pool starts with the same actions."""
-    size = POOL_PER_BUDGET * TEMPLATES[template_id].search.budget
-    rng = np.random.RandomState(1000 + int(template_id))
+    size = POOL_PER_BUDGET * template.search.budget
+    rng = np.random.RandomState(1000 + int(template.template_id))
     raw = rng.random_sample((size * 2, 3)).astype(np.float32)
     return raw[act.mapping_reasons(raw) == ""][:size]
 
@@ -172,23 +181,28 @@ def diverse_subset(accepted: list[CandidateStats], keep: int = TASKS_PER_TEMPLAT
 
 
 def _worker(job):
-    template_id, number, params = job
-    template = TEMPLATES[template_id]
-    return evaluate_candidate(template, number, params, action_pool(template_id))
+    task_set, template_id, number, params = job
+    template = templates_of(task_set)[template_id]
+    return evaluate_candidate(template, number, params, action_pool(template))
 
 
 def select_template(template_id: str, workers: int | None = None, progress: bool = True,
-                    work_dir: Path = WORK_DIR, out_dir: Path = SELECTION_DIR,
-                    fresh: bool = False) -> Path | None:
-    """Run or resume selection for one template; writes out_dir/TTTTT.jsonl.gz when done (None
-    when its candidates ran out before 100 tasks passed).
+                    work_dir: Path | None = None, out_dir: Path | None = None,
+                    fresh: bool = False, task_set: str = "shipped") -> Path | None:
+    """Run or resume selection for one template of ``task_set``; writes out_dir/TTTTT.jsonl.gz
+    (default: the task set's selection directory) when done (None when its candidates ran out
+    before 100 tasks passed).
 
     Candidates already logged (in the in-progress log, or in a finished selection file) are not
     evaluated again unless ``fresh``.
     """
     from tqdm import tqdm
 
-    template = TEMPLATES[template_id]
+    template = templates_of(task_set)[template_id]
+    out_dir = out_dir or selection_dir(task_set)
+    work_dir = work_dir or out_dir / IN_PROGRESS
+    if not template.search.required:
+        return _take_unevaluated(template, out_dir)
     work_dir.mkdir(parents=True, exist_ok=True)
     log_path = work_dir / f"{template_id}.jsonl"
     out = out_dir / f"{template_id}.jsonl.gz"
@@ -201,14 +215,18 @@ def select_template(template_id: str, workers: int | None = None, progress: bool
     for rec in records:
         rec.pop("selected", None)
         done[rec["number"]] = CandidateStats(**rec)
-    target = DIVERSITY_POOL if template.search.diversify else TASKS_PER_TEMPLATE
-    max_candidates = max(template.search.max_search, 3 * target) * 3
+    if template.conventions.phyre_window:  # PHYRE's: the window, and all of it when diversifying
+        max_candidates = template.search.max_search
+        target = max_candidates if template.search.diversify else TASKS_PER_TEMPLATE
+    else:
+        target = DIVERSITY_POOL if template.search.diversify else TASKS_PER_TEMPLATE
+        max_candidates = max(template.search.max_search, 3 * target) * 3
 
     def accepted_count():
         return sum(1 for s in done.values() if s.verdict in ACCEPTED)
 
-    todo = ((template_id, n, p) for n, p, _ in buildable_candidates(template, max_candidates)
-            if n not in done)
+    todo = ((task_set, template_id, n, p)
+            for n, p, _ in buildable_candidates(template, max_candidates) if n not in done)
     bar = tqdm(total=target, initial=accepted_count(), desc=f"select {template_id}",
                disable=not progress, unit="task")
     if accepted_count() < target:
@@ -229,7 +247,8 @@ def select_template(template_id: str, workers: int | None = None, progress: bool
     accepted = [s for s in ordered if s.verdict in ACCEPTED]
     # Keep the accepted prefix in candidate order (imap finished candidates in order).
     if template.search.diversify:
-        chosen = diverse_subset(accepted[:DIVERSITY_POOL])
+        chosen = diverse_subset(accepted if template.conventions.phyre_window
+                                else accepted[:DIVERSITY_POOL])
     else:
         chosen = accepted[:TASKS_PER_TEMPLATE]
     if len(chosen) < TASKS_PER_TEMPLATE:
@@ -237,15 +256,27 @@ def select_template(template_id: str, workers: int | None = None, progress: bool
         print(f"{template_id}: only {len(chosen)} of {TASKS_PER_TEMPLATE} tasks passed selection "
               f"after {len(ordered)} candidates; the log stays in {log_path}")
         return None
-    out_dir.mkdir(parents=True, exist_ok=True)
-    chosen_numbers = {s.number for s in chosen}
+    _write_selection(out, ordered, {s.number for s in chosen})
+    log_path.unlink(missing_ok=True)
+    return out
+
+
+def _take_unevaluated(template: Template, out_dir: Path) -> Path:
+    """PHYRE's rule for a script that asks for nothing: the window's first 100 candidates."""
+    taken = [CandidateStats(n, _jsonable(p), verdict=UNCHECKED)
+             for n, p, _ in buildable_candidates(template, TASKS_PER_TEMPLATE)]
+    out = out_dir / f"{template.template_id}.jsonl.gz"
+    _write_selection(out, taken, {s.number for s in taken})
+    return out
+
+
+def _write_selection(out: Path, ordered: list[CandidateStats], chosen: set[int]) -> None:
+    out.parent.mkdir(parents=True, exist_ok=True)
     with open_gz_write(out) as f:
         for s in ordered:
             rec = asdict(s)
-            rec["selected"] = s.number in chosen_numbers
+            rec["selected"] = s.number in chosen
             f.write(json.dumps(rec) + "\n")
-    log_path.unlink(missing_ok=True)
-    return out
 
 
 def open_gz_write(path: Path):
@@ -259,16 +290,21 @@ def read_selection(template_id: str, out_dir: Path = SELECTION_DIR) -> list[dict
         return [json.loads(line) for line in f]
 
 
-def assemble_taskset(out_dir: Path = SELECTION_DIR, path: Path = TASKS_FILE) -> dict:
-    """Rebuild the selected tasks of every finished template and write the shipped task file."""
+def assemble_taskset(task_set: str = "shipped", out_dir: Path | None = None,
+                     path: Path | None = None) -> dict:
+    """Rebuild the selected tasks of every finished template and write the task set's task file
+    (data/tasks.json.gz for the shipped set)."""
+    templates = templates_of(task_set)
+    out_dir = out_dir or selection_dir(task_set)
+    path = path or task_set_dir(task_set) / "tasks.json.gz"
     tasks = []
-    for template_id in sorted(TEMPLATES):
+    for template_id in sorted(templates):
         if not (out_dir / f"{template_id}.jsonl.gz").exists():
             continue
         for rec in read_selection(template_id, out_dir):
             if not rec["selected"]:
                 continue
-            task = build_candidate(TEMPLATES[template_id], rec["params"],
+            task = build_candidate(templates[template_id], rec["params"],
                                    f"{template_id}:{rec['number']:03d}")
             entry = task.to_dict()
             entry["selection"] = {k: rec[k] for k in ("attempts", "solves", "stable_solves")}

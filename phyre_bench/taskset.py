@@ -2,16 +2,34 @@
 from __future__ import annotations
 
 import gzip
+import importlib
 import json
 from functools import lru_cache
 from pathlib import Path
 
 from .constants import DATA_DIR
-from .creator import Skip, Task, Template
+from .creator import TEMPLATE_SETS, Skip, Task, Template
 from .world import initial_overlaps
 
 TASKS_FILE = DATA_DIR / "tasks.json.gz"
 TASKSET_VERSION = 1
+# Each task set's templates package; its data (selection, tasks) lives in task_set_dir(name).
+TEMPLATE_PACKAGES = {"shipped": "phyre_bench.templates", "phyre": "phyre_bench.templates_phyre"}
+
+
+def task_set_dir(name: str) -> Path:
+    """Where task set ``name`` keeps its selection and task file: data/ for the shipped set,
+    data/tasksets/NAME/ for another."""
+    if name not in TEMPLATE_PACKAGES:
+        raise ValueError(f"unknown task set {name!r}; known: {', '.join(TEMPLATE_PACKAGES)}")
+    return DATA_DIR if name == "shipped" else DATA_DIR / "tasksets" / name
+
+
+def templates_of(name: str) -> dict[str, Template]:
+    """Task set ``name``'s templates by id (importing its package registers them)."""
+    task_set_dir(name)  # the name check
+    importlib.import_module(TEMPLATE_PACKAGES[name])
+    return TEMPLATE_SETS[name]
 
 
 def build_candidate(template: Template, params: dict, task_id: str = "") -> Task:

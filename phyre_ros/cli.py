@@ -17,8 +17,7 @@ from phyre_bench.figures import cut
 from phyre_bench.folds import NUM_FOLDS, SETUPS, parse_folds
 from phyre_bench.render import save_gif, save_png
 from phyre_bench.selection import assemble_taskset, select_template
-from phyre_bench.taskset import load_tasks
-from phyre_bench.templates import TEMPLATES
+from phyre_bench.taskset import TEMPLATE_PACKAGES, load_tasks, templates_of
 from phyre_bench.world import check_action, initial_frame, simulate
 from phyre_models import ModelSpec, registry
 from search_node.search import action_mode
@@ -194,14 +193,16 @@ def cmd_baselines(args):
 
 
 def cmd_select(args):
-    ids = sorted(TEMPLATES) if not args.templates else args.templates.split(",")
+    templates = templates_of(args.task_set)
+    ids = sorted(templates) if not args.templates else args.templates.split(",")
     for template_id in ids:
-        if template_id not in TEMPLATES:
+        if template_id not in templates:
             raise UsageError(f"unknown template {template_id!r}")
-        done = select_template(template_id, workers=args.workers, fresh=args.fresh)
+        done = select_template(template_id, workers=args.workers, fresh=args.fresh,
+                               task_set=args.task_set)
         print(f"{template_id}: {done or 'incomplete, still in progress'}")
-    data = assemble_taskset()
-    print(f"task set: {len(data['tasks'])} tasks")
+    data = assemble_taskset(args.task_set)
+    print(f"task set {args.task_set}: {len(data['tasks'])} tasks")
 
 
 def _spec(text: str | None) -> ModelSpec | None:
@@ -537,7 +538,11 @@ def build_parser() -> Parser:
     b.add_argument("--name", required=True, help="e.g. dec_joint_within_f0")
     b.set_defaults(func=cmd_checkpoints_ship)
 
-    s = sub.add_parser("select", help="(re)run task selection and rebuild data/tasks.json.gz")
+    s = sub.add_parser("select", help="(re)run task selection and rebuild data/tasks.json.gz "
+                       "(another task set's: data/tasksets/NAME/tasks.json.gz)")
+    s.add_argument("--task-set", default="shipped", choices=sorted(TEMPLATE_PACKAGES),
+                   help="shipped (the task set every shipped number comes from) or phyre (tier B "
+                        "rebuilt from PHYRE's task scripts, selected with PHYRE's window rules)")
     s.add_argument("--templates", help="comma-separated template ids (default: all)")
     s.add_argument("--workers", type=int, default=None)
     s.add_argument("--fresh", action="store_true",

@@ -146,3 +146,38 @@ def test_branching_pegs_grow_as_phyres_chains_do():
     assert (min(counts), max(counts)) == (32, 60)
     assert (min(repeats), max(repeats), float(np.median(repeats))) == (1, 18, 9.0)
     assert round(highest) == 168
+
+
+def _fake_evaluation(template, number, params, pool):
+    """Every candidate passes, each solved by its own pool action (so diversity keeps any 100)."""
+    from phyre_bench.selection import CandidateStats, _jsonable
+    return CandidateStats(number, _jsonable(params), attempts=3, solves=3, stable_solves=3,
+                          solved_pool_indices=[number], verdict="GOOD_STABLE")
+
+
+def test_the_phyre_set_is_selected_in_phyres_window(tmp_path, monkeypatch):
+    # PHYRE looks at exactly the first max_search buildable candidates and filters all that pass
+    # for diversity; the shipped set stops once 150 pass.
+    from phyre_bench import selection
+    monkeypatch.setattr(selection, "evaluate_candidate", _fake_evaluation)  # forked workers too
+    for task_set, evaluated in (("phyre", 1000), ("shipped", 150)):
+        out = selection.select_template("00009", workers=1, progress=False, task_set=task_set,
+                                        out_dir=tmp_path / task_set)
+        records = selection.read_selection("00009", tmp_path / task_set)
+        assert len(records) == evaluated
+        assert sum(r["selected"] for r in records) == 100 and out.exists()
+    window = [n for n, _, _ in buildable_candidates(PHYRE["00009"], 1000)]
+    assert sorted(r["number"] for r in selection.read_selection("00009", tmp_path / "phyre")) == \
+        window
+
+
+def test_a_script_that_asks_for_nothing_takes_the_first_hundred(tmp_path):
+    # PHYRE's 00001 and 00020 declare no search settings: their tasks are the window's first 100.
+    from phyre_bench import selection
+    for template_id in ("00001", "00020"):
+        selection.select_template(template_id, progress=False, task_set="phyre",
+                                  out_dir=tmp_path)
+        records = selection.read_selection(template_id, tmp_path)
+        first = [n for n, _, _ in buildable_candidates(PHYRE[template_id], 100)]
+        assert [r["number"] for r in records] == first
+        assert all(r["selected"] and r["verdict"] == selection.UNCHECKED for r in records)

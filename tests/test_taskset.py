@@ -54,7 +54,7 @@ def test_regenerating_a_sample_reproduces_the_selection():
             continue
         records = sorted(read_selection(template_id), key=lambda r: r["attempts"])
         sample = records[:1] + [r for r in records if r["verdict"] not in ACCEPTED][:1]
-        pool = action_pool(template_id)
+        pool = action_pool(TEMPLATES[template_id])
         for rec in sample:
             stats = evaluate_candidate(TEMPLATES[template_id], rec["number"], rec["params"], pool)
             fresh = {k: v for k, v in stats.__dict__.items()}

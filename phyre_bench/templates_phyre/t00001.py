@@ -4,9 +4,8 @@ stands at the left or the right edge, and the ball sits over the shelf, its left
 up to 40 px above the shelf. Skipped: balls whose centre is not over the shelf, or more than 70 %
 of the width from the wall.
 
-PHYRE's script declares no search settings: its tasks are the first 100 of its 200-candidate
-window, solvable or not. The selection of this set must take that over (the shipped set's
-selection knows no such setting, and asks for stable solves here)."""
+PHYRE's script declares no search settings: its tasks are the first 100 candidates, solvable or
+not (``SearchParams.required`` false)."""
 import numpy as np
 
 from phyre_bench.creator import SearchParams, Skip, template
@@ -16,7 +15,7 @@ LEG_ANGLE = 65  # degrees from the horizontal
 LEG_OVERLAP = 5  # px each leg's top reaches in under the shelf
 
 
-@template("00001", SearchParams(), task_set="phyre",
+@template("00001", SearchParams(required=False), task_set="phyre",
           ball_x=np.linspace(0.1, 0.9, 32), ball_y=np.linspace(0, 40, 8),
           ball_r=np.linspace(0.05, 0.12, 5), left=[True, False])
 def build(C, ball_x, ball_y, ball_r, left):

@@ -6,8 +6,8 @@ bottom of bar number bar_y (counted from the first above the floor); candidates 
 is not between 0.2 and 0.9 of the height are skipped. A gray ball hangs right of the divider, high
 when the hole is low, and the purple floor starts 4 px right of the divider.
 
-PHYRE's script declares no search settings: its tasks are the first 100 of its 200-candidate
-window, solvable or not. The selection of this set must take that over."""
+PHYRE's script declares no search settings: its tasks are the first 100 candidates, solvable or
+not (``SearchParams.required`` false)."""
 import numpy as np
 
 from phyre_bench.creator import SearchParams, Skip, template
@@ -15,7 +15,7 @@ from phyre_bench.creator import SearchParams, Skip, template
 BARS = 10
 
 
-@template("00020", SearchParams(), task_set="phyre", bar_y=range(10),
+@template("00020", SearchParams(required=False), task_set="phyre", bar_y=range(10),
           vbar_x_scale=np.linspace(0.5, 0.6, 4), angle=np.linspace(10, 45, 5),
           distance_to_wall=np.linspace(0.01, 0.05, 2))
 def build(C, bar_y, vbar_x_scale, angle, distance_to_wall):
