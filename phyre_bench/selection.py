@@ -33,6 +33,7 @@ import gzip
 import json
 import math
 import multiprocessing as mp
+import signal
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
@@ -180,6 +181,12 @@ def diverse_subset(accepted: list[CandidateStats], keep: int = TASKS_PER_TEMPLAT
     return sorted(remaining[:keep], key=lambda s: s.number)
 
 
+def _quiet_worker() -> None:
+    """A worker ends on the pool's SIGTERM (once enough candidates passed) without a traceback:
+    it does not keep the handler of a command that turns SIGTERM into KeyboardInterrupt."""
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)
+
+
 def _worker(job):
     task_set, template_id, number, params = job
     template = templates_of(task_set)[template_id]
@@ -230,7 +237,7 @@ def select_template(template_id: str, workers: int | None = None, progress: bool
     bar = tqdm(total=target, initial=accepted_count(), desc=f"select {template_id}",
                disable=not progress, unit="task")
     if accepted_count() < target:
-        with mp.get_context("fork").Pool(workers or mp.cpu_count()) as pool, \
+        with mp.get_context("fork").Pool(workers or mp.cpu_count(), _quiet_worker) as pool, \
                 log_path.open("a") as log:
             for stats in pool.imap(_worker, todo):
                 done[stats.number] = stats
