@@ -9,6 +9,8 @@ import numpy as np
 
 from phyre_bench.creator import SearchParams, template
 
+from .pegs import peg_scene
+
 ROWS = 4
 PEG_SCALE = 0.04
 
@@ -25,19 +27,16 @@ def _row(rng, height: float) -> list[tuple[float, float]]:
     return pegs
 
 
+def _rows(rng, top: float) -> list[tuple[float, float]]:
+    """The four rows, top row first, the second and fourth mirrored."""
+    pegs = []
+    for i, height in enumerate(reversed(np.linspace(0.1, top, ROWS))):
+        row = _row(rng, height)
+        pegs += [(1 - x, y) for x, y in row] if i % 2 else row
+    return pegs
+
+
 @template("00012", SearchParams(exclude_trivial=True, diversify=False, max_search=500),
           task_set="phyre", seed=range(1000))
 def build(C, seed):
-    rng = np.random.RandomState(seed=seed)
-    ball = C.add("dynamic ball", 0.1, center_x=rng.uniform(0.2, 0.5) * C.width,
-                 center_y=0.9 * C.height)
-    top = (ball.bottom - 2 * ball.height) / C.height
-    for i, height in enumerate(reversed(np.linspace(0.1, top, ROWS))):
-        pegs = _row(rng, height)
-        if i % 2:
-            pegs = [(1 - x, y) for x, y in pegs]
-        for x, y in pegs:
-            if 0 <= x <= 1 and 0 <= y <= 1:
-                C.add("static ball", PEG_SCALE, center_x=x * C.width, center_y=y * C.height)
-    floor = C.add("static bar", 1.0, bottom=0, left=0)
-    C.set_goal(ball, floor)
+    peg_scene(C, seed, (0.2, 0.5), PEG_SCALE, _rows)

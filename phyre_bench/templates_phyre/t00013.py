@@ -10,6 +10,8 @@ import numpy as np
 
 from phyre_bench.creator import SearchParams, template
 
+from .pegs import peg_scene
+
 PEG_SCALE = 0.05
 JUMP_CHANCE = 0.2
 
@@ -41,13 +43,5 @@ def _chain(rng, start: tuple[float, float], top: float) -> list[tuple[float, flo
 @template("00013", SearchParams(exclude_trivial=True, diversify=True, max_search=300),
           task_set="phyre", seed=range(300))
 def build(C, seed):
-    rng = np.random.RandomState(seed=seed)
-    ball = C.add("dynamic ball", 0.1, center_x=rng.uniform(0.4, 0.6) * C.width,
-                 center_y=0.9 * C.height)
-    top = (ball.bottom - 2 * ball.height) / C.height
-    pegs = _chain(rng, (0.7, 0.5), top) + _chain(rng, (0.2, 0.5), top)
-    for x, y in pegs:
-        if 0 <= x <= 1 and 0 <= y <= 1:
-            C.add("static ball", PEG_SCALE, center_x=x * C.width, center_y=y * C.height)
-    floor = C.add("static bar", 1.0, bottom=0, left=0)
-    C.set_goal(ball, floor)
+    peg_scene(C, seed, (0.4, 0.6), PEG_SCALE,
+              lambda rng, top: _chain(rng, (0.7, 0.5), top) + _chain(rng, (0.2, 0.5), top))
