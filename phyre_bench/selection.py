@@ -234,8 +234,11 @@ def select_template(template_id: str, workers: int | None = None, progress: bool
 
     todo = ((task_set, template_id, n, p)
             for n, p, _ in buildable_candidates(template, max_candidates) if n not in done)
-    bar = tqdm(total=target, initial=accepted_count(), desc=f"select {template_id}",
-               disable=not progress, unit="task")
+    whole_window = template.conventions.phyre_window and template.search.diversify
+    # The bar counts what ends the template's selection: its whole window's candidates, or tasks.
+    bar = tqdm(total=target, initial=len(done) if whole_window else accepted_count(),
+               desc=f"select {template_id}", disable=not progress,
+               unit="candidate" if whole_window else "task")
     if accepted_count() < target:
         with mp.get_context("fork").Pool(workers or mp.cpu_count(), _quiet_worker) as pool, \
                 log_path.open("a") as log:
@@ -243,9 +246,9 @@ def select_template(template_id: str, workers: int | None = None, progress: bool
                 done[stats.number] = stats
                 log.write(json.dumps(asdict(stats)) + "\n")
                 log.flush()
-                if stats.verdict in ACCEPTED:
+                if whole_window or stats.verdict in ACCEPTED:
                     bar.update(1)
-                bar.set_postfix(evaluated=len(done))
+                bar.set_postfix(evaluated=len(done), accepted=accepted_count())
                 if accepted_count() >= target:
                     pool.terminate()
                     break
