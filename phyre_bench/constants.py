@@ -3,6 +3,7 @@
 We work in pixel units throughout: 256 px scene, y up, gravity 9.8 m/s² at 6 px/m.
 """
 import math
+import os
 from pathlib import Path
 
 SCENE_SIZE = 256
@@ -61,4 +62,21 @@ TAU_PRIME_SWEEP = (0, 1, 2, 3, 5, 7, 10)
 # The shipped data (task set, action cache), named here so that modules which only name the
 # files (a training config's default cache) need not import the simulator to do so.
 DATA_DIR = Path(__file__).resolve().parent.parent / "data"
-SHIPPED_CACHE = DATA_DIR / "action_cache_1000.npz"
+# The task sets: "shipped" (data/, the one every shipped number comes from) and "phyre" (tier B
+# rebuilt from PHYRE's task scripts, issue 14; data/tasksets/phyre/). A process works on the one
+# TASK_SET_ENV names, read once as it starts: `phyre-ros --task-set NAME` sets it for itself and
+# every node it launches, so one run never mixes the tasks or caches of two sets.
+TASK_SETS = ("shipped", "phyre")
+TASK_SET_ENV = "PHYRE_ROS_TASK_SET"
+
+
+def task_set_dir(name: str) -> Path:
+    """Where task set ``name`` keeps its selection, task file and action cache."""
+    if name not in TASK_SETS:
+        raise ValueError(f"unknown task set {name!r}; known: {', '.join(TASK_SETS)}")
+    return DATA_DIR if name == "shipped" else DATA_DIR / "tasksets" / name
+
+
+TASK_SET = os.environ.get(TASK_SET_ENV) or "shipped"
+TASK_SET_DIR = task_set_dir(TASK_SET)
+SHIPPED_CACHE = TASK_SET_DIR / "action_cache_1000.npz"  # the task set's own cache

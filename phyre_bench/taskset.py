@@ -7,22 +7,14 @@ import json
 from functools import lru_cache
 from pathlib import Path
 
-from .constants import DATA_DIR
+from .constants import TASK_SET, TASK_SET_DIR, task_set_dir
 from .creator import TEMPLATE_SETS, Skip, Task, Template
 from .world import initial_overlaps
 
-TASKS_FILE = DATA_DIR / "tasks.json.gz"
+TASKS_FILE = TASK_SET_DIR / "tasks.json.gz"  # the task set's own (constants.TASK_SET)
 TASKSET_VERSION = 1
-# Each task set's templates package; its data (selection, tasks) lives in task_set_dir(name).
+# Each task set's templates package (importing it registers its templates).
 TEMPLATE_PACKAGES = {"shipped": "phyre_bench.templates", "phyre": "phyre_bench.templates_phyre"}
-
-
-def task_set_dir(name: str) -> Path:
-    """Where task set ``name`` keeps its selection and task file: data/ for the shipped set,
-    data/tasksets/NAME/ for another."""
-    if name not in TEMPLATE_PACKAGES:
-        raise ValueError(f"unknown task set {name!r}; known: {', '.join(TEMPLATE_PACKAGES)}")
-    return DATA_DIR if name == "shipped" else DATA_DIR / "tasksets" / name
 
 
 def templates_of(name: str) -> dict[str, Template]:
@@ -68,7 +60,11 @@ def _load(path: str) -> dict:
 
 @lru_cache(maxsize=2)
 def load_tasks(path: Path | str = TASKS_FILE) -> dict[str, Task]:
-    """All shipped tasks by id, in id order. Cached: the same Task objects every call (read-only)."""
+    """All tasks of the task set by id, in id order. Cached: the same Task objects every call
+    (read-only)."""
+    if not Path(path).exists():
+        raise FileNotFoundError(f"{path}: no task file; `phyre-ros --task-set {TASK_SET} select` "
+                                f"makes it")
     data = _load(str(path))
     if data.get("version") != TASKSET_VERSION:
         raise ValueError(f"{path}: task-set version {data.get('version')} != {TASKSET_VERSION}")

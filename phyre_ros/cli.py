@@ -4,6 +4,7 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import os
 import signal
 import sys
 from pathlib import Path
@@ -12,12 +13,19 @@ import numpy as np
 
 from phyre_bench.baselines import EvalConfig, evaluate, write_report
 from phyre_bench.cache import SHIPPED_CACHE, ActionCache, build_cache
-from phyre_bench.constants import COLOR_NAMES, STATUS_NAMES, TAU_PRIME_SWEEP
+from phyre_bench.constants import (
+    COLOR_NAMES,
+    STATUS_NAMES,
+    TASK_SET,
+    TASK_SET_ENV,
+    TASK_SETS,
+    TAU_PRIME_SWEEP,
+)
 from phyre_bench.figures import cut
 from phyre_bench.folds import NUM_FOLDS, SETUPS, parse_folds
 from phyre_bench.render import save_gif, save_png
 from phyre_bench.selection import assemble_taskset, select_template
-from phyre_bench.taskset import TEMPLATE_PACKAGES, load_tasks, templates_of
+from phyre_bench.taskset import load_tasks, templates_of
 from phyre_bench.world import check_action, initial_frame, simulate
 from phyre_models import ModelSpec, registry
 from search_node.search import action_mode
@@ -193,16 +201,16 @@ def cmd_baselines(args):
 
 
 def cmd_select(args):
-    templates = templates_of(args.task_set)
+    templates = templates_of(TASK_SET)
     ids = sorted(templates) if not args.templates else args.templates.split(",")
     for template_id in ids:
         if template_id not in templates:
             raise UsageError(f"unknown template {template_id!r}")
         done = select_template(template_id, workers=args.workers, fresh=args.fresh,
-                               task_set=args.task_set)
+                               task_set=TASK_SET)
         print(f"{template_id}: {done or 'incomplete, still in progress'}")
-    data = assemble_taskset(args.task_set)
-    print(f"task set {args.task_set}: {len(data['tasks'])} tasks")
+    data = assemble_taskset(TASK_SET)
+    print(f"task set {TASK_SET}: {len(data['tasks'])} tasks")
 
 
 def _spec(text: str | None) -> ModelSpec | None:
@@ -363,6 +371,10 @@ def cmd_checkpoints_ship(args):
 
 def build_parser() -> Parser:
     p = Parser(prog="phyre-ros", description=__doc__)
+    p.add_argument("--task-set", default=TASK_SET, choices=TASK_SETS,
+                   help=f"the task set every command and node works on (default: ${TASK_SET_ENV} "
+                        f"or shipped): shipped, the one every shipped number comes from, or phyre, "
+                        f"tier B rebuilt from PHYRE's task scripts (docs/template_fidelity.md)")
     sub = p.add_subparsers(dest="command", required=True)
 
     s = sub.add_parser("tasks", help="list task ids, or describe one")
@@ -540,9 +552,6 @@ def build_parser() -> Parser:
 
     s = sub.add_parser("select", help="(re)run task selection and rebuild data/tasks.json.gz "
                        "(another task set's: data/tasksets/NAME/tasks.json.gz)")
-    s.add_argument("--task-set", default="shipped", choices=sorted(TEMPLATE_PACKAGES),
-                   help="shipped (the task set every shipped number comes from) or phyre (tier B "
-                        "rebuilt from PHYRE's task scripts, selected with PHYRE's window rules)")
     s.add_argument("--templates", help="comma-separated template ids (default: all)")
     s.add_argument("--workers", type=int, default=None)
     s.add_argument("--fresh", action="store_true",
@@ -556,7 +565,13 @@ def _interrupt(signum, frame):
 
 
 def main(argv=None) -> int:
+    argv = sys.argv[1:] if argv is None else list(argv)
     args = build_parser().parse_args(argv)
+    if args.task_set != TASK_SET:
+        # Every module read the task set as it was imported: start again with it set, which the
+        # nodes this command launches inherit too.
+        os.execve(sys.executable, [sys.executable, "-m", "phyre_ros.cli", *argv],
+                  {**os.environ, TASK_SET_ENV: args.task_set})
     signal.signal(signal.SIGTERM, _interrupt)
     try:
         args.func(args)

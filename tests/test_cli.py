@@ -1,5 +1,6 @@
 """The phyre-ros command line, run as a real process."""
 import json
+import os
 import subprocess
 import sys
 
@@ -118,3 +119,18 @@ def test_a_file_that_is_not_an_action_cache_is_named_so(path):
                "--cache", path, "--out", "/tmp/phyre_never_written", check=False)
     assert proc.returncode == 2 and f"{path} is not an action cache" in proc.stderr
     assert "Traceback" not in proc.stderr
+
+
+def test_the_task_set_option_reaches_every_module():
+    # `phyre-ros --task-set phyre` starts the command again with PHYRE_ROS_TASK_SET set, so it
+    # lists the phyre set's tasks (those selected so far), not the shipped set's.
+    from phyre_bench.constants import task_set_dir
+    phyre = load_tasks(task_set_dir("phyre") / "tasks.json.gz")
+    env = {k: v for k, v in os.environ.items() if k != "PHYRE_ROS_TASK_SET"}
+    out = subprocess.run([sys.executable, "-m", "phyre_ros.cli", "--task-set", "phyre", "tasks"],
+                         capture_output=True, text=True, timeout=120, env=env)
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.split() == list(phyre) and phyre
+    shipped = subprocess.run([sys.executable, "-m", "phyre_ros.cli", "tasks"], env=env,
+                             capture_output=True, text=True, timeout=120)
+    assert shipped.stdout.split() == list(load_tasks()) and set(phyre) != set(load_tasks())

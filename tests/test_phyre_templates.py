@@ -181,3 +181,22 @@ def test_a_script_that_asks_for_nothing_takes_the_first_hundred(tmp_path):
         first = [n for n, _, _ in buildable_candidates(PHYRE[template_id], 100)]
         assert [r["number"] for r in records] == first
         assert all(r["selected"] and r["verdict"] == selection.UNCHECKED for r in records)
+
+
+def test_the_phyre_task_file_holds_the_selected_candidates_as_built():
+    # Every task of data/tasksets/phyre/tasks.json.gz is a candidate its template's selection file
+    # marks selected, rebuilt from its parameters to the same scene.
+    from phyre_bench.constants import task_set_dir
+    from phyre_bench.selection import read_selection, selection_dir
+    from phyre_bench.taskset import build_candidate, load_tasks
+    tasks = load_tasks(task_set_dir("phyre") / "tasks.json.gz")
+    by_template = collections.defaultdict(list)
+    for task_id, task in tasks.items():
+        by_template[task.template_id].append(task)
+    for template_id, chosen in by_template.items():
+        selected = {r["number"] for r in read_selection(template_id, selection_dir("phyre"))
+                    if r["selected"]}
+        assert {int(t.task_id.split(":")[1]) for t in chosen} == selected
+        for task in chosen:
+            rebuilt = build_candidate(PHYRE[template_id], task.params, task.task_id)
+            assert rebuilt.to_dict()["objects"] == task.to_dict()["objects"]
