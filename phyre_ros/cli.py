@@ -15,6 +15,7 @@ from phyre_bench.baselines import EvalConfig, evaluate, write_report
 from phyre_bench.cache import SHIPPED_CACHE, ActionCache, build_cache
 from phyre_bench.constants import (
     COLOR_NAMES,
+    DATA_DIR,
     STATUS_NAMES,
     TASK_SET,
     TASK_SET_ENV,
@@ -171,7 +172,7 @@ def cmd_eval(args):
     seeds = parse_folds(args.folds)
     cache = _load_cache(args.cache)
     config = EvalConfig(args.agent, args.setup, seeds, optimal_n=args.optimal_n,
-                        cache=str(args.cache or "data/action_cache_1000.npz"))
+                        cache=str(args.cache or SHIPPED_CACHE.relative_to(DATA_DIR.parent)))
     report = evaluate(config, cache)
     path = write_report(report, args.out)
     print(f"{args.agent} {args.setup} folds {args.folds}: AUCCESS "
@@ -400,7 +401,8 @@ def build_parser() -> Parser:
     b = cache_sub.add_parser("build", help="compute (or extend, or resume) an action cache")
     b.add_argument("--tasks", metavar="SPEC", help="e.g. 00003:012,00007 (default: all tasks)")
     b.add_argument("--n-actions", type=int, default=1000)
-    b.add_argument("--out", metavar="FILE", help="default: data/action_cache_1000.npz")
+    b.add_argument("--out", metavar="FILE", help="default: the task set's cache, "
+                   "data/action_cache_1000.npz for the shipped set")
     b.add_argument("--workers", type=int, default=None)
     b.set_defaults(func=cmd_cache_build)
 
