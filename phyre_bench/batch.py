@@ -74,11 +74,14 @@ def simulate_many(task_id: str, actions: np.ndarray, n_frames: int = 0,
             list(features) if need_features or len(features_of) else None)
 
 
-def _ignore_interrupts() -> None:
-    # Ctrl-C reaches the whole process group; the parent decides when its workers stop.
+def worker_signals() -> None:
+    """A pool worker's signals: Ctrl-C reaches the whole process group, and the parent decides when
+    its workers stop; the pool's SIGTERM ends a worker at once and without a traceback, also where
+    the worker was forked from a command that turns SIGTERM into KeyboardInterrupt."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)
 
 
 def make_pool(workers: int | None = None):
     """A process pool safe to create in a threaded (ROS) process: spawned, not forked."""
-    return mp.get_context("spawn").Pool(workers or mp.cpu_count(), initializer=_ignore_interrupts)
+    return mp.get_context("spawn").Pool(workers or mp.cpu_count(), initializer=worker_signals)

@@ -19,6 +19,7 @@ from pathlib import Path
 import numpy as np
 
 from . import actions as act
+from .batch import worker_signals
 from .constants import INVALID, SHIPPED_CACHE
 from .taskset import load_tasks
 from .world import simulate, valid_mask
@@ -152,7 +153,8 @@ def build_cache(task_ids: list[str], n_actions: int = DEFAULT_ACTIONS, workers: 
     jobs = [(t, n_actions, work_dir) for t in task_ids]
     rows: dict[str, np.ndarray] = {}
     workers = workers or mp.cpu_count()
-    with mp.get_context("fork").Pool(workers) if workers > 1 else _InProcess() as pool:
+    with mp.get_context("fork").Pool(workers, worker_signals) if workers > 1 else _InProcess() \
+            as pool:
         for task_id, statuses in tqdm(pool.imap_unordered(_build_one, jobs), total=len(jobs),
                                       desc=f"cache {n_actions} actions", unit="task",
                                       disable=not progress):

@@ -33,13 +33,13 @@ import gzip
 import json
 import math
 import multiprocessing as mp
-import signal
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
 import numpy as np
 
 from . import actions as act
+from .batch import worker_signals
 from .constants import SCENE_SIZE, SOLVED
 from .creator import Template
 from .taskset import TASKSET_VERSION, build_candidate, buildable_candidates, task_set_dir, templates_of
@@ -181,12 +181,6 @@ def diverse_subset(accepted: list[CandidateStats], keep: int = TASKS_PER_TEMPLAT
     return sorted(remaining[:keep], key=lambda s: s.number)
 
 
-def _quiet_worker() -> None:
-    """A worker ends on the pool's SIGTERM (once enough candidates passed) without a traceback:
-    it does not keep the handler of a command that turns SIGTERM into KeyboardInterrupt."""
-    signal.signal(signal.SIGTERM, signal.SIG_DFL)
-
-
 def _worker(job):
     task_set, template_id, number, params = job
     template = templates_of(task_set)[template_id]
@@ -240,7 +234,7 @@ def select_template(template_id: str, workers: int | None = None, progress: bool
                desc=f"select {template_id}", disable=not progress,
                unit="candidate" if whole_window else "task")
     if accepted_count() < target:
-        with mp.get_context("fork").Pool(workers or mp.cpu_count(), _quiet_worker) as pool, \
+        with mp.get_context("fork").Pool(workers or mp.cpu_count(), worker_signals) as pool, \
                 log_path.open("a") as log:
             for stats in pool.imap(_worker, todo):
                 done[stats.number] = stats
