@@ -78,5 +78,6 @@ def task_set_dir(name: str) -> Path:
 
 
 TASK_SET = os.environ.get(TASK_SET_ENV) or "shipped"
-TASK_SET_DIR = task_set_dir(TASK_SET)
+# An unknown name has no data: whatever reads it says so (the CLI refuses the name first).
+TASK_SET_DIR = task_set_dir(TASK_SET) if TASK_SET in TASK_SETS else DATA_DIR / "tasksets" / TASK_SET
 SHIPPED_CACHE = TASK_SET_DIR / "action_cache_1000.npz"  # the task set's own cache

@@ -568,7 +568,11 @@ def _interrupt(signum, frame):
 
 def main(argv=None) -> int:
     argv = sys.argv[1:] if argv is None else list(argv)
-    args = build_parser().parse_args(argv)
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    if args.task_set not in TASK_SETS:  # from the environment: argparse checks only the option
+        parser.error(f"{TASK_SET_ENV}={args.task_set!r} is no task set; known: "
+                     f"{', '.join(TASK_SETS)}")
     if args.task_set != TASK_SET:
         # Every module read the task set as it was imported: start again with it set, which the
         # nodes this command launches inherit too.

@@ -134,3 +134,11 @@ def test_the_task_set_option_reaches_every_module():
     shipped = subprocess.run([sys.executable, "-m", "phyre_ros.cli", "tasks"], env=env,
                              capture_output=True, text=True, timeout=120)
     assert shipped.stdout.split() == list(load_tasks()) and set(phyre) != set(load_tasks())
+
+
+def test_an_unknown_task_set_is_refused_in_one_line():
+    for argv, env in ((["--task-set", "nope", "tasks"], {}), (["tasks"], {"PHYRE_ROS_TASK_SET": "nope"})):
+        out = subprocess.run([sys.executable, "-m", "phyre_ros.cli", *argv],
+                             env={**os.environ, **env}, capture_output=True, text=True, timeout=120)
+        assert out.returncode == 2
+        assert "nope" in out.stderr.splitlines()[-1] and "Traceback" not in out.stderr
