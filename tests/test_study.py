@@ -4,6 +4,7 @@ import json
 
 import pytest
 
+from phyre_bench.figures import cut
 from phyre_bench.taskset import load_tasks
 from phyre_ros.report import build_report
 from phyre_ros.study import Agent, StudyConfig, run_study
@@ -57,7 +58,7 @@ def test_the_report_reproduces_the_runs_numbers(study, tmp_path):
     text = (tmp_path / "results.md").read_text()
     assert "Table 1" in text and "| DQN (K=20) |" in text
     minutes = _study_minutes(out)
-    assert f"| evaluate oracle | {minutes['evaluate oracle']:.1f} |" in text
+    assert f"| evaluate oracle | {cut(minutes['evaluate oracle'], 1)} |" in text  # cut, as printed
     pngs = sorted(p.name for p in tmp_path.glob("*.png"))
     assert pngs == ["fig2_simulator_within_fold0.png", "fig4_fpa_within_fold0.png",
                     "fig5_template_gain_within_fold0.png"]
