@@ -21,7 +21,9 @@ A template keeps its first 100 accepted candidates in its shuffled order, or, wi
 filter, it accepts up to 150 and then drops tasks that share "problem" actions (actions solving more
 than 30 % of the remaining tasks) until 100 remain. A task set under PHYRE's conventions
 (``Conventions.phyre_window``, the ``phyre`` set) looks, as PHYRE does, at exactly the first
-``max_search`` buildable candidates, and filters for diversity among all of them that pass; a
+``max_search`` buildable candidates, and filters for diversity among all of them that pass. Where
+fewer than 100 of the window pass here (our engine and budget pass fewer than PHYRE's), the window
+grows in candidate order by the candidates still needed at its pass rate, until 100 pass. A
 template whose PHYRE script asks for nothing (``SearchParams.required`` false) takes the first 100
 candidates unevaluated. Every evaluated candidate is logged, one JSON line each, so an interrupted
 selection resumes where it stopped. Each task set keeps its selection in its own directory
@@ -197,8 +199,6 @@ def select_template(template_id: str, workers: int | None = None, progress: bool
     Candidates already logged (in the in-progress log, or in a finished selection file) are not
     evaluated again unless ``fresh``.
     """
-    from tqdm import tqdm
-
     template = templates_of(task_set)[template_id]
     out_dir = out_dir or selection_dir(task_set)
     work_dir = work_dir or out_dir / IN_PROGRESS
@@ -216,37 +216,29 @@ def select_template(template_id: str, workers: int | None = None, progress: bool
     for rec in records:
         rec.pop("selected", None)
         done[rec["number"]] = CandidateStats(**rec)
-    if template.conventions.phyre_window:  # PHYRE's: the window, and all of it when diversifying
-        max_candidates = template.search.max_search
-        target = max_candidates if template.search.diversify else TASKS_PER_TEMPLATE
+    phyre_window = template.conventions.phyre_window
+    if phyre_window:  # PHYRE's: the window, and all of it when diversifying
+        window = template.search.max_search
+        stop_at = None if template.search.diversify else TASKS_PER_TEMPLATE
     else:
-        target = DIVERSITY_POOL if template.search.diversify else TASKS_PER_TEMPLATE
-        max_candidates = max(template.search.max_search, 3 * target) * 3
-
-    def accepted_count():
-        return sum(1 for s in done.values() if s.verdict in ACCEPTED)
-
-    todo = ((task_set, template_id, n, p)
-            for n, p, _ in buildable_candidates(template, max_candidates) if n not in done)
-    whole_window = template.conventions.phyre_window and template.search.diversify
-    # The bar counts what ends the template's selection: its whole window's candidates, or tasks.
-    bar = tqdm(total=target, initial=len(done) if whole_window else accepted_count(),
-               desc=f"select {template_id}", disable=not progress,
-               unit="candidate" if whole_window else "task")
-    if accepted_count() < target:
-        with mp.get_context("fork").Pool(workers or mp.cpu_count(), worker_signals) as pool, \
-                log_path.open("a") as log:
-            for stats in pool.imap(_worker, todo):
-                done[stats.number] = stats
-                log.write(json.dumps(asdict(stats)) + "\n")
-                log.flush()
-                if whole_window or stats.verdict in ACCEPTED:
-                    bar.update(1)
-                bar.set_postfix(evaluated=len(done), accepted=accepted_count())
-                if accepted_count() >= target:
-                    pool.terminate()
-                    break
-    bar.close()
+        stop_at = DIVERSITY_POOL if template.search.diversify else TASKS_PER_TEMPLATE
+        window = max(template.search.max_search, 3 * stop_at) * 3
+    while True:
+        _evaluate_window(task_set, template, window, done, log_path, workers, stop_at, progress)
+        accepted = sum(1 for s in done.values() if s.verdict in ACCEPTED)
+        if not phyre_window or accepted >= TASKS_PER_TEMPLATE:
+            break
+        # Our engine (and our 2,000-action budget) passes fewer of PHYRE's window than Box2D did:
+        # the window grows, in candidate order, by the candidates still needed at its pass rate.
+        buildable = sum(1 for _ in buildable_candidates(template, window + 1))
+        if buildable <= window:
+            break  # the template has no candidates left
+        needed = TASKS_PER_TEMPLATE - accepted
+        grown = window + math.ceil(needed * len(done) / max(accepted, 1))
+        if progress:
+            print(f"{template_id}: {accepted} of {TASKS_PER_TEMPLATE} passed in the first "
+                  f"{window} candidates; the window grows to {grown}")
+        window = grown
     ordered = [done[n] for n in sorted(done)]
     accepted = [s for s in ordered if s.verdict in ACCEPTED]
     # Keep the accepted prefix in candidate order (imap finished candidates in order).
@@ -263,6 +255,39 @@ def select_template(template_id: str, workers: int | None = None, progress: bool
     _write_selection(out, ordered, {s.number for s in chosen})
     log_path.unlink(missing_ok=True)
     return out
+
+
+def _evaluate_window(task_set: str, template: Template, window: int,
+                     done: dict[int, CandidateStats], log_path: Path, workers: int | None,
+                     stop_at: int | None, progress: bool) -> None:
+    """Evaluate, in parallel, the first ``window`` buildable candidates not yet in ``done``, logging
+    each as it finishes; stop early once ``stop_at`` candidates are accepted (None: never)."""
+    from tqdm import tqdm
+
+    def accepted_count():
+        return sum(1 for s in done.values() if s.verdict in ACCEPTED)
+
+    todo = [(task_set, template.template_id, n, p)
+            for n, p, _ in buildable_candidates(template, window) if n not in done]
+    # The bar counts what ends the evaluation: the window's candidates, or accepted tasks.
+    bar = tqdm(total=window if stop_at is None else stop_at,
+               initial=window - len(todo) if stop_at is None else accepted_count(),
+               desc=f"select {template.template_id}", disable=not progress,
+               unit="candidate" if stop_at is None else "task")
+    if todo and (stop_at is None or accepted_count() < stop_at):
+        with mp.get_context("fork").Pool(workers or mp.cpu_count(), worker_signals) as pool, \
+                log_path.open("a") as log:
+            for stats in pool.imap(_worker, todo):
+                done[stats.number] = stats
+                log.write(json.dumps(asdict(stats)) + "\n")
+                log.flush()
+                if stop_at is None or stats.verdict in ACCEPTED:
+                    bar.update(1)
+                bar.set_postfix(evaluated=len(done), accepted=accepted_count())
+                if stop_at is not None and accepted_count() >= stop_at:
+                    pool.terminate()
+                    break
+    bar.close()
 
 
 def _take_unevaluated(template: Template, out_dir: Path) -> Path:

@@ -171,6 +171,26 @@ def test_the_phyre_set_is_selected_in_phyres_window(tmp_path, monkeypatch):
         window
 
 
+def _every_third_passes(template, number, params, pool):
+    stats = _fake_evaluation(template, number, params, pool)
+    if number % 3:
+        stats.verdict = "REJECTED"
+    return stats
+
+
+def test_a_window_that_passes_too_few_grows_in_candidate_order(tmp_path, monkeypatch):
+    # 00018's window is 200 candidates; with a third passing, it holds 67 tasks. The window grows
+    # by the 33 still needed at that rate (99 candidates), to the first 299, which hold 100.
+    from phyre_bench import selection
+    monkeypatch.setattr(selection, "evaluate_candidate", _every_third_passes)
+    out = selection.select_template("00018", workers=1, progress=False, task_set="phyre",
+                                    out_dir=tmp_path)
+    records = selection.read_selection("00018", tmp_path)
+    assert [r["number"] for r in records] == \
+        [n for n, _, _ in buildable_candidates(PHYRE["00018"], 299)]
+    assert sum(r["selected"] for r in records) == 100 and out.exists()
+
+
 def test_a_script_that_asks_for_nothing_takes_the_first_hundred(tmp_path):
     # PHYRE's 00001 and 00020 declare no search settings: their tasks are the window's first 100.
     from phyre_bench import selection
