@@ -16,7 +16,9 @@ from phyre_bench.creator import SearchParams, Skip, template
 GAP = 0.005  # of the width, between consecutive pieces of the chain
 
 
-@template("00021", SearchParams(exclude_trivial=True, diversify=True, max_search=300),
+# PHYRE's 10,000-action budget, as in the shipped 00021: its grid builds only 126 candidates, and at
+# 2,000 actions only 22 of them passed (PHYRE's median solve rate here is 0.0011).
+@template("00021", SearchParams(exclude_trivial=True, diversify=True, max_search=300, budget=10000),
           task_set="phyre", h0=np.linspace(0.2, 0.5, 15), w1=np.linspace(0.1, 0.2, 3),
           w2=np.linspace(0.15, 0.3, 3), angle=np.linspace(10, 20, 3))
 def build(C, h0, w1, w2, angle):

@@ -14,11 +14,13 @@ from phyre_bench.creator import SearchParams, Skip, template
 STEEP = 0.19  # the height difference that parts small jars from large ones
 
 
-@template("00023", SearchParams(exclude_trivial=True, diversify=True, max_search=1000),
-          task_set="phyre", step_diff=np.linspace(-0.3, 0.3, 10),
-          step_base=np.linspace(0.01, 0.1, 2), jar_scale=np.linspace(0.15, 0.3, 3),
-          jar_right=np.linspace(0.9, 0.98, 3), jar_angle=np.linspace(-10, 10, 13),
-          left_side=np.linspace(0.05, 0.2, 5))
+# PHYRE's 10,000-action budget, as in the shipped 00023: solve rates here are ~0.001, below what
+# 2,000 actions can tell from zero; a candidate without a solve in 2,000 still gives up.
+@template("00023", SearchParams(exclude_trivial=True, diversify=True, max_search=1000,
+                               budget=10000, give_up=2000), task_set="phyre",
+          step_diff=np.linspace(-0.3, 0.3, 10), step_base=np.linspace(0.01, 0.1, 2),
+          jar_scale=np.linspace(0.15, 0.3, 3), jar_right=np.linspace(0.9, 0.98, 3),
+          jar_angle=np.linspace(-10, 10, 13), left_side=np.linspace(0.05, 0.2, 5))
 def build(C, step_diff, step_base, jar_scale, jar_right, jar_angle, left_side):
     if step_diff > 0:
         left_height, right_height = step_base, step_base + step_diff
