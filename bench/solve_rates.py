@@ -4,7 +4,7 @@ Solve rate of a task = SOLVED / valid among the action cache's actions; invalid 
 best-action share = the largest share of a template's tasks that one cached action solves (what the
 diversity filter bounds, and what MEM exploits).
 Prints a Markdown table and writes bench/results/solve_rates.json.
-  python bench/solve_rates.py [--cache data/action_cache_1000.npz]
+  python bench/solve_rates.py [--cache data/tasksets/spec/action_cache_1000.npz]
 """
 import argparse
 import json

@@ -79,7 +79,7 @@ class ForwardModelNode(Node):
 
 
 def _task(task_id: str):
-    """A task of the shipped set, loaded on first use: only the oracle's server needs it."""
+    """A task of the task set, loaded on first use: only the oracle's server needs it."""
     from phyre_bench.taskset import load_tasks
     tasks = load_tasks()
     if task_id not in tasks:

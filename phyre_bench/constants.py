@@ -59,14 +59,16 @@ FEATURE_SIZE = 14
 # The seed paper's τ′ sweep: seconds of rollout an agent may look ahead (Fig. 2, 3).
 TAU_PRIME_SWEEP = (0, 1, 2, 3, 5, 7, 10)
 
-# The shipped data (task set, action cache), named here so that modules which only name the
+# The shipped data (task sets, action caches), named here so that modules which only name the
 # files (a training config's default cache) need not import the simulator to do so.
 DATA_DIR = Path(__file__).resolve().parent.parent / "data"
-# The task sets: "shipped" (data/, the one every shipped number comes from) and "phyre" (tier B
-# rebuilt from PHYRE's task scripts, issue 14; data/tasksets/phyre/). A process works on the one
-# TASK_SET_ENV names, read once as it starts: `phyre-ros --task-set NAME` sets it for itself and
-# every node it launches, so one run never mixes the tasks or caches of two sets.
-TASK_SETS = ("shipped", "phyre")
+# The task sets, each in data/tasksets/NAME/: "spec" (tier B written from the spec's descriptions,
+# selected with our rules; every shipped number comes from it) and "phyre" (tier B rebuilt from
+# PHYRE's task scripts with PHYRE's selection window, issue 14). A process works on the one
+# TASK_SET_ENV names (default DEFAULT_TASK_SET), read once as it starts: `phyre-ros --task-set
+# NAME` sets it for itself and every node it launches, so one run never mixes two sets.
+TASK_SETS = ("spec", "phyre")
+DEFAULT_TASK_SET = "spec"
 TASK_SET_ENV = "PHYRE_ROS_TASK_SET"
 
 
@@ -74,10 +76,10 @@ def task_set_dir(name: str) -> Path:
     """Where task set ``name`` keeps its selection, task file and action cache."""
     if name not in TASK_SETS:
         raise ValueError(f"unknown task set {name!r}; known: {', '.join(TASK_SETS)}")
-    return DATA_DIR if name == "shipped" else DATA_DIR / "tasksets" / name
+    return DATA_DIR / "tasksets" / name
 
 
-TASK_SET = os.environ.get(TASK_SET_ENV) or "shipped"
+TASK_SET = os.environ.get(TASK_SET_ENV) or DEFAULT_TASK_SET
 # An unknown name has no data: whatever reads it says so (the CLI refuses the name first).
 TASK_SET_DIR = task_set_dir(TASK_SET) if TASK_SET in TASK_SETS else DATA_DIR / "tasksets" / TASK_SET
 SHIPPED_CACHE = TASK_SET_DIR / "action_cache_1000.npz"  # the task set's own cache

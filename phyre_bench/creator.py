@@ -179,24 +179,24 @@ class SearchParams:
 @dataclass(frozen=True)
 class Conventions:
     """How a task set turns a template's grids into candidates, and which candidates it skips
-    besides those its build function skips. The shipped set's differ from PHYRE's
+    besides those its build function skips. The ``spec`` set's differ from PHYRE's
     (docs/template_fidelity.md, "Global differences" 1 and 2); the ``phyre`` set, being rebuilt
     to PHYRE's facts (issue 14), follows PHYRE's."""
 
     # PHYRE's order: the product over the parameter names sorted alphabetically, its indices
-    # sorted by the md5 of the bare index (str(i)). Otherwise the shipped set's: the names in
+    # sorted by the md5 of the bare index (str(i)). Otherwise the spec set's: the names in
     # declaration order, the indices sorted by the md5 of "TTTTT:i".
     phyre_order: bool
     skip_outside: bool  # skip a candidate with a dynamic body outside the scene (PHYRE does not)
     skip_overlaps: bool  # reject one whose bodies overlap at the start (PHYRE does not)
     # PHYRE's search window: selection looks at exactly the first max_search buildable candidates,
-    # and the diversity filter at every one of them that passes. Otherwise the shipped set's: up to
+    # and the diversity filter at every one of them that passes. Otherwise the spec set's: up to
     # three times the window, and the diversity filter at the first 150 that pass.
     phyre_window: bool
 
 
-CONVENTIONS = {"shipped": Conventions(phyre_order=False, skip_outside=True, skip_overlaps=True,
-                                      phyre_window=False),
+CONVENTIONS = {"spec": Conventions(phyre_order=False, skip_outside=True, skip_overlaps=True,
+                                   phyre_window=False),
                "phyre": Conventions(phyre_order=True, skip_outside=False, skip_overlaps=False,
                                     phyre_window=True)}
 
@@ -207,7 +207,7 @@ class Template:
     build: Callable
     grids: dict
     search: SearchParams
-    conventions: Conventions = CONVENTIONS["shipped"]
+    conventions: Conventions = CONVENTIONS["spec"]
 
     def candidates(self) -> list[dict]:
         """The Cartesian product of the parameter grids in the task set's shuffled order."""
@@ -236,13 +236,12 @@ class Template:
         return task
 
 
-# Every task set's templates by id: "shipped" (phyre_bench.templates, the task set every shipped
-# number comes from) and "phyre" (phyre_bench.templates_phyre, PHYRE's task scripts' facts).
+# Every task set's templates by id: "spec" (phyre_bench.templates_spec, written from the spec's
+# descriptions) and "phyre" (phyre_bench.templates_phyre, PHYRE's task scripts' facts).
 TEMPLATE_SETS: dict[str, dict[str, Template]] = {name: {} for name in CONVENTIONS}
-TEMPLATES = TEMPLATE_SETS["shipped"]
 
 
-def template(template_id: str, search: SearchParams = SearchParams(), task_set: str = "shipped",
+def template(template_id: str, search: SearchParams = SearchParams(), task_set: str = "spec",
              **grids):
     """Register ``build`` as template ``template_id`` of ``task_set`` with the given parameter
     grids, under that set's conventions."""

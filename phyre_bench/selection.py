@@ -42,7 +42,7 @@ import numpy as np
 
 from . import actions as act
 from .batch import worker_signals
-from .constants import SCENE_SIZE, SOLVED
+from .constants import SCENE_SIZE, SOLVED, TASK_SET
 from .creator import Template
 from .taskset import TASKSET_VERSION, build_candidate, buildable_candidates, task_set_dir, templates_of
 from .world import World, compile_scene, run_world, simulate, valid_mask
@@ -57,7 +57,6 @@ PROBLEM_SHARE = 0.30
 CHECK_EVERY = 25
 ACCEPTED = ("GOOD_STABLE", "GOOD")
 UNCHECKED = "UNCHECKED"  # the verdict of a candidate taken without evaluation (required false)
-SELECTION_DIR = task_set_dir("shipped") / "selection"
 IN_PROGRESS = "in_progress"  # tracked, so a selection resumes in a later session
 
 
@@ -191,7 +190,7 @@ def _worker(job):
 
 def select_template(template_id: str, workers: int | None = None, progress: bool = True,
                     work_dir: Path | None = None, out_dir: Path | None = None,
-                    fresh: bool = False, task_set: str = "shipped") -> Path | None:
+                    fresh: bool = False, task_set: str = TASK_SET) -> Path | None:
     """Run or resume selection for one template of ``task_set``; writes out_dir/TTTTT.jsonl.gz
     (default: the task set's selection directory) when done (None when its candidates ran out
     before 100 tasks passed).
@@ -314,15 +313,17 @@ def open_gz_write(path: Path):
     return io.TextIOWrapper(gzip.GzipFile(path, "wb", mtime=0), encoding="utf-8")
 
 
-def read_selection(template_id: str, out_dir: Path = SELECTION_DIR) -> list[dict]:
+def read_selection(template_id: str, out_dir: Path | None = None) -> list[dict]:
+    """The selection file of ``template_id`` in ``out_dir`` (default: the task set's)."""
+    out_dir = out_dir or selection_dir(TASK_SET)
     with gzip.open(out_dir / f"{template_id}.jsonl.gz", "rt") as f:
         return [json.loads(line) for line in f]
 
 
-def assemble_taskset(task_set: str = "shipped", out_dir: Path | None = None,
+def assemble_taskset(task_set: str = TASK_SET, out_dir: Path | None = None,
                      path: Path | None = None) -> dict:
     """Rebuild the selected tasks of every finished template and write the task set's task file
-    (data/tasks.json.gz for the shipped set)."""
+    (data/tasksets/NAME/tasks.json.gz)."""
     templates = templates_of(task_set)
     out_dir = out_dir or selection_dir(task_set)
     path = path or task_set_dir(task_set) / "tasks.json.gz"

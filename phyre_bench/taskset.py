@@ -1,4 +1,5 @@
-"""Building candidate tasks from templates, and the shipped task set (data/tasks.json.gz)."""
+"""Building candidate tasks from templates, and loading a task set's tasks
+(data/tasksets/NAME/tasks.json.gz)."""
 from __future__ import annotations
 
 import gzip
@@ -14,7 +15,7 @@ from .world import initial_overlaps
 TASKS_FILE = TASK_SET_DIR / "tasks.json.gz"  # the task set's own (constants.TASK_SET)
 TASKSET_VERSION = 1
 # Each task set's templates package (importing it registers its templates).
-TEMPLATE_PACKAGES = {"shipped": "phyre_bench.templates", "phyre": "phyre_bench.templates_phyre"}
+TEMPLATE_PACKAGES = {"spec": "phyre_bench.templates_spec", "phyre": "phyre_bench.templates_phyre"}
 
 
 def templates_of(name: str) -> dict[str, Template]:

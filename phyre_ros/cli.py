@@ -16,6 +16,7 @@ from phyre_bench.cache import SHIPPED_CACHE, ActionCache, build_cache
 from phyre_bench.constants import (
     COLOR_NAMES,
     DATA_DIR,
+    DEFAULT_TASK_SET,
     STATUS_NAMES,
     TASK_SET,
     TASK_SET_ENV,
@@ -374,8 +375,9 @@ def build_parser() -> Parser:
     p = Parser(prog="phyre-ros", description=__doc__)
     p.add_argument("--task-set", default=TASK_SET, choices=TASK_SETS,
                    help=f"the task set every command and node works on (default: ${TASK_SET_ENV} "
-                        f"or shipped): shipped, the one every shipped number comes from, or phyre, "
-                        f"tier B rebuilt from PHYRE's task scripts (docs/template_fidelity.md)")
+                        f"or {DEFAULT_TASK_SET}): spec, written from the spec's descriptions, or "
+                        f"phyre, tier B rebuilt from PHYRE's task scripts "
+                        f"(docs/template_fidelity.md)")
     sub = p.add_subparsers(dest="command", required=True)
 
     s = sub.add_parser("tasks", help="list task ids, or describe one")
@@ -402,7 +404,7 @@ def build_parser() -> Parser:
     b.add_argument("--tasks", metavar="SPEC", help="e.g. 00003:012,00007 (default: all tasks)")
     b.add_argument("--n-actions", type=int, default=1000)
     b.add_argument("--out", metavar="FILE", help="default: the task set's cache, "
-                   "data/action_cache_1000.npz for the shipped set")
+                   "data/tasksets/NAME/action_cache_1000.npz")
     b.add_argument("--workers", type=int, default=None)
     b.set_defaults(func=cmd_cache_build)
 
@@ -552,8 +554,8 @@ def build_parser() -> Parser:
     b.add_argument("--name", required=True, help="e.g. dec_joint_within_f0")
     b.set_defaults(func=cmd_checkpoints_ship)
 
-    s = sub.add_parser("select", help="(re)run task selection and rebuild data/tasks.json.gz "
-                       "(another task set's: data/tasksets/NAME/tasks.json.gz)")
+    s = sub.add_parser("select", help="(re)run task selection and rebuild the task set's "
+                       "data/tasksets/NAME/tasks.json.gz")
     s.add_argument("--templates", help="comma-separated template ids (default: all)")
     s.add_argument("--workers", type=int, default=None)
     s.add_argument("--fresh", action="store_true",

@@ -55,7 +55,7 @@ class LaunchConfig:
     fwd: ModelSpec | None = None  # None: the graph config's (the oracle)
     classifier: ModelSpec | None = None  # None: the graph config's (touch)
     graph_config: Path = DEFAULT_CONFIG
-    cache: Path | None = None  # the search node's action cache; None: the shipped one
+    cache: Path | None = None  # the search node's action cache; None: the task set's
     all_frames: bool = False  # make and record every rollout's predicted frames, read or not
     record_latents: bool = False  # record every rollout's latents (to replay a latent classifier)
     network: str = "local"  # or "subnet": reachable from other hosts (launch.NETWORKS)

@@ -122,18 +122,20 @@ def test_a_file_that_is_not_an_action_cache_is_named_so(path):
 
 
 def test_the_task_set_option_reaches_every_module():
-    # `phyre-ros --task-set phyre` starts the command again with PHYRE_ROS_TASK_SET set, so it
-    # lists the phyre set's tasks (those selected so far), not the shipped set's.
-    from phyre_bench.constants import task_set_dir
-    phyre = load_tasks(task_set_dir("phyre") / "tasks.json.gz")
+    # `phyre-ros --task-set OTHER` starts the command again with PHYRE_ROS_TASK_SET set, so it
+    # lists the other set's tasks, not the default set's.
+    from phyre_bench.constants import DEFAULT_TASK_SET, TASK_SETS, task_set_dir
+    other_set = next(name for name in TASK_SETS if name != DEFAULT_TASK_SET)
+    other = load_tasks(task_set_dir(other_set) / "tasks.json.gz")
+    default = load_tasks(task_set_dir(DEFAULT_TASK_SET) / "tasks.json.gz")
     env = {k: v for k, v in os.environ.items() if k != "PHYRE_ROS_TASK_SET"}
-    out = subprocess.run([sys.executable, "-m", "phyre_ros.cli", "--task-set", "phyre", "tasks"],
+    out = subprocess.run([sys.executable, "-m", "phyre_ros.cli", "--task-set", other_set, "tasks"],
                          capture_output=True, text=True, timeout=120, env=env)
     assert out.returncode == 0, out.stderr
-    assert out.stdout.split() == list(phyre) and phyre
-    shipped = subprocess.run([sys.executable, "-m", "phyre_ros.cli", "tasks"], env=env,
-                             capture_output=True, text=True, timeout=120)
-    assert shipped.stdout.split() == list(load_tasks()) and set(phyre) != set(load_tasks())
+    assert out.stdout.split() == list(other) and other
+    plain = subprocess.run([sys.executable, "-m", "phyre_ros.cli", "tasks"], env=env,
+                           capture_output=True, text=True, timeout=120)
+    assert plain.stdout.split() == list(default) and set(other) != set(default)
 
 
 def test_an_unknown_task_set_is_refused_in_one_line():

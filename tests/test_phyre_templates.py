@@ -10,8 +10,8 @@ import pytest
 
 from phyre_bench.creator import CONVENTIONS, SearchParams, Skip, Template
 from phyre_bench.taskset import buildable_candidates
-from phyre_bench.templates import TEMPLATES as SHIPPED
 from phyre_bench.templates_phyre import TEMPLATES as PHYRE
+from phyre_bench.templates_spec import TEMPLATES as SPEC
 
 pytestmark = pytest.mark.slow  # builds every candidate of 17 templates (65,536 of 00019)
 
@@ -21,8 +21,8 @@ PHYRE_BUILDS = {"00000": 4690, "00001": 1848, "00002": 245, "00003": 320, "00004
                 "00010": 540, "00011": 9040, "00012": 1000, "00013": 300, "00014": 640,
                 "00015": 500, "00016": 900, "00017": 625, "00018": 1242, "00019": 65536,
                 "00020": 200, "00021": 126, "00022": 30300, "00023": 7020, "00024": 696}
-# Our (shipped) name of each of PHYRE's parameters, where they differ.
-SHIPPED_NAMES = {
+# The spec set's name of each of PHYRE's parameters, where they differ.
+SPEC_NAMES = {
     "00000": {},
     "00002": {"obstacle_width": "width", "obstacle_x": "x", "obstacle_y": "y"},
     "00009": {"obstacle_x": "platform_x", "obstacle_width": "platform_width",
@@ -38,7 +38,7 @@ SHIPPED_NAMES = {
     "00023": {"step_diff": "height_diff", "step_base": "base", "left_side": "step_x"},
 }
 # How many of the candidates in PHYRE's search window (its first max_search buildable ones) are
-# also in the shipped set's window.
+# also in the spec set's window.
 WINDOW_IN_COMMON = {"00000": 7, "00002": 163, "00004": 238, "00009": 780, "00011": 107,
                     "00017": 56, "00018": 33, "00019": 20, "00022": 22, "00023": 104}
 
@@ -59,7 +59,7 @@ def _key(params: dict, names: dict | None = None) -> tuple:
 
 
 def test_every_template_of_tier_b_is_in_the_set():
-    assert sorted(PHYRE) == sorted(SHIPPED) == [f"{i:05d}" for i in range(25)]
+    assert sorted(PHYRE) == sorted(SPEC) == [f"{i:05d}" for i in range(25)]
     assert sorted(PHYRE_BUILDS) == sorted(PHYRE)
 
 
@@ -71,8 +71,8 @@ def test_candidates_come_in_phyres_order():
     order = sorted(range(len(product)), key=lambda i: hashlib.md5(str(i).encode()).hexdigest())
     assert [tuple(c[n] for n in "abc") for c in template.candidates()] == \
         [product[i] for i in order]
-    shipped = Template("99999", lambda C, **_: None, grids, SearchParams())
-    assert shipped.candidates() != template.candidates()  # the shipped set's own order
+    spec = Template("99999", lambda C, **_: None, grids, SearchParams())
+    assert spec.candidates() != template.candidates()  # the spec set's own order
 
 
 @pytest.mark.parametrize("template_id", sorted(PHYRE_BUILDS))
@@ -80,34 +80,34 @@ def test_each_template_builds_what_phyres_script_builds(template_id):
     assert _builds(PHYRE[template_id]) == PHYRE_BUILDS[template_id]
 
 
-def test_the_shipped_templates_build_what_the_harness_found():
+def test_the_spec_templates_build_what_the_harness_found():
     # The other side of the same comparison: 00000's centre-distance rule keeps 5,985, and 00011
     # builds all 10,000 combinations, 190 of which the overlap rule then rejects.
-    assert _builds(SHIPPED["00000"]) == 5985
-    assert _builds(SHIPPED["00011"]) == 10000
-    assert len(list(buildable_candidates(SHIPPED["00011"]))) == 9810
+    assert _builds(SPEC["00000"]) == 5985
+    assert _builds(SPEC["00011"]) == 10000
+    assert len(list(buildable_candidates(SPEC["00011"]))) == 9810
 
 
 @pytest.mark.parametrize("template_id", sorted(WINDOW_IN_COMMON))
-def test_the_search_window_shares_with_the_shipped_one_what_phyres_does(template_id):
+def test_the_search_window_shares_with_the_spec_one_what_phyres_does(template_id):
     window = PHYRE[template_id].search.max_search
-    ours = {_key(params, SHIPPED_NAMES[template_id])
+    ours = {_key(params, SPEC_NAMES[template_id])
             for _, params, _ in buildable_candidates(PHYRE[template_id], window)}
-    shipped = {_key(params) for _, params, _ in buildable_candidates(SHIPPED[template_id], window)}
-    assert len(ours) == len(shipped) == window
-    assert len(ours & shipped) == WINDOW_IN_COMMON[template_id]
+    spec = {_key(params) for _, params, _ in buildable_candidates(SPEC[template_id], window)}
+    assert len(ours) == len(spec) == window
+    assert len(ours & spec) == WINDOW_IN_COMMON[template_id]
 
 
 @pytest.mark.parametrize("template_id", ["00009", "00017"])
-def test_scenes_equal_the_shipped_ones_where_no_difference_was_found(template_id):
-    names = SHIPPED_NAMES[template_id]
+def test_scenes_equal_the_spec_ones_where_no_difference_was_found(template_id):
+    names = SPEC_NAMES[template_id]
     for _, params, task in buildable_candidates(PHYRE[template_id], 200):
-        shipped = SHIPPED[template_id].make({names.get(k, k): v for k, v in params.items()})
-        assert task.goal == shipped.goal
+        spec = SPEC[template_id].make({names.get(k, k): v for k, v in params.items()})
+        assert task.goal == spec.goal
         assert [(o.shape, o.dynamic, o.color) for o in task.objects] == \
-            [(o.shape, o.dynamic, o.color) for o in shipped.objects]
+            [(o.shape, o.dynamic, o.color) for o in spec.objects]
         np.testing.assert_allclose([(o.scale, o.x, o.y, o.angle % (2 * np.pi)) for o in task.objects],
-                                   [(o.scale, o.x, o.y, o.angle % (2 * np.pi)) for o in shipped.objects],
+                                   [(o.scale, o.x, o.y, o.angle % (2 * np.pi)) for o in spec.objects],
                                    atol=1e-9)
 
 
@@ -157,10 +157,10 @@ def _fake_evaluation(template, number, params, pool):
 
 def test_the_phyre_set_is_selected_in_phyres_window(tmp_path, monkeypatch):
     # PHYRE looks at exactly the first max_search buildable candidates and filters all that pass
-    # for diversity; the shipped set stops once 150 pass.
+    # for diversity; the spec set stops once 150 pass.
     from phyre_bench import selection
     monkeypatch.setattr(selection, "evaluate_candidate", _fake_evaluation)  # forked workers too
-    for task_set, evaluated in (("phyre", 1000), ("shipped", 150)):
+    for task_set, evaluated in (("phyre", 1000), ("spec", 150)):
         out = selection.select_template("00009", workers=1, progress=False, task_set=task_set,
                                         out_dir=tmp_path / task_set)
         records = selection.read_selection("00009", tmp_path / task_set)

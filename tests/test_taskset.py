@@ -1,15 +1,17 @@
-"""The shipped task set: 25 templates × 100 tasks that load, render and start without overlaps, and
-that the selection reproduces."""
+"""The task set this process works on (``constants.TASK_SET``): 25 templates × 100 tasks that
+load, render and start (without overlaps, where its conventions reject them), and that the selection
+reproduces."""
 
 import pytest
 
-from phyre_bench.constants import BLUE, GREEN, PURPLE
-from phyre_bench.selection import ACCEPTED, SELECTION_DIR, action_pool, evaluate_candidate, read_selection
-from phyre_bench.taskset import build_candidate, load_tasks
-from phyre_bench.templates import TEMPLATES
+from phyre_bench.constants import BLUE, GREEN, PURPLE, TASK_SET
+from phyre_bench.selection import ACCEPTED, action_pool, evaluate_candidate, read_selection, selection_dir
+from phyre_bench.taskset import build_candidate, load_tasks, templates_of
 from phyre_bench.world import World, initial_frame, initial_overlaps
 
 TEMPLATE_IDS = [f"{i:05d}" for i in range(25)]
+TEMPLATES = templates_of(TASK_SET)
+SELECTION_DIR = selection_dir(TASK_SET)
 
 
 def _template_tasks(template_id):
@@ -31,14 +33,15 @@ def test_template_has_100_valid_tasks(template_id):
         a, b = (task.objects[i] for i in task.goal)
         assert a.color == GREEN and a.dynamic
         assert b.color == (BLUE if b.dynamic else PURPLE)
-        assert initial_overlaps(task) == []
+        if TEMPLATES[template_id].conventions.skip_overlaps:
+            assert initial_overlaps(task) == []
         frame = initial_frame(task)
         assert (frame == GREEN).any()
         World(task).step()
 
 
 @pytest.mark.parametrize("template_id", TEMPLATE_IDS)
-def test_shipped_tasks_rebuild_from_their_parameters(template_id):
+def test_tasks_rebuild_from_their_parameters(template_id):
     for task in _template_tasks(template_id):
         rebuilt = build_candidate(TEMPLATES[template_id], task.params, task.task_id)
         assert rebuilt.to_dict() == task.to_dict()

@@ -1,8 +1,7 @@
 """The ``phyre`` task set's templates: tier B rebuilt from the facts of PHYRE's task scripts (issue
-14; docs/template_fidelity.md lists every difference from the shipped set), one module each, with
+14; docs/template_fidelity.md lists every difference from the ``spec`` set), one module each, with
 PHYRE's parameter names, grids and skip rules, under PHYRE's conventions (``creator.CONVENTIONS``).
-Importing registers them in ``TEMPLATE_SETS["phyre"]``. Templates are added here one by one; once
-all 25 are here and selected, this set replaces the shipped one."""
+Importing registers them in ``TEMPLATE_SETS["phyre"]``."""
 import importlib
 import pkgutil
 

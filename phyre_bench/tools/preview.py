@@ -6,10 +6,9 @@ import itertools
 
 import numpy as np
 
-from phyre_bench.constants import SOLVED
+from phyre_bench.constants import SOLVED, TASK_SET
 from phyre_bench.render import to_rgb
-from phyre_bench.taskset import buildable_candidates
-from phyre_bench.templates import TEMPLATES
+from phyre_bench.taskset import buildable_candidates, templates_of
 from phyre_bench.world import initial_frame, simulate, valid_mask
 
 
@@ -25,7 +24,7 @@ def main():
     ap.add_argument("--png", default=None)
     ap.add_argument("--count", action="store_true", help="count all buildable candidates")
     args = ap.parse_args()
-    tpl = TEMPLATES[args.template]
+    tpl = templates_of(TASK_SET)[args.template]  # `phyre-ros --task-set` or its variable picks
     print(f"{args.template}: {len(tpl.candidates())} grid combinations")
     if args.count:
         print("buildable:", sum(1 for _ in buildable_candidates(tpl)))
