@@ -3,9 +3,11 @@
 A checkpoint is a dict saved with ``torch.save`` and always read with ``weights_only=True``: the
 weights, the full training config, the module that defines its model, the git revision, the step and
 the metrics of that step. Shipped checkpoints are ``checkpoints/NAME.pt`` plus
-``checkpoints/manifest.json``, which records for each its model, setup, fold, resolution, training
-steps, git revision and validation metrics; ``phyre-ros checkpoints ship RUN_DIR --name NAME`` copies a
-finished run's best-on-validation checkpoint (no optimiser state) there and updates the manifest.
+``checkpoints/manifest.json``, which records for each its model, setup, fold, task set, resolution,
+training steps, git revision and validation metrics; ``phyre-ros checkpoints ship RUN_DIR --name NAME``
+copies a finished run's best-on-validation checkpoint (no optimiser state) there and updates the
+manifest. A checkpoint trained on another task set than a run's is *stale* for that run: its train
+and test tasks are not the run's (``stale_for``).
 """
 from __future__ import annotations
 
@@ -18,6 +20,32 @@ import torch
 CHECKPOINT_FORMAT = 1
 CHECKPOINT_DIR = Path(__file__).resolve().parent.parent / "checkpoints"
 MAX_SHIPPED_BYTES = 8_000_000  # "a few MB each"
+MANIFEST = CHECKPOINT_DIR / "manifest.json"
+# Training configs from before task sets had names hold none: every one of them was trained on this.
+FIRST_TASK_SET = "spec"
+
+
+def trained_task_set(config: dict) -> str:
+    """The task set a training config (a checkpoint's ``config``) took its tasks from."""
+    return config.get("task_set", FIRST_TASK_SET)
+
+
+def read_manifest(path: Path = MANIFEST) -> dict:
+    return json.loads(path.read_text()) if path.exists() else {}
+
+
+def stale_for(checkpoint: Path | str, task_set: str, manifest_path: Path = MANIFEST) -> str | None:
+    """Why a shipped checkpoint does not belong to a run on ``task_set`` (None when it does, or
+    when it is not a shipped one: a run directory's own config is checked as it loads)."""
+    path = Path(checkpoint).resolve()
+    for name, entry in read_manifest(manifest_path).items():
+        if manifest_path.parent.resolve() / entry["file"] == path:
+            trained = entry.get("task_set", FIRST_TASK_SET)
+            if trained != task_set:
+                return (f"{name} was trained on the {trained} task set, this run uses {task_set}: "
+                        f"its test tasks may be ones it trained on, and its numbers are not the "
+                        f"task set's")
+    return None
 
 
 def save_atomic(path: Path, payload: dict) -> None:
@@ -67,12 +95,12 @@ def ship(run_dir: Path, name: str, directory: Path = CHECKPOINT_DIR) -> dict:
     directory.mkdir(parents=True, exist_ok=True)
     shutil.copyfile(source, directory / f"{name}.pt")
     entry = {"file": f"{name}.pt", "model": config["model"], "setup": config["setup"],
-             "fold": config["fold"], "preset": config["preset"],
+             "fold": config["fold"], "task_set": trained_task_set(config), "preset": config["preset"],
              "resolution": config["data"].get("resolution", 64), "steps": payload["step"],
              "model_args": config["model_args"], "git_revision": payload["git_revision"],
              "metrics": payload["metrics"], "bytes": size}
     manifest_path = directory / "manifest.json"
-    manifest = json.loads(manifest_path.read_text()) if manifest_path.exists() else {}
+    manifest = read_manifest(manifest_path)
     manifest[name] = entry
     manifest_path.write_text(json.dumps(dict(sorted(manifest.items())), indent=1) + "\n")
     return entry

@@ -29,11 +29,12 @@ import numpy as np
 import torch
 
 from phyre_bench import agents
+from phyre_bench.constants import TASK_SET
 from phyre_bench.fpa import fpa
 from phyre_bench.metrics import NOT_SOLVED, SOLVED, auccess
 from phyre_bench.revision import git_revision
 
-from .checkpoints import CHECKPOINT_FORMAT, save_atomic
+from .checkpoints import CHECKPOINT_FORMAT, FIRST_TASK_SET, save_atomic
 from .dataset import TRAIN, DataConfig, TrainingData, build
 from .devices import module_device, resolve_device, to_device, to_numpy
 
@@ -55,6 +56,9 @@ class TrainConfig:
     seed: int = 0
     data: dict = field(default_factory=dict)  # DataConfig fields beyond setup and fold
     model_args: dict = field(default_factory=dict)
+    # The task set whose tasks and cache it trains on (make_config: the process's); a config
+    # stored without one is from before task sets had names.
+    task_set: str = FIRST_TASK_SET
 
     def data_config(self) -> DataConfig:
         return DataConfig(setup=self.setup, fold=self.fold, **self.data)
@@ -69,7 +73,7 @@ def make_config(learner: type, setup: str, fold: int, preset: str = "cpu",
         raise ValueError(f"{learner.name} has presets {', '.join(presets)}, not {preset!r}")
     base = presets[preset]
     config = TrainConfig(model=learner.name, setup=setup, fold=fold, preset=preset, **base.get("train", {}),
-                         model_args=dict(base.get("model", {})))
+                         model_args=dict(base.get("model", {})), task_set=TASK_SET)
     known = {f.name for f in fields(TrainConfig)}
     for key, value in overrides.items():
         if key not in known:
@@ -162,6 +166,9 @@ def train(learner_class: type, config: TrainConfig, out: Path | str, data_root: 
     can resume on another device."""
     from tqdm import tqdm
 
+    if config.task_set != TASK_SET:  # its tasks and cache are another set's than this process reads
+        raise ValueError(f"{out} trains on the {config.task_set} task set; run it with "
+                         f"`phyre-ros --task-set {config.task_set} train …`")
     device = resolve_device(device)
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)

@@ -244,7 +244,17 @@ def cmd_launch(args):
         **({"graph_config": Path(args.config)} if args.config else {}),
         cache=Path(args.cache) if args.cache else None, all_frames=args.all_frames,
         record_latents=args.record_latents, network=args.network)
+    _warn_if_stale(config.fwd, config.classifier)
     print(launch_summary(config, run_launch(config, _announce_graph)))
+
+
+def _warn_if_stale(*specs: ModelSpec | None) -> None:
+    """One line on stderr for each shipped checkpoint trained on another task set than this run's."""
+    from phyre_learning.checkpoints import stale_for
+    for checkpoint in sorted({s.checkpoint for s in specs if s is not None and s.checkpoint}):
+        reason = stale_for(checkpoint, TASK_SET)
+        if reason:
+            print(f"warning: {reason}", file=sys.stderr, flush=True)
 
 
 def _announce_graph(description: dict, path: Path) -> None:
@@ -362,6 +372,15 @@ def cmd_report(args):
     summary = build_report([Path(d) for d in args.studies], out, args.cache)
     print((out / "results.md").read_text())
     print(f"{len(summary['studies'])} studies → {out / 'results.md'} and its figures")
+
+
+def cmd_checkpoints_list(args):
+    from phyre_learning.checkpoints import FIRST_TASK_SET, read_manifest
+    for name, entry in read_manifest().items():
+        trained = entry.get("task_set", FIRST_TASK_SET)
+        mark = "" if trained == TASK_SET else f"  (stale: trained on the {trained} set)"
+        print(f"{name}: {entry['model']} {entry['setup']} fold {entry['fold']}, task set "
+              f"{trained}, {entry['steps']} steps{mark}")
 
 
 def cmd_checkpoints_ship(args):
@@ -549,6 +568,9 @@ def build_parser() -> Parser:
 
     s = sub.add_parser("checkpoints", help="the shipped checkpoints")
     ck_sub = s.add_subparsers(dest="checkpoints_command", required=True)
+    b = ck_sub.add_parser("list", help="every shipped checkpoint, marked stale where it was "
+                          "trained on another task set than this one")
+    b.set_defaults(func=cmd_checkpoints_list)
     b = ck_sub.add_parser("ship", help="copy a finished run's checkpoint into checkpoints/")
     b.add_argument("run", metavar="RUN_DIR")
     b.add_argument("--name", required=True, help="e.g. dec_joint_within_f0")

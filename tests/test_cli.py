@@ -144,3 +144,17 @@ def test_an_unknown_task_set_is_refused_in_one_line():
                              env={**os.environ, **env}, capture_output=True, text=True, timeout=120)
         assert out.returncode == 2
         assert "nope" in out.stderr.splitlines()[-1] and "Traceback" not in out.stderr
+
+
+def test_checkpoints_list_marks_those_of_another_task_set_stale():
+    from phyre_bench.constants import TASK_SETS
+    from phyre_learning.checkpoints import read_manifest
+    manifest = read_manifest()
+    for task_set in TASK_SETS:
+        out = subprocess.run([sys.executable, "-m", "phyre_ros.cli", "--task-set", task_set,
+                              "checkpoints", "list"], capture_output=True, text=True, timeout=120)
+        assert out.returncode == 0, out.stderr
+        lines = out.stdout.splitlines()
+        assert [line.split(":")[0] for line in lines] == list(manifest)
+        for line, entry in zip(lines, manifest.values()):
+            assert ("stale" in line) == (entry["task_set"] != task_set), line

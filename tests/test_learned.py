@@ -217,6 +217,27 @@ def test_shipping_a_checkpoint_records_it_in_the_manifest(joint_checkpoint, tmp_
     assert make_forward_model(f"dec_joint:{tmp_path / 'joint_tiny.pt'}").name == "dec_joint"
 
 
+def test_a_checkpoint_of_another_task_set_is_stale_and_never_trained_on(joint_checkpoint, tmp_path,
+                                                                        data, data_root):
+    # The manifest records the task set a checkpoint trained on; a run on another set is warned,
+    # and a training run is never resumed in a process that reads another set's tasks.
+    from dataclasses import replace
+
+    from phyre_bench.constants import TASK_SET, TASK_SETS
+    from phyre_learning.checkpoints import ship, stale_for
+    other = next(name for name in TASK_SETS if name != TASK_SET)
+    entry = ship(joint_checkpoint.parent, "joint_tiny", tmp_path)
+    assert entry["task_set"] == TASK_SET
+    path, manifest = tmp_path / "joint_tiny.pt", tmp_path / "manifest.json"
+    assert stale_for(path, TASK_SET, manifest) is None
+    assert f"trained on the {TASK_SET} task set, this run uses {other}" in stale_for(path, other,
+                                                                                   manifest)
+    assert stale_for(joint_checkpoint, other, manifest) is None  # not a shipped one
+    with pytest.raises(ValueError, match=f"trains on the {other} task set"):
+        train(learner_class("dqn"), replace(_config("dqn", 2), task_set=other), tmp_path / "run",
+              data_root / data.config.name, progress=False, workers=1)
+
+
 def test_an_unfinished_run_is_not_shipped(tmp_path, data, data_root):
     from phyre_learning.checkpoints import ship
     _train_dqn(8, tmp_path / "run", data, data_root, stop_at=2)
