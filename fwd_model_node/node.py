@@ -8,8 +8,13 @@ Parameters
     loads that model in place, or is refused with the reason and the old model goes on serving
   tau (int: context frames the model needs, 0 = any),
   tau_prime (int: the longest horizon it serves), max_batch (int)
+  batch_delay_s (float, default 0): answer each batch this much later, as a model on a remote
+    accelerator would (its round trip and GPU time, no CPU): bench/scale_out.py and the replica
+    tests use it to measure the distribution of batches on a machine with 2 cores
 """
 from __future__ import annotations
+
+import time
 
 import numpy as np
 from rclpy.callback_groups import ReentrantCallbackGroup
@@ -30,6 +35,7 @@ class ForwardModelNode(Node):
         self.declare_parameter("tau", 0)
         self.declare_parameter("tau_prime", 20)
         self.declare_parameter("max_batch", 1000)
+        self.declare_parameter("batch_delay_s", 0.0)
         self.model = SwappableBackend(self, make_forward_model, ModelSpec, "model", "forward model")
         # A group of its own, reentrant: up to BATCHES_AT_ONCE batches at a time, each wholly on
         # the model that served as it started, while a load builds the next model beside them
@@ -71,6 +77,9 @@ class ForwardModelNode(Node):
         except (ValueError, KeyError, RuntimeError) as err:  # RuntimeError: torch refused the input
             response.success, response.message = False, str(err)
             return response
+        delay = self.get_parameter("batch_delay_s").value
+        if delay > 0:
+            time.sleep(delay)  # the emulated accelerator's time: this batch's slot stays taken
         response.success = True
         response.model, response.model_version = model.name, model.version
         response.predicted = convert.frames_to_msg(result.frames)

@@ -234,6 +234,15 @@ def cmd_launch(args):
         action_mode(args.actions)
     except ValueError as err:
         raise UsageError(f"--actions: {err}") from None
+    if args.replicas is not None:
+        if not (args.replicas == "auto" or args.replicas.isdigit() and int(args.replicas) > 0):
+            raise UsageError(f"--replicas takes a positive count or 'auto', not {args.replicas!r}")
+        if args.domain is None or args.fwd or args.classifier:
+            raise UsageError("--replicas needs --domain (the replicas' ROS domain) and takes no "
+                             "--fwd or --classifier: the replicas' models are `phyre-ros serve`'s")
+    elif args.domain is not None:
+        raise UsageError("--domain is the replicas' domain: it goes with --replicas (a graph of "
+                         "its own gets a private domain)")
     task_ids = tuple(parse_task_spec(args.tasks, list(_tasks()))) if args.tasks else ()
     config = LaunchConfig(
         out=Path(args.out), setup=args.setup, fold=args.fold,
@@ -243,7 +252,8 @@ def cmd_launch(args):
         classifier=_spec(args.classifier),
         **({"graph_config": Path(args.config)} if args.config else {}),
         cache=Path(args.cache) if args.cache else None, all_frames=args.all_frames,
-        record_latents=args.record_latents, network=args.network)
+        record_latents=args.record_latents, network=args.network,
+        replicas=args.replicas or "", domain=args.domain, replica_wait=args.replica_wait)
     _warn_if_stale(config.fwd, config.classifier)
     print(launch_summary(config, run_launch(config, _announce_graph)))
 
@@ -283,8 +293,11 @@ def cmd_serve(args):
     from .swap import MAX_DOMAIN_ID
     if not 0 <= args.domain <= MAX_DOMAIN_ID:
         raise UsageError(f"--domain must be in 0..{MAX_DOMAIN_ID}")
+    if args.fwd_delay < 0:
+        raise UsageError("--fwd-delay is a time in seconds, >= 0")
     config = ServeConfig(args.domain, tuple(k for k in args.nodes.split(",") if k),
-                         _spec(args.fwd), _spec(args.classifier), args.network, Path(args.logs))
+                         _spec(args.fwd), _spec(args.classifier), args.network, Path(args.logs),
+                         fwd_delay=args.fwd_delay)
 
     def announce(specs):
         for spec in specs:
@@ -478,6 +491,13 @@ def build_parser() -> Parser:
                    help="local (default): the graph is reachable from this host only; subnet: "
                         "also from hosts of this subnet, or those in ROS_STATIC_PEERS, with the "
                         "same ROS domain (docs/node_graph.md)")
+    s.add_argument("--replicas", metavar="N|auto",
+                   help="start only the search, in --domain, and spread its batches over the "
+                        "replicas `phyre-ros serve` runs there: wait for N of each kind (auto: "
+                        "one, then every one that joins); a lost replica's batches go to another")
+    s.add_argument("--domain", type=int, help="the ROS domain of the replicas (with --replicas)")
+    s.add_argument("--replica-wait", type=float, default=60.0, metavar="S",
+                   help="how long to wait for the replicas (default 60 s)")
     s.add_argument("--out", required=True, metavar="DIR")
     s.set_defaults(func=cmd_launch)
 
@@ -494,6 +514,9 @@ def build_parser() -> Parser:
                    help="local (default): reachable from this host only; subnet: from the "
                         "subnet's hosts, or those in ROS_STATIC_PEERS")
     s.add_argument("--logs", default="runs/serve/logs", metavar="DIR", help="the replicas' logs")
+    s.add_argument("--fwd-delay", type=float, default=0.0, metavar="S",
+                   help="the forward model answers each batch S seconds later, as one on a "
+                        "remote accelerator would (for bench/scale_out.py; default 0)")
     s.set_defaults(func=cmd_serve)
 
     s = sub.add_parser("swap", help="change the forward model or classifier of a running graph")

@@ -59,6 +59,11 @@ class LaunchConfig:
     all_frames: bool = False  # make and record every rollout's predicted frames, read or not
     record_latents: bool = False  # record every rollout's latents (to replay a latent classifier)
     network: str = "local"  # or "subnet": reachable from other hosts (launch.NETWORKS)
+    # "N" or "auto": start only the search, in ROS domain ``domain``, and spread its batches over
+    # the replicas `phyre-ros serve` runs there (search_node.replicas); "": a graph of its own.
+    replicas: str = ""
+    domain: int | None = None
+    replica_wait: float = 60.0  # s the search waits for the replicas before it gives up
 
 
 @dataclass(frozen=True)
@@ -344,6 +349,14 @@ def run_launch(config: LaunchConfig, on_graph_up=None) -> LaunchResult:
     if config.record_latents:
         overrides.setdefault("search", {})["record_latents"] = True
     specs = load_graph_config(config.graph_config, overrides)
+    if config.replicas:
+        if config.domain is None:
+            raise ValueError("--replicas needs --domain: the ROS domain the replicas serve in")
+        # The replicas' models are `phyre-ros serve`'s, unknown here: every rollout's frames
+        # are made, at full size (the scores do not change, only the work: docs/node_graph.md).
+        specs = [s for s in specs if s.kind == "search"]
+        for search in specs:
+            search.params.update(replicas=config.replicas, replica_wait=config.replica_wait)
     frames_policy(specs, config.all_frames)
     out = Path(config.out).resolve()
     tau_primes = sorted(set(config.tau_primes))
@@ -352,7 +365,8 @@ def run_launch(config: LaunchConfig, on_graph_up=None) -> LaunchResult:
                          k=config.k, actions=config.actions, tau=config.tau,
                          tau_prime=tau_primes[-1],
                          tau_primes=tau_primes if config.sweep else [], out_dir=str(out))
-    with private_domain() as domain:
+    domain_held = contextlib.nullcontext(config.domain) if config.replicas else private_domain()
+    with domain_held as domain:
         start = time.perf_counter()
         with Graph(out, specs, domain, config.network) as graph, \
                 graph_file(out, describe_graph(specs, domain, config.network)) as path:

@@ -15,11 +15,12 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from phyre_models import ModelSpec
+from search_node.replicas import ROLE_OF_KIND, replica_name
 
 from .graph import client_node, graph_overrides
 from .launch import Launcher, NodeSpec, ready_services, wait_until_ready
 
-SERVABLE = ("sim", "fwd", "classifier")
+SERVABLE = tuple(ROLE_OF_KIND)
 
 
 @dataclass(frozen=True)
@@ -31,6 +32,7 @@ class ServeConfig:
     network: str = "local"
     log_dir: Path = Path("runs/serve/logs")
     tag: str = ""  # what makes the names unique; "" → this host and process
+    fwd_delay: float = 0.0  # s the forward model waits per batch (fwd node's batch_delay_s)
 
 
 def replica_tag() -> str:
@@ -46,7 +48,9 @@ def replica_specs(config: ServeConfig) -> list[NodeSpec]:
                          f"{','.join(unknown) or 'nothing'}")
     tag = config.tag or replica_tag()
     overrides = graph_overrides(config.fwd, config.classifier)
-    return [NodeSpec(f"{kind}_{tag}", kind, dict(overrides.get(kind, {})))
+    if config.fwd_delay:
+        overrides.setdefault("fwd", {})["batch_delay_s"] = float(config.fwd_delay)
+    return [NodeSpec(replica_name(kind, tag), kind, dict(overrides.get(kind, {})))
             for kind in dict.fromkeys(config.kinds)]
 
 

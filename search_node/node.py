@@ -19,6 +19,12 @@ Parameters
   context_encoding (str): how the context frames of Rollout requests travel, "zstd" (the
     default) or "raw" (for a forward model that cannot decompress zstd; set it before pointing
     forward_model at such a node)
+  replicas (str): "" (call the three nodes named above), or "N" / "auto": spread the batches over
+    the replicas in the domain (``phyre-ros serve``'s nodes ``sim_*``, ``fwd_*``,
+    ``classifier_*``, found by name as they join), waiting up to ``replica_wait`` s for N of each
+    kind (auto: one). A replica that does not answer a batch within ``service_timeout`` s is
+    lost for the run and its batch goes to another (``replicas.py``); with none of a kind left
+    the evaluation stops, resumable. The log records which nodes served each rollout.
 """
 from __future__ import annotations
 
@@ -47,9 +53,11 @@ from ros_glue.services import ServiceTiming, call, open_client, run_node
 from .overlap import end_turn, wait_turn
 from .progress import ProgressLog, to_resume
 from .recording import RECORD_TYPE, ROLLOUT_TOPIC, McapRecorder
+from .replicas import ROLE_OF_KIND, ReplicaLost, Replicas, replicas_among
 from .search import SearchConfig, Stopped, check_config, checked_out_dir, run_dir, run_sweep
 
 PARTIAL_REPORT = "partial.json"  # the report of the tasks a cancelled evaluation finished
+REPLICA_DISCOVERY_S = 0.5  # how often the search looks for replicas that joined
 
 
 class GraphPipeline:
@@ -60,9 +68,13 @@ class GraphPipeline:
     too, has what it reads in the message."""
 
     reads_states = True
+    names_servers = True
 
-    def __init__(self, node: "SearchNode"):
+    def __init__(self, node: "SearchNode", replicas: dict[str, Replicas] | None = None):
         self.node = node
+        self.replicas = replicas  # role → its replicas; None: the nodes the role parameters name
+        # Batches under way per stage: two per node, so none waits for the round trip between two
+        self.in_flight = 2 if replicas is None else max(2, *(r.capacity for r in replicas.values()))
         self._clients: dict[str, object] = {}
         # The stages call from threads of their own; rclpy's node is not safe for creating
         # clients from several threads at once (it crashes).
@@ -70,34 +82,48 @@ class GraphPipeline:
         self.classifier_name = ""  # as the classifier node reports it
         self._timings: dict[str, ServiceTiming] = {}  # per service: how long its answers take
 
-    def _call(self, srv_type, role: str, service: str, request):
+    def _call(self, srv_type, role: str, service: str, request, served: dict | None = None):
         """Send ``request`` to ``/NODE/service``, NODE the search's parameter ``role`` (as it is
-        now), and wait for the answer. Two batches of a stage are under way at once, yet their
+        now) or, with replicas, one of the role's replicas, and wait for the answer; ``served``
+        gets NODE under ``role``. Two batches of a stage are under way at once, yet their
         requests reach the nodes in batch order, each sent to the node ``role`` named when the
         earlier one was sent or later (``overlap.wait_turn``): a swap in a node or of the node
         lands between two batches once, and the log's models change once per swap. (A batch's
         second request, for all frames of a model without latents, has no turn.)"""
         wait_turn()
-        name = f"/{self.node.get_parameter(role).value}/{service}"
+        timeout = self.node.get_parameter("service_timeout").value
+        if self.replicas is None:
+            node = self.node.get_parameter(role).value
+            response = self._send(srv_type, f"/{node}/{service}", request, timeout)
+        else:
+            def send(name):
+                try:
+                    return self._send(srv_type, f"/{name}/{service}", request, timeout)
+                except TimeoutError as err:  # no answer by the deadline: a dead or hung replica
+                    raise ReplicaLost(str(err)) from None
+            response, node = self.replicas[role].call(send)
+        if served is not None:
+            served[role] = node
+        if not response.success:
+            raise RuntimeError(f"/{node}/{service}: {response.message}")
+        return response
+
+    def _send(self, srv_type, name: str, request, timeout: float):
         with self._clients_lock:
             client = self._clients.get(name)
             if client is None:
                 client = self._clients[name] = open_client(
                     self.node, srv_type, name, callback_group=self.node.group)
                 self._timings[name] = ServiceTiming()
-        response = call(client, request, self.node.get_parameter("service_timeout").value,
-                        timing=self._timings[name], on_sent=end_turn)
-        if not response.success:
-            raise RuntimeError(f"{name}: {response.message}")
-        return response
+        return call(client, request, timeout, timing=self._timings[name], on_sent=end_turn)
 
     def simulate(self, task_id, actions, frames, resolution=SCENE_SIZE, to_end=False,
-                 states=False):
+                 states=False, served=None):
         # The cache's actions have their statuses there: the frames are then all the search needs.
         req = Simulate.Request(task_id=task_id, actions=convert.actions_to_msg(actions), frames=frames,
                                frames_only=not to_end, resolution=resolution,
                                need_features=states)
-        res = self._call(Simulate, "simulator", "simulate", req)
+        res = self._call(Simulate, "simulator", "simulate", req, served)
         out = (np.array(res.statuses, np.int8),
                convert.frames_from_msg(res.frames, (len(actions), frames)))
         if not states:
@@ -106,7 +132,8 @@ class GraphPipeline:
         # frames seconds, padded like the frames
         return out + (context_states([convert.states_from_msg(f) for f in res.features], frames),)
 
-    def rollout(self, task_id, actions, context, tau_prime, frames_for=None, states=None):
+    def rollout(self, task_id, actions, context, tau_prime, frames_for=None, states=None,
+                served=None):
         req = Rollout.Request(task_id=task_id, actions=convert.actions_to_msg(actions),
                               context=convert.frames_to_msg(
                                   context, self.node.get_parameter("context_encoding").value),
@@ -115,15 +142,15 @@ class GraphPipeline:
                               frames_for=[] if frames_for is None else np.asarray(frames_for).tolist(),
                               states=[] if states is None else [convert.states_to_msg(s)
                                                                  for s in states])
-        res = self._call(Rollout, "forward_model", "rollout", req)
+        res = self._call(Rollout, "forward_model", "rollout", req, served)
         rows = len(actions) if frames_for is None else len(frames_for)
         predicted = convert.frames_from_msg(res.predicted, (rows, tau_prime))
         return predicted, convert.latents_from_msg(res.latents, res.latent_shape), res.model, \
             res.model_version
 
-    def score(self, context, predicted, latents, actions, lengths):
+    def score(self, context, predicted, latents, actions, lengths, served=None):
         res = self._call(Score, "classifier", "score",
-                         convert.score_request(context, predicted, latents, actions, lengths))
+                         convert.score_request(context, predicted, latents, actions, lengths), served)
         self.classifier_name = res.classifier
         return np.array(res.scores, np.float32).reshape(len(lengths), len(context))
 
@@ -135,7 +162,10 @@ def record_message(rollout, config: SearchConfig, classifier: str) -> RolloutRec
                         context=convert.frames_to_msg(rollout.context),
                         score=rollout.score, gt_status=rollout.gt_status,
                         simulate_ms=rollout.timings_ms["simulate"],
-                        rollout_ms=rollout.timings_ms["rollout"], score_ms=rollout.timings_ms["score"])
+                        rollout_ms=rollout.timings_ms["rollout"], score_ms=rollout.timings_ms["score"],
+                        simulator_node=rollout.served_by.get("simulator", ""),
+                        forward_model_node=rollout.served_by.get("forward_model", ""),
+                        classifier_node=rollout.served_by.get("classifier", ""))
     if rollout.predicted is not None:  # None: not made or not recorded (a rollout FPA skips)
         msg.predicted = convert.frames_to_msg(rollout.predicted)
     if rollout.gt_frames is not None:
@@ -162,7 +192,11 @@ class SearchNode(Node):
         # a forward model that cannot decompress zstd (examples/my_forward_model)
         self.declare_parameter("context_encoding", "zstd")
         self.declare_parameter("service_timeout", 60.0)
+        self.declare_parameter("replicas", "")
+        self.declare_parameter("replica_wait", 60.0)
         self.group = ReentrantCallbackGroup()
+        self._replica_sets: dict[str, Replicas] | None = None  # the evaluation's, while it runs
+        self.create_timer(REPLICA_DISCOVERY_S, self._discover, callback_group=self.group)
         self.cache = ActionCache.load(self.get_parameter("cache").value)
         self._busy = threading.Lock()
         self.server = ActionServer(self, Evaluate, "~/evaluate", self.execute,
@@ -170,6 +204,37 @@ class SearchNode(Node):
                                    cancel_callback=lambda _: CancelResponse.ACCEPT,
                                    callback_group=self.group)
         self.get_logger().info("search ready")
+
+    def _discover(self) -> None:
+        """Offer the replicas now in the graph to the evaluation's sets (a lost one stays lost)."""
+        sets = self._replica_sets
+        if sets is not None:
+            names = self.get_node_names()
+            for kind, role in ROLE_OF_KIND.items():
+                sets[role].offer(replicas_among(names, kind))
+
+    def _replicas(self) -> dict[str, Replicas] | None:
+        """The replica sets of an evaluation by role (None when the ``replicas`` parameter asks
+        for none), once every kind has as many replicas as it asks for."""
+        wanted = self.get_parameter("replicas").value.strip()
+        if not wanted:
+            return None
+        count = 1 if wanted == "auto" else int(wanted) if wanted.isdigit() else 0
+        if count < 1:
+            raise ValueError(f"replicas is '', 'auto' or a positive count, not {wanted!r}")
+        sets = {role: Replicas(kind) for kind, role in ROLE_OF_KIND.items()}
+        self._replica_sets = sets
+        self._discover()
+        wait = self.get_parameter("replica_wait").value
+        deadline = time.monotonic() + wait
+        for kind, role in ROLE_OF_KIND.items():
+            if not sets[role].wait_for(count, max(0.0, deadline - time.monotonic())):
+                self._replica_sets = None
+                raise RuntimeError(f"{len(sets[role].live)} of {count} {kind} replicas joined "
+                                   f"the domain in {wait:.0f} s")
+        self.get_logger().info("replicas: " + ", ".join(
+            name for s in sets.values() for name in s.live))
+        return sets
 
     def on_goal(self, goal):
         # One evaluation at a time, counted from its acceptance: a second goal that came between
@@ -237,7 +302,7 @@ class SearchNode(Node):
         identity = {**asdict(config), "tau_primes": tau_primes}
         resumed = to_resume(out, dirs.values(), identity)
         resume = bool(resumed)
-        pipeline = GraphPipeline(self)
+        pipeline = GraphPipeline(self, self._replicas())
         recorders = {}
         for tau_prime, directory in dirs.items():
             directory.mkdir(parents=True, exist_ok=True)
@@ -278,6 +343,7 @@ class SearchNode(Node):
             reports = run_sweep(config, self.cache, pipeline, tuple(tau_primes), record=record,
                                 progress=progress, done=resumed, on_task=task_done)
         finally:
+            self._replica_sets = None
             progress_log.close()
             for recorder in recorders.values():
                 recorder.close()

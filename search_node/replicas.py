@@ -21,6 +21,21 @@ from typing import Callable, Iterable, TypeVar
 
 T = TypeVar("T")
 
+# The kinds of node a replica can be, and the search's parameter (role) that names each kind's node
+# when it runs without replicas.
+ROLE_OF_KIND = {"sim": "simulator", "fwd": "forward_model", "classifier": "classifier"}
+
+
+def replica_name(kind: str, tag: str) -> str:
+    """A replica's node name: its kind, then a tag no other replica in the domain has."""
+    return f"{kind}_{tag}"
+
+
+def replicas_among(node_names: Iterable[str], kind: str) -> list[str]:
+    """The replicas of ``kind`` among the graph's node names (a plain graph's nodes are named
+    after their kind alone, so they are none)."""
+    return sorted(n for n in node_names if n.startswith(f"{kind}_"))
+
 
 class ReplicaLost(Exception):
     """Raised by a ``send`` whose replica did not answer in time or is gone."""

@@ -91,12 +91,18 @@ class Rollout:
     gt_frames: np.ndarray | None  # τ′×H×W when sampled
     timings_ms: dict
     latents: np.ndarray | None = None  # the forward model's, when config.record_latents
+    served_by: dict = field(default_factory=dict)  # role → the node that served its batch
 
 
 class Pipeline(Protocol):
     """A pipeline whose forward model rolls out from object states (IN, Tx) says so with a true
     ``reads_states`` attribute; the search then asks ``simulate`` for the context's states and
-    hands them to ``rollout``. A pipeline without the attribute is never asked for states."""
+    hands them to ``rollout``. A pipeline without the attribute is never asked for states.
+
+    A pipeline whose calls may be served by one of several nodes says so with a true
+    ``names_servers``: each call then gets a ``served`` dict, where it puts the node that served
+    it under its role ("simulator", "forward_model", "classifier"), and the log records it. Its
+    ``in_flight``, if it has one, is how many batches each stage keeps under way (default 2)."""
 
     def simulate(self, task_id: str, actions: np.ndarray, frames: int,
                  resolution: int = SCENE_SIZE, to_end: bool = False, states: bool = False
@@ -175,6 +181,7 @@ class _Batch:
     version: str = ""
     scores: np.ndarray | None = None  # P×B, one row per τ′
     timings_ms: dict = field(default_factory=dict)  # per action, per stage
+    served: dict = field(default_factory=dict)  # role → node, from a pipeline that names_servers
 
     def release(self) -> None:
         """Drop the arrays once the batch is recorded: a fold's batches would not fit in memory
@@ -195,6 +202,10 @@ class _Ranking:
         self.to_end = config.actions != "cache"  # no cached statuses
         # the forward model rolls out from the context's object states: simulate passes them on
         self.reads_states = bool(getattr(pipeline, "reads_states", False))
+        self.names_servers = bool(getattr(pipeline, "names_servers", False))
+
+    def _served(self, b: _Batch) -> dict:
+        return {"served": b.served} if self.names_servers else {}
 
     def batches(self, task_id: str, statuses: np.ndarray, start: int = 0) -> list[_Batch]:
         """The valid actions from index ``start`` on, in batches; the FPA samples are the task's
@@ -210,7 +221,8 @@ class _Ranking:
         t0 = time.perf_counter()
         out = self.pipeline.simulate(b.task_id, self.actions[b.task_id][b.index], self.config.tau,
                                      self.config.context_resolution, self.to_end,
-                                     **({"states": True} if self.reads_states else {}))
+                                     **({"states": True} if self.reads_states else {}),
+                                     **self._served(b))
         statuses, b.context = out[:2]
         if self.reads_states:
             b.states = out[2]
@@ -232,13 +244,13 @@ class _Ranking:
         frames_for = b.sampled if self.config.predicted_frames == "sampled" else None
         states = {"states": b.states} if self.reads_states else {}
         b.predicted, b.latents, b.model, b.version = self.pipeline.rollout(
-            b.task_id, actions, b.context, self.horizon, frames_for, **states)
+            b.task_id, actions, b.context, self.horizon, frames_for, **states, **self._served(b))
         if b.latents is None and frames_for is not None:
             # A model without latents (e.g. swapped in mid-run): its frames are all a classifier
             # can score, so this batch needs them all.
             frames_for = None
             b.predicted, b.latents, b.model, b.version = self.pipeline.rollout(
-                b.task_id, actions, b.context, self.horizon, None, **states)
+                b.task_id, actions, b.context, self.horizon, None, **states, **self._served(b))
         b.frames_for = frames_for
         b.timings_ms["rollout"] = 1e3 * (time.perf_counter() - t0) / len(b.index)
         return b
@@ -250,7 +262,8 @@ class _Ranking:
         predicted = None if b.frames_for is not None else b.predicted
         b.scores = self.pipeline.score(b.context, predicted, b.latents,
                                        self.actions[b.task_id][b.index],
-                                       [self.config.tau + t for t in self.tau_primes])
+                                       [self.config.tau + t for t in self.tau_primes],
+                                       **self._served(b))
         b.timings_ms["score"] = 1e3 * (time.perf_counter() - t0) / len(b.index)
         return b
 
@@ -269,7 +282,8 @@ class _Ranking:
                 gt_frames = truth[j][:tau_prime] if j in truth else None
                 yield tau_prime, Rollout(b.task_id, self.actions[b.task_id][i], b.model, b.version,
                                          b.context[j], predicted, float(batch_scores[j]),
-                                         int(statuses[i]), gt_frames, b.timings_ms, latents)
+                                         int(statuses[i]), gt_frames, b.timings_ms, latents,
+                                         b.served)
 
 
 def run_search(config: SearchConfig, cache, pipeline: Pipeline,
@@ -389,7 +403,8 @@ def run_sweep(config: SearchConfig, cache, pipeline: Pipeline, tau_primes: tuple
         if last_round:
             finish_ready_tasks(left)  # tasks without a valid action
         work = [b for task_id in tasks for b in plan.get(task_id, ())]
-        for b in overlapped(work, [ranking.simulate, ranking.rollout, ranking.score]):
+        for b in overlapped(work, [ranking.simulate, ranking.rollout, ranking.score],
+                            getattr(pipeline, "in_flight", 2)):
             if b.statuses is not None:
                 statuses[b.task_id][b.index] = b.statuses
             for tau_prime, batch_scores in zip(tau_primes, b.scores):

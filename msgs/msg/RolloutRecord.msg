@@ -16,3 +16,6 @@ Frames gt_frames          # tau_prime x H x W ground truth for sampled rollouts,
 float32 simulate_ms       # per-rollout share of each batched call
 float32 rollout_ms
 float32 score_ms
+string simulator_node     # the nodes that served its batch (several replicas may share a run)
+string forward_model_node
+string classifier_node

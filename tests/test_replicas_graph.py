@@ -1,0 +1,124 @@
+"""A search spread over replicas (`phyre-ros launch --replicas` with `phyre-ros serve`s), on this
+host: the same report as a graph of its own, the batches spread over the replicas, every process of
+one serve killed with SIGKILL mid-run without a rollout lost or recorded twice, and a serve that
+joins late gets batches."""
+import collections
+import os
+import signal
+import subprocess
+import sys
+import threading
+from pathlib import Path
+
+import pytest
+
+from phyre_bench.taskset import load_tasks
+from phyre_ros.graph import LaunchConfig, private_domain, run_launch
+from phyre_ros.offline import read_records
+from search_node.progress import FILE as PROGRESS_FILE
+from search_node.search import SearchConfig, select_tasks
+
+from .test_resume import _alive, _descendants
+from .waiting import until
+
+pytestmark = pytest.mark.slow  # real node processes
+
+FWD_DELAY_S = 0.5  # per forward-model batch: the run lasts long enough for a serve to join
+DEADLINE_S = 10.0  # a replica that holds a batch longer is lost
+
+
+def _tasks(count: int) -> tuple:
+    return tuple(select_tasks(SearchConfig(tasks_per_template=0), list(load_tasks()))[:count])
+
+
+class Serve:
+    """A `phyre-ros serve` of all three kinds, its output read as it comes."""
+
+    def __init__(self, domain: int, logs: Path):
+        self.proc = subprocess.Popen(
+            [sys.executable, "-m", "phyre_ros.cli", "serve", "--domain", str(domain), "--logs",
+             str(logs), "--fwd-delay", str(FWD_DELAY_S)],
+            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+        self.lines: list[str] = []
+        threading.Thread(target=lambda: self.lines.extend(self.proc.stdout), daemon=True).start()
+
+    def wait_ready(self) -> None:
+        until(lambda: any("serving until Ctrl-C" in line for line in self.lines)
+              or self.proc.poll() is not None, 120, "a serve never got ready")
+        assert self.proc.poll() is None, "".join(self.lines)
+
+    @property
+    def names(self) -> set[str]:
+        return {line.split()[0] for line in self.lines if " serves " in line}
+
+    def kill_all(self) -> None:
+        """SIGKILL to the serve and every process under it, as when its host goes down."""
+        for pid in _descendants(self.proc.pid) | {self.proc.pid}:
+            try:
+                os.kill(pid, signal.SIGKILL)
+            except ProcessLookupError:
+                pass
+        self.proc.wait(30)
+
+    def stop(self) -> None:
+        if self.proc.poll() is None:
+            group = _descendants(self.proc.pid)
+            self.proc.send_signal(signal.SIGINT)
+            self.proc.wait(60)
+            until(lambda: not any(_alive(pid) for pid in group), 30, "replicas outlived a serve")
+
+
+def _rollouts(report: dict) -> list:
+    return list(read_records(report["mcap"]))
+
+
+def test_replicas_share_a_run_survive_a_lost_serve_and_take_a_late_one(tmp_path):
+    tasks = _tasks(60)
+    graph_config = tmp_path / "graph.yaml"
+    graph_config.write_text(f"search:\n  kind: search\n  params:\n    service_timeout: {DEADLINE_S}\n")
+    alone = run_launch(LaunchConfig(out=tmp_path / "alone", task_ids=tasks, k=100))
+    with private_domain() as domain:
+        first, lost = Serve(domain, tmp_path / "a"), Serve(domain, tmp_path / "b")
+        late = None
+        try:
+            first.wait_ready()
+            lost.wait_ready()
+            outcome = {}
+
+            def evaluate():
+                try:
+                    outcome["result"] = run_launch(LaunchConfig(
+                        out=tmp_path / "spread", task_ids=tasks, k=100, replicas="2",
+                        domain=domain, graph_config=graph_config))
+                except BaseException as err:  # raised in the test's thread below
+                    outcome["error"] = err
+            run = threading.Thread(target=evaluate)
+            run.start()
+            progress = tmp_path / "spread" / PROGRESS_FILE
+            until(lambda: progress.exists() and len(progress.read_text().splitlines()) > 3
+                  or not run.is_alive(), 300, "no task finished")
+            lost.kill_all()
+            late = Serve(domain, tmp_path / "c")
+            late.wait_ready()
+            run.join(600)
+            assert not run.is_alive(), "the run did not end"
+            if "error" in outcome:
+                raise outcome["error"]
+        finally:
+            for serve in (first, lost, late):
+                if serve is not None:
+                    serve.stop()
+    spread = outcome["result"]
+    assert spread.reports[10]["auccess"] == alone.reports[10]["auccess"]
+    assert spread.reports[10]["num_tasks"] == len(tasks)
+    reference = _rollouts(alone.reports[10])
+    records = _rollouts(spread.reports[10])
+    key = lambda r: (r.task_id, tuple(r.action))  # noqa: E731
+    # every rollout once, each with the same score as in the graph of its own
+    assert collections.Counter(map(key, records)) == collections.Counter(map(key, reference))
+    assert {key(r): r.score for r in records} == {key(r): r.score for r in reference}
+    served = collections.Counter(name for r in records for name in
+                                 (r.simulator_node, r.forward_model_node, r.classifier_node))
+    for serve in (first, lost, late):
+        assert serve.names and all(served[name] > 0 for name in serve.names), \
+            (serve.names, served)
