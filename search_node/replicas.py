@@ -93,7 +93,9 @@ class Replicas:
             while True:
                 if not self._in_flight:
                     reasons = "; ".join(f"{n}: {why}" for n, why in self._lost.items())
-                    raise NoReplicaLeft(f"no {self.kind} replica is left ({reasons or 'none found'})")
+                    raise NoReplicaLeft(f"no {self.kind} replica is left ({reasons or 'none found'}); "
+                                        f"what is done stays recorded, and the same command "
+                                        f"resumes the run once replicas serve again")
                 name = min(self._in_flight, key=self._in_flight.__getitem__)
                 if self._in_flight[name] < self.per_replica:
                     self._in_flight[name] += 1

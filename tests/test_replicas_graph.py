@@ -122,3 +122,48 @@ def test_replicas_share_a_run_survive_a_lost_serve_and_take_a_late_one(tmp_path)
     for serve in (first, lost, late):
         assert serve.names and all(served[name] > 0 for name in serve.names), \
             (serve.names, served)
+
+
+def test_with_no_replica_left_the_run_stops_in_one_line_and_resumes(tmp_path):
+    tasks = _tasks(30)
+    graph_config = tmp_path / "graph.yaml"
+    graph_config.write_text(f"search:\n  kind: search\n  params:\n    service_timeout: {DEADLINE_S}\n")
+    alone = run_launch(LaunchConfig(out=tmp_path / "alone", task_ids=tasks, k=100))
+    config = dict(out=tmp_path / "spread", task_ids=tasks, k=100, replicas="1",
+                  graph_config=graph_config)
+    with private_domain() as domain:
+        only = Serve(domain, tmp_path / "a")
+        again = None
+        try:
+            only.wait_ready()
+            outcome = {}
+
+            def evaluate():
+                try:
+                    run_launch(LaunchConfig(**config, domain=domain))
+                except RuntimeError as err:
+                    outcome["error"] = err
+            run = threading.Thread(target=evaluate)
+            run.start()
+            progress = tmp_path / "spread" / PROGRESS_FILE
+            until(lambda: progress.exists() and len(progress.read_text().splitlines()) > 3
+                  or not run.is_alive(), 300, "no task finished")
+            only.kill_all()
+            run.join(300)
+            message = str(outcome.get("error", ""))
+            assert "replica is left" in message and "resumes" in message and "\n" not in message
+            done = len(progress.read_text().splitlines()) - 1  # the first line is the config
+            assert 3 <= done < len(tasks)
+            again = Serve(domain, tmp_path / "b")
+            again.wait_ready()
+            resumed = run_launch(LaunchConfig(**config, domain=domain))
+        finally:
+            for serve in (only, again):
+                if serve is not None:
+                    serve.stop()
+    assert resumed.reports[10]["auccess"] == alone.reports[10]["auccess"]
+    key = lambda r: (r.task_id, tuple(r.action))  # noqa: E731
+    assert collections.Counter(map(key, _rollouts(resumed.reports[10]))) == \
+        collections.Counter(map(key, _rollouts(alone.reports[10])))
+    served = {r.forward_model_node for r in _rollouts(resumed.reports[10])}
+    assert served == {n for n in only.names | again.names if n.startswith("fwd_")}
