@@ -184,10 +184,21 @@ def client_node(domain: int, name: str, network: str = "local"):
     transports, ``launch.NETWORKS``), spun by an executor on a thread of its own; gone when the
     block ends."""
     env = ros_environment(domain, network)
-    os.environ.update({k: env[k] for k in ("ROS_AUTOMATIC_DISCOVERY_RANGE", DDS_PROFILES)})
-    context = rclpy.Context()
-    rclpy.init(context=context, domain_id=domain)
-    node = rclpy.create_node(name, context=context)
+    settings = ("ROS_AUTOMATIC_DISCOVERY_RANGE", DDS_PROFILES)
+    before = {k: os.environ.get(k) for k in settings}
+    os.environ.update({k: env[k] for k in settings})  # read as the node's participant is made
+    try:
+        context = rclpy.Context()
+        rclpy.init(context=context, domain_id=domain)
+        node = rclpy.create_node(name, context=context)
+    finally:
+        # Put back: processes this one starts later (a serve on another host, say) must not
+        # inherit this graph's discovery range and transports as if they were the user's own.
+        for key, value in before.items():
+            if value is None:
+                os.environ.pop(key, None)
+            else:
+                os.environ[key] = value
     executor = MultiThreadedExecutor(context=context)
     executor.add_node(node)
     spinning = threading.Thread(target=executor.spin, daemon=True)

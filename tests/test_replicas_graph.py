@@ -1,8 +1,10 @@
 """A search spread over replicas (`phyre-ros launch --replicas` with `phyre-ros serve`s), on this
-host: the same report as a graph of its own, the batches spread over the replicas, every process of
-one serve killed with SIGKILL mid-run without a rollout lost or recorded twice, and a serve that
-joins late gets batches."""
+host and over "hosts" that are network namespaces (``tests/netns.py``): the same report as a graph of
+its own, the batches spread over the replicas, every process of one serve (or host) killed with
+SIGKILL mid-run without a rollout lost or recorded twice, a serve that joins late gets batches, and
+with no replica left the run stops, to resume later."""
 import collections
+import json
 import os
 import signal
 import subprocess
@@ -18,6 +20,7 @@ from phyre_ros.offline import read_records
 from search_node.progress import FILE as PROGRESS_FILE
 from search_node.search import SearchConfig, select_tasks
 
+from .netns import hosts
 from .test_resume import _alive, _descendants
 from .waiting import until
 
@@ -31,13 +34,19 @@ def _tasks(count: int) -> tuple:
     return tuple(select_tasks(SearchConfig(tasks_per_template=0), list(load_tasks()))[:count])
 
 
-class Serve:
-    """A `phyre-ros serve` of all three kinds, its output read as it comes."""
+REPO = Path(__file__).resolve().parent.parent
 
-    def __init__(self, domain: int, logs: Path):
+
+class Serve:
+    """A `phyre-ros serve` of all three kinds, its output read as it comes; on ``host`` (a
+    ``netns.Host``) in the multi-host mode, or on this host."""
+
+    def __init__(self, domain: int, logs: Path, host=None):
+        argv = [sys.executable, "-m", "phyre_ros.cli", "serve", "--domain", str(domain), "--logs",
+                str(logs), "--fwd-delay", str(FWD_DELAY_S)]
+        self.host = host
         self.proc = subprocess.Popen(
-            [sys.executable, "-m", "phyre_ros.cli", "serve", "--domain", str(domain), "--logs",
-             str(logs), "--fwd-delay", str(FWD_DELAY_S)],
+            host.command(argv + ["--network", "subnet"]) if host else argv, cwd=REPO,
             stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
         self.lines: list[str] = []
         threading.Thread(target=lambda: self.lines.extend(self.proc.stdout), daemon=True).start()
@@ -52,8 +61,14 @@ class Serve:
         return {line.split()[0] for line in self.lines if " serves " in line}
 
     def kill_all(self) -> None:
-        """SIGKILL to the serve and every process under it, as when its host goes down."""
-        for pid in _descendants(self.proc.pid) | {self.proc.pid}:
+        """SIGKILL to the serve and every process under it (on a host: every process in it), as
+        when its host goes down."""
+        pids = _descendants(self.proc.pid) | {self.proc.pid}
+        if self.host:
+            listed = subprocess.run(["ip", "netns", "pids", self.host.namespace],
+                                    capture_output=True, text=True, timeout=30).stdout
+            pids |= {int(pid) for pid in listed.split()}
+        for pid in pids:
             try:
                 os.kill(pid, signal.SIGKILL)
             except ProcessLookupError:
@@ -167,3 +182,51 @@ def test_with_no_replica_left_the_run_stops_in_one_line_and_resumes(tmp_path):
         collections.Counter(map(key, _rollouts(alone.reports[10])))
     served = {r.forward_model_node for r in _rollouts(resumed.reports[10])}
     assert served == {n for n in only.names | again.names if n.startswith("fwd_")}
+
+
+def _progress_over(path: Path, tasks: int, run) -> bool:
+    return path.exists() and len(path.read_text().splitlines()) > tasks or run.poll() is not None
+
+
+def test_replicas_on_other_hosts_share_a_run_and_survive_a_host_going_down(tmp_path):
+    # Four hosts on one subnet: the search on one, serves on two, and a third serve joining
+    # after every process of the second host is killed.
+    tasks = _tasks(60)
+    graph_config = tmp_path / "graph.yaml"
+    graph_config.write_text(f"search:\n  kind: search\n  params:\n    service_timeout: {DEADLINE_S}\n")
+    alone = run_launch(LaunchConfig(out=tmp_path / "alone", task_ids=tasks, k=100))
+    with private_domain() as domain, hosts(4) as (search_host, host_a, host_b, host_c):
+        first, lost = Serve(domain, tmp_path / "a", host_a), Serve(domain, tmp_path / "b", host_b)
+        late = launch = None
+        try:
+            first.wait_ready()
+            lost.wait_ready()
+            launch = subprocess.Popen(search_host.command([
+                sys.executable, "-m", "phyre_ros.cli", "launch", "--tasks", ",".join(tasks),
+                "--k", "100", "--replicas", "2", "--domain", str(domain), "--network", "subnet",
+                "--config", str(graph_config), "--out", str(tmp_path / "spread")]),
+                cwd=REPO, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+            until(lambda: _progress_over(tmp_path / "spread" / PROGRESS_FILE, 3, launch), 300,
+                  "no task finished")
+            lost.kill_all()
+            late = Serve(domain, tmp_path / "c", host_c)
+            late.wait_ready()
+            output, _ = launch.communicate(timeout=600)
+            assert launch.returncode == 0, output[-3000:]
+        finally:
+            if launch is not None and launch.poll() is None:
+                launch.kill()
+            for serve in (first, lost, late):
+                if serve is not None:
+                    serve.stop()
+    report = json.loads((tmp_path / "spread" / "report.json").read_text())
+    assert report["auccess"] == alone.reports[10]["auccess"]
+    key = lambda r: (r.task_id, tuple(r.action))  # noqa: E731
+    records = _rollouts(report)
+    assert collections.Counter(map(key, records)) == \
+        collections.Counter(map(key, _rollouts(alone.reports[10])))
+    served = collections.Counter(name for r in records for name in
+                                 (r.simulator_node, r.forward_model_node, r.classifier_node))
+    for serve in (first, lost, late):
+        assert serve.names and all(served[name] > 0 for name in serve.names), \
+            (serve.names, served)
