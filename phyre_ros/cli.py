@@ -30,6 +30,7 @@ from phyre_bench.selection import assemble_taskset, select_template
 from phyre_bench.taskset import load_tasks, templates_of
 from phyre_bench.world import check_action, initial_frame, simulate
 from phyre_models import ModelSpec, registry
+from search_node.replicas import replica_counts
 from search_node.search import action_mode
 
 from .graph import Interrupted, LaunchConfig, ReplayConfig, launch_summary, replay, run_launch
@@ -235,8 +236,10 @@ def cmd_launch(args):
     except ValueError as err:
         raise UsageError(f"--actions: {err}") from None
     if args.replicas is not None:
-        if not (args.replicas == "auto" or args.replicas.isdigit() and int(args.replicas) > 0):
-            raise UsageError(f"--replicas takes a positive count or 'auto', not {args.replicas!r}")
+        try:
+            replica_counts(args.replicas)
+        except ValueError as err:
+            raise UsageError(f"--replicas: {err}") from None
         if args.domain is None or args.fwd or args.classifier:
             raise UsageError("--replicas needs --domain (the replicas' ROS domain) and takes no "
                              "--fwd or --classifier: the replicas' models are `phyre-ros serve`'s")
@@ -491,10 +494,11 @@ def build_parser() -> Parser:
                    help="local (default): the graph is reachable from this host only; subnet: "
                         "also from hosts of this subnet, or those in ROS_STATIC_PEERS, with the "
                         "same ROS domain (docs/node_graph.md)")
-    s.add_argument("--replicas", metavar="N|auto",
+    s.add_argument("--replicas", metavar="N|auto|KIND=N,…",
                    help="start only the search, in --domain, and spread its batches over the "
                         "replicas `phyre-ros serve` runs there: wait for N of each kind (auto: "
-                        "one, then every one that joins); a lost replica's batches go to another")
+                        "one; fwd=4,sim=2: per kind), then take every one that joins; a lost "
+                        "replica's batches go to another")
     s.add_argument("--domain", type=int, help="the ROS domain of the replicas (with --replicas)")
     s.add_argument("--replica-wait", type=float, default=60.0, metavar="S",
                    help="how long to wait for the replicas (default 60 s)")

@@ -19,12 +19,13 @@ Parameters
   context_encoding (str): how the context frames of Rollout requests travel, "zstd" (the
     default) or "raw" (for a forward model that cannot decompress zstd; set it before pointing
     forward_model at such a node)
-  replicas (str): "" (call the three nodes named above), or "N" / "auto": spread the batches over
-    the replicas in the domain (``phyre-ros serve``'s nodes ``sim_*``, ``fwd_*``,
+  replicas (str): "" (call the three nodes named above), or "N" / "auto" / "fwd=8,sim=1": spread
+    the batches over the replicas in the domain (``phyre-ros serve``'s nodes ``sim_*``, ``fwd_*``,
     ``classifier_*``, found by name as they join), waiting up to ``replica_wait`` s for N of each
-    kind (auto: one). A replica that does not answer a batch within ``service_timeout`` s is
-    lost for the run and its batch goes to another (``replicas.py``); with none of a kind left
-    the evaluation stops, resumable. The log records which nodes served each rollout.
+    kind (auto, or a kind not named: one; ``replicas.replica_counts``). A replica that does not
+    answer a batch within ``service_timeout`` s is lost for the run and its batch goes to another
+    (``replicas.py``); with none of a kind left the evaluation stops, resumable. The log records
+    which nodes served each rollout.
 """
 from __future__ import annotations
 
@@ -53,7 +54,7 @@ from ros_glue.services import ServiceTiming, call, open_client, run_node
 from .overlap import end_turn, wait_turn
 from .progress import ProgressLog, to_resume
 from .recording import RECORD_TYPE, ROLLOUT_TOPIC, McapRecorder
-from .replicas import ROLE_OF_KIND, ReplicaLost, Replicas, replicas_among
+from .replicas import ROLE_OF_KIND, ReplicaLost, Replicas, replica_counts, replicas_among
 from .search import SearchConfig, Stopped, check_config, checked_out_dir, run_dir, run_sweep
 
 PARTIAL_REPORT = "partial.json"  # the report of the tasks a cancelled evaluation finished
@@ -216,18 +217,16 @@ class SearchNode(Node):
     def _replicas(self) -> dict[str, Replicas] | None:
         """The replica sets of an evaluation by role (None when the ``replicas`` parameter asks
         for none), once every kind has as many replicas as it asks for."""
-        wanted = self.get_parameter("replicas").value.strip()
-        if not wanted:
+        counts = replica_counts(self.get_parameter("replicas").value)
+        if counts is None:
             return None
-        count = 1 if wanted == "auto" else int(wanted) if wanted.isdigit() else 0
-        if count < 1:
-            raise ValueError(f"replicas is '', 'auto' or a positive count, not {wanted!r}")
         sets = {role: Replicas(kind) for kind, role in ROLE_OF_KIND.items()}
         self._replica_sets = sets
         self._discover()
         wait = self.get_parameter("replica_wait").value
         deadline = time.monotonic() + wait
         for kind, role in ROLE_OF_KIND.items():
+            count = counts[kind]
             if not sets[role].wait_for(count, max(0.0, deadline - time.monotonic())):
                 self._replica_sets = None
                 raise RuntimeError(f"{len(sets[role].live)} of {count} {kind} replicas joined "

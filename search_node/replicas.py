@@ -31,6 +31,27 @@ def replica_name(kind: str, tag: str) -> str:
     return f"{kind}_{tag}"
 
 
+def replica_counts(text: str) -> dict[str, int] | None:
+    """How many replicas of each kind a search waits for: "" → None (no replicas: the named
+    nodes), "auto" → one of each (and every one that joins), "N" → N of each, "fwd=8,sim=1" →
+    those (a kind not named: one)."""
+    text = text.strip()
+    if not text:
+        return None
+    counts = dict.fromkeys(ROLE_OF_KIND, 1)
+    if text == "auto":
+        return counts
+    if text.isdigit() and int(text) > 0:
+        return dict.fromkeys(ROLE_OF_KIND, int(text))
+    for item in text.split(","):
+        kind, _, count = item.partition("=")
+        if kind.strip() not in ROLE_OF_KIND or not count.strip().isdigit() or int(count) < 1:
+            raise ValueError(f"replicas is 'auto', a positive count or KIND=N,… with kinds "
+                             f"{', '.join(ROLE_OF_KIND)}, not {text!r}")
+        counts[kind.strip()] = int(count)
+    return counts
+
+
 def replicas_among(node_names: Iterable[str], kind: str) -> list[str]:
     """The replicas of ``kind`` among the graph's node names (a plain graph's nodes are named
     after their kind alone, so they are none)."""
