@@ -91,3 +91,14 @@ def test_a_replica_that_joins_late_takes_the_batch_waiting_for_room():
     release.set()
     first.join(10)
     assert replicas.served == {"fwd_a": 1, "fwd_b": 1} and replicas.capacity == 2
+
+
+def test_replica_counts_are_read_per_kind_and_refused_clearly():
+    from search_node.replicas import replica_counts
+    assert replica_counts("") is None
+    assert replica_counts("auto") == {"sim": 1, "fwd": 1, "classifier": 1}
+    assert replica_counts("3") == {"sim": 3, "fwd": 3, "classifier": 3}
+    assert replica_counts("fwd=8, sim=2") == {"sim": 2, "fwd": 8, "classifier": 1}
+    for bad in ("0", "-1", "gpu=2", "fwd=0", "fwd=x", "fwd"):
+        with pytest.raises(ValueError, match="KIND=N"):
+            replica_counts(bad)
