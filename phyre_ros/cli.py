@@ -240,9 +240,8 @@ def cmd_launch(args):
             replica_counts(args.replicas)
         except ValueError as err:
             raise UsageError(f"--replicas: {err}") from None
-        if args.domain is None or args.fwd or args.classifier:
-            raise UsageError("--replicas needs --domain (the replicas' ROS domain) and takes no "
-                             "--fwd or --classifier: the replicas' models are `phyre-ros serve`'s")
+        if args.domain is None:
+            raise UsageError("--replicas needs --domain: the replicas' ROS domain")
     elif args.domain is not None:
         raise UsageError("--domain is the replicas' domain: it goes with --replicas (a graph of "
                          "its own gets a private domain)")

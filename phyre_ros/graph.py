@@ -360,15 +360,17 @@ def run_launch(config: LaunchConfig, on_graph_up=None) -> LaunchResult:
     if config.record_latents:
         overrides.setdefault("search", {})["record_latents"] = True
     specs = load_graph_config(config.graph_config, overrides)
+    frames_policy(specs, config.all_frames)
     if config.replicas:
         if config.domain is None:
             raise ValueError("--replicas needs --domain: the ROS domain the replicas serve in")
-        # The replicas' models are `phyre-ros serve`'s, unknown here: every rollout's frames
-        # are made, at full size (the scores do not change, only the work: docs/node_graph.md).
+        # Only the search runs here. The replicas' models are `phyre-ros serve`'s: --fwd and
+        # --classifier say what they are, for which frames are made and at what size (the
+        # graph's own defaults, the oracle and touch, make every frame at full size); the log
+        # names what served.
         specs = [s for s in specs if s.kind == "search"]
         for search in specs:
             search.params.update(replicas=config.replicas, replica_wait=config.replica_wait)
-    frames_policy(specs, config.all_frames)
     out = Path(config.out).resolve()
     tau_primes = sorted(set(config.tau_primes))
     goal = Evaluate.Goal(setup=config.setup, fold=config.fold,

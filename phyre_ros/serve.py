@@ -9,7 +9,10 @@ from __future__ import annotations
 
 import os
 import re
+import signal
 import socket
+import subprocess
+import sys
 import threading
 from dataclasses import dataclass
 from pathlib import Path
@@ -74,3 +77,46 @@ def serve(config: ServeConfig, on_ready=None, stop: threading.Event | None = Non
 
 def ready_line(spec: NodeSpec, domain: int) -> str:
     return f"{spec.name} ({spec.kind}) serves {', '.join(ready_services(spec))} in ROS domain {domain}"
+
+
+class ServeProcess:
+    """`phyre-ros serve ARGS` as a child process (``prefix`` runs it elsewhere, e.g. in another
+    network namespace), its output read as it comes: for benches and tests that need replicas."""
+
+    READY = "serving until Ctrl-C"
+
+    def __init__(self, domain: int, args: list[str], logs: Path, prefix: list[str] = (),
+                 cwd: Path | None = None):
+        argv = [sys.executable, "-m", "phyre_ros.cli", "serve", "--domain", str(domain),
+                "--logs", str(logs), *args]
+        self.proc = subprocess.Popen([*prefix, *argv], cwd=cwd, stdout=subprocess.PIPE,
+                                     stderr=subprocess.STDOUT, text=True)
+        self.lines: list[str] = []
+        self._ready = threading.Event()
+        threading.Thread(target=self._read, daemon=True).start()
+
+    def _read(self) -> None:
+        for line in self.proc.stdout:
+            self.lines.append(line)
+            if self.READY in line:
+                self._ready.set()
+        self._ready.set()  # it ended: nothing more will come
+
+    def wait_ready(self, timeout: float = 120.0) -> None:
+        if not self._ready.wait(timeout) or self.proc.poll() is not None:
+            raise RuntimeError("a serve did not get ready:\n" + "".join(self.lines[-20:]))
+
+    @property
+    def names(self) -> set[str]:
+        """Its replicas' node names, as it announced them."""
+        return {line.split()[0] for line in self.lines if " serves " in line}
+
+    def stop(self, timeout: float = 60.0) -> None:
+        """Ctrl-C, as a person ends a serve: its replicas shut down with it."""
+        if self.proc.poll() is None:
+            self.proc.send_signal(signal.SIGINT)
+            try:
+                self.proc.wait(timeout)
+            except subprocess.TimeoutExpired:
+                self.proc.kill()
+                self.proc.wait(timeout)

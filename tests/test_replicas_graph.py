@@ -17,6 +17,7 @@ import pytest
 from phyre_bench.taskset import load_tasks
 from phyre_ros.graph import LaunchConfig, private_domain, run_launch
 from phyre_ros.offline import read_records
+from phyre_ros.serve import ServeProcess
 from search_node.progress import FILE as PROGRESS_FILE
 from search_node.search import SearchConfig, select_tasks
 
@@ -37,28 +38,15 @@ def _tasks(count: int) -> tuple:
 REPO = Path(__file__).resolve().parent.parent
 
 
-class Serve:
-    """A `phyre-ros serve` of all three kinds, its output read as it comes; on ``host`` (a
-    ``netns.Host``) in the multi-host mode, or on this host."""
+class Serve(ServeProcess):
+    """A serve of all three kinds with a slow forward model; on ``host`` (a ``netns.Host``) in
+    the multi-host mode, or on this host."""
 
     def __init__(self, domain: int, logs: Path, host=None):
-        argv = [sys.executable, "-m", "phyre_ros.cli", "serve", "--domain", str(domain), "--logs",
-                str(logs), "--fwd-delay", str(FWD_DELAY_S)]
+        super().__init__(domain, ["--fwd-delay", str(FWD_DELAY_S)] +
+                         (["--network", "subnet"] if host else []), logs,
+                         prefix=host.command([]) if host else [], cwd=REPO)
         self.host = host
-        self.proc = subprocess.Popen(
-            host.command(argv + ["--network", "subnet"]) if host else argv, cwd=REPO,
-            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
-        self.lines: list[str] = []
-        threading.Thread(target=lambda: self.lines.extend(self.proc.stdout), daemon=True).start()
-
-    def wait_ready(self) -> None:
-        until(lambda: any("serving until Ctrl-C" in line for line in self.lines)
-              or self.proc.poll() is not None, 120, "a serve never got ready")
-        assert self.proc.poll() is None, "".join(self.lines)
-
-    @property
-    def names(self) -> set[str]:
-        return {line.split()[0] for line in self.lines if " serves " in line}
 
     def kill_all(self) -> None:
         """SIGKILL to the serve and every process under it (on a host: every process in it), as
@@ -76,11 +64,9 @@ class Serve:
         self.proc.wait(30)
 
     def stop(self) -> None:
-        if self.proc.poll() is None:
-            group = _descendants(self.proc.pid)
-            self.proc.send_signal(signal.SIGINT)
-            self.proc.wait(60)
-            until(lambda: not any(_alive(pid) for pid in group), 30, "replicas outlived a serve")
+        group = _descendants(self.proc.pid)
+        super().stop()
+        until(lambda: not any(_alive(pid) for pid in group), 30, "replicas outlived a serve")
 
 
 def _rollouts(report: dict) -> list:
