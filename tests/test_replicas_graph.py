@@ -1,8 +1,8 @@
 """A search spread over replicas (`phyre-ros launch --replicas` with `phyre-ros serve`s), on this
 host and over "hosts" that are network namespaces (``tests/netns.py``): the same report as a graph of
-its own, the batches spread over the replicas, every process of one serve (or host) killed with
-SIGKILL mid-run without a rollout lost or recorded twice, a serve that joins late gets batches, and
-with no replica left the run stops, to resume later."""
+its own, the batches spread over the replicas, one serve hung (SIGSTOP) or every process of a host
+killed (SIGKILL) mid-run without a rollout lost or recorded twice, a serve that joins late gets
+batches, and with no replica left the run stops, to resume later."""
 import collections
 import json
 import os
@@ -63,7 +63,16 @@ class Serve(ServeProcess):
                 pass
         self.proc.wait(30)
 
+    def hang(self) -> None:
+        """SIGSTOP to the serve and its replicas: they keep their sockets, so requests still reach
+        them, and never answer."""
+        self._stopped = _descendants(self.proc.pid) | {self.proc.pid}
+        for pid in self._stopped:
+            os.kill(pid, signal.SIGSTOP)
+
     def stop(self) -> None:
+        for pid in getattr(self, "_stopped", ()):
+            os.kill(pid, signal.SIGCONT)
         group = _descendants(self.proc.pid)
         super().stop()
         until(lambda: not any(_alive(pid) for pid in group), 30, "replicas outlived a serve")
@@ -73,17 +82,17 @@ def _rollouts(report: dict) -> list:
     return list(read_records(report["mcap"]))
 
 
-def test_replicas_share_a_run_survive_a_lost_serve_and_take_a_late_one(tmp_path):
+def test_replicas_share_a_run_survive_a_hung_serve_and_take_a_late_one(tmp_path):
     tasks = _tasks(60)
     graph_config = tmp_path / "graph.yaml"
     graph_config.write_text(f"search:\n  kind: search\n  params:\n    service_timeout: {DEADLINE_S}\n")
     alone = run_launch(LaunchConfig(out=tmp_path / "alone", task_ids=tasks, k=100))
     with private_domain() as domain:
-        first, lost = Serve(domain, tmp_path / "a"), Serve(domain, tmp_path / "b")
+        first, hung = Serve(domain, tmp_path / "a"), Serve(domain, tmp_path / "b")
         late = None
         try:
             first.wait_ready()
-            lost.wait_ready()
+            hung.wait_ready()
             outcome = {}
 
             def evaluate():
@@ -98,7 +107,7 @@ def test_replicas_share_a_run_survive_a_lost_serve_and_take_a_late_one(tmp_path)
             progress = tmp_path / "spread" / PROGRESS_FILE
             until(lambda: progress.exists() and len(progress.read_text().splitlines()) > 3
                   or not run.is_alive(), 300, "no task finished")
-            lost.kill_all()
+            hung.hang()  # a replica that accepts batches and never answers counts as lost
             late = Serve(domain, tmp_path / "c")
             late.wait_ready()
             run.join(600)
@@ -106,7 +115,7 @@ def test_replicas_share_a_run_survive_a_lost_serve_and_take_a_late_one(tmp_path)
             if "error" in outcome:
                 raise outcome["error"]
         finally:
-            for serve in (first, lost, late):
+            for serve in (first, hung, late):
                 if serve is not None:
                     serve.stop()
     spread = outcome["result"]
@@ -120,7 +129,7 @@ def test_replicas_share_a_run_survive_a_lost_serve_and_take_a_late_one(tmp_path)
     assert {key(r): r.score for r in records} == {key(r): r.score for r in reference}
     served = collections.Counter(name for r in records for name in
                                  (r.simulator_node, r.forward_model_node, r.classifier_node))
-    for serve in (first, lost, late):
+    for serve in (first, hung, late):
         assert serve.names and all(served[name] > 0 for name in serve.names), \
             (serve.names, served)
 
