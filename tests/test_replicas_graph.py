@@ -82,10 +82,46 @@ def _rollouts(report: dict) -> list:
     return list(read_records(report["mcap"]))
 
 
+def _graph_config(tmp_path: Path) -> Path:
+    """A graph config whose search gives a replica DEADLINE_S to answer a batch."""
+    path = tmp_path / "graph.yaml"
+    path.write_text(f"search:\n  kind: search\n  params:\n    service_timeout: {DEADLINE_S}\n")
+    return path
+
+
+def _tasks_done(out: Path) -> int:
+    path = out / PROGRESS_FILE
+    return len(path.read_text().splitlines()) - 1 if path.exists() else 0  # line 1: the config
+
+
+class Background:
+    """``run_launch(config)`` in a thread of its own, while the test changes the replicas."""
+
+    def __init__(self, config: LaunchConfig):
+        self.config, self.outcome = config, {}
+        self.thread = threading.Thread(target=self._run)
+        self.thread.start()
+
+    def _run(self):
+        try:
+            self.outcome["result"] = run_launch(self.config)
+        except BaseException as err:  # raised in the test's thread by result()
+            self.outcome["error"] = err
+
+    def wait_for_tasks(self, count: int) -> None:
+        until(lambda: _tasks_done(self.config.out) >= count or not self.thread.is_alive(), 300,
+              "no task finished")
+
+    def result(self, timeout: float = 600):
+        self.thread.join(timeout)
+        assert not self.thread.is_alive(), "the run did not end"
+        if "error" in self.outcome:
+            raise self.outcome["error"]
+        return self.outcome["result"]
+
+
 def test_replicas_share_a_run_survive_a_hung_serve_and_take_a_late_one(tmp_path):
     tasks = _tasks(60)
-    graph_config = tmp_path / "graph.yaml"
-    graph_config.write_text(f"search:\n  kind: search\n  params:\n    service_timeout: {DEADLINE_S}\n")
     alone = run_launch(LaunchConfig(out=tmp_path / "alone", task_ids=tasks, k=100))
     with private_domain() as domain:
         first, hung = Serve(domain, tmp_path / "a"), Serve(domain, tmp_path / "b")
@@ -93,32 +129,18 @@ def test_replicas_share_a_run_survive_a_hung_serve_and_take_a_late_one(tmp_path)
         try:
             first.wait_ready()
             hung.wait_ready()
-            outcome = {}
-
-            def evaluate():
-                try:
-                    outcome["result"] = run_launch(LaunchConfig(
-                        out=tmp_path / "spread", task_ids=tasks, k=100, replicas="2",
-                        domain=domain, graph_config=graph_config))
-                except BaseException as err:  # raised in the test's thread below
-                    outcome["error"] = err
-            run = threading.Thread(target=evaluate)
-            run.start()
-            progress = tmp_path / "spread" / PROGRESS_FILE
-            until(lambda: progress.exists() and len(progress.read_text().splitlines()) > 3
-                  or not run.is_alive(), 300, "no task finished")
+            run = Background(LaunchConfig(out=tmp_path / "spread", task_ids=tasks, k=100,
+                                          replicas="2", domain=domain,
+                                          graph_config=_graph_config(tmp_path)))
+            run.wait_for_tasks(3)
             hung.hang()  # a replica that accepts batches and never answers counts as lost
             late = Serve(domain, tmp_path / "c")
             late.wait_ready()
-            run.join(600)
-            assert not run.is_alive(), "the run did not end"
-            if "error" in outcome:
-                raise outcome["error"]
+            spread = run.result()
         finally:
             for serve in (first, hung, late):
                 if serve is not None:
                     serve.stop()
-    spread = outcome["result"]
     assert spread.reports[10]["auccess"] == alone.reports[10]["auccess"]
     assert spread.reports[10]["num_tasks"] == len(tasks)
     reference = _rollouts(alone.reports[10])
@@ -136,34 +158,22 @@ def test_replicas_share_a_run_survive_a_hung_serve_and_take_a_late_one(tmp_path)
 
 def test_with_no_replica_left_the_run_stops_in_one_line_and_resumes(tmp_path):
     tasks = _tasks(30)
-    graph_config = tmp_path / "graph.yaml"
-    graph_config.write_text(f"search:\n  kind: search\n  params:\n    service_timeout: {DEADLINE_S}\n")
     alone = run_launch(LaunchConfig(out=tmp_path / "alone", task_ids=tasks, k=100))
     config = dict(out=tmp_path / "spread", task_ids=tasks, k=100, replicas="1",
-                  graph_config=graph_config)
+                  graph_config=_graph_config(tmp_path))
     with private_domain() as domain:
         only = Serve(domain, tmp_path / "a")
         again = None
         try:
             only.wait_ready()
-            outcome = {}
-
-            def evaluate():
-                try:
-                    run_launch(LaunchConfig(**config, domain=domain))
-                except RuntimeError as err:
-                    outcome["error"] = err
-            run = threading.Thread(target=evaluate)
-            run.start()
-            progress = tmp_path / "spread" / PROGRESS_FILE
-            until(lambda: progress.exists() and len(progress.read_text().splitlines()) > 3
-                  or not run.is_alive(), 300, "no task finished")
+            run = Background(LaunchConfig(**config, domain=domain))
+            run.wait_for_tasks(3)
             only.kill_all()
-            run.join(300)
-            message = str(outcome.get("error", ""))
+            with pytest.raises(RuntimeError) as stopped:
+                run.result()
+            message = str(stopped.value)
             assert "replica is left" in message and "resumes" in message and "\n" not in message
-            done = len(progress.read_text().splitlines()) - 1  # the first line is the config
-            assert 3 <= done < len(tasks)
+            assert 3 <= _tasks_done(tmp_path / "spread") < len(tasks)
             again = Serve(domain, tmp_path / "b")
             again.wait_ready()
             resumed = run_launch(LaunchConfig(**config, domain=domain))
@@ -179,16 +189,11 @@ def test_with_no_replica_left_the_run_stops_in_one_line_and_resumes(tmp_path):
     assert served == {n for n in only.names | again.names if n.startswith("fwd_")}
 
 
-def _progress_over(path: Path, tasks: int, run) -> bool:
-    return path.exists() and len(path.read_text().splitlines()) > tasks or run.poll() is not None
-
-
 def test_replicas_on_other_hosts_share_a_run_and_survive_a_host_going_down(tmp_path):
     # Four hosts on one subnet: the search on one, serves on two, and a third serve joining
     # after every process of the second host is killed.
     tasks = _tasks(60)
-    graph_config = tmp_path / "graph.yaml"
-    graph_config.write_text(f"search:\n  kind: search\n  params:\n    service_timeout: {DEADLINE_S}\n")
+    graph_config = _graph_config(tmp_path)
     alone = run_launch(LaunchConfig(out=tmp_path / "alone", task_ids=tasks, k=100))
     with private_domain() as domain, hosts(4) as (search_host, host_a, host_b, host_c):
         first, lost = Serve(domain, tmp_path / "a", host_a), Serve(domain, tmp_path / "b", host_b)
@@ -201,8 +206,8 @@ def test_replicas_on_other_hosts_share_a_run_and_survive_a_host_going_down(tmp_p
                 "--k", "100", "--replicas", "2", "--domain", str(domain), "--network", "subnet",
                 "--config", str(graph_config), "--out", str(tmp_path / "spread")]),
                 cwd=REPO, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
-            until(lambda: _progress_over(tmp_path / "spread" / PROGRESS_FILE, 3, launch), 300,
-                  "no task finished")
+            until(lambda: _tasks_done(tmp_path / "spread") >= 3 or launch.poll() is not None,
+                  300, "no task finished")
             lost.kill_all()
             late = Serve(domain, tmp_path / "c", host_c)
             late.wait_ready()
