@@ -289,6 +289,23 @@ def _evaluate_window(task_set: str, template: Template, window: int,
     bar.close()
 
 
+def selection_summary(task_set: str = TASK_SET, out_dir: Path | None = None) -> list[dict]:
+    """Per finished template of ``task_set``: its search window, the candidates its selection
+    evaluated (more than the window where it grew), how many passed, and how many it selected."""
+    rows = []
+    out_dir = out_dir or selection_dir(task_set)
+    for template_id, template in sorted(templates_of(task_set).items()):
+        if not (out_dir / f"{template_id}.jsonl.gz").exists():
+            continue
+        records = read_selection(template_id, out_dir)
+        rows.append({"template": template_id, "window": template.search.max_search,
+                     "budget": template.search.budget if template.search.required else 0,
+                     "evaluated": sum(r["verdict"] != UNCHECKED for r in records),
+                     "passed": sum(r["verdict"] in ACCEPTED for r in records),
+                     "selected": sum(r["selected"] for r in records)})
+    return rows
+
+
 def _take_unevaluated(template: Template, out_dir: Path) -> Path:
     """PHYRE's rule for a script that asks for nothing: the window's first 100 candidates."""
     taken = [CandidateStats(n, _jsonable(p), verdict=UNCHECKED)

@@ -26,7 +26,7 @@ from phyre_bench.constants import (
 from phyre_bench.figures import cut
 from phyre_bench.folds import NUM_FOLDS, SETUPS, parse_folds
 from phyre_bench.render import save_gif, save_png
-from phyre_bench.selection import assemble_taskset, select_template
+from phyre_bench.selection import assemble_taskset, select_template, selection_summary
 from phyre_bench.taskset import load_tasks, templates_of
 from phyre_bench.world import check_action, initial_frame, simulate
 from phyre_models import ModelSpec, registry
@@ -204,6 +204,13 @@ def cmd_baselines(args):
 
 
 def cmd_select(args):
+    if args.summary:
+        print(f"task set {TASK_SET}\n| template | window | budget | evaluated | passed | selected |"
+              f"\n|---|---|---|---|---|---|")
+        for row in selection_summary(TASK_SET):
+            print(f"| {row['template']} | {row['window']} | {row['budget'] or 'none'} | "
+                  f"{row['evaluated']} | {row['passed']} | {row['selected']} |")
+        return
     templates = templates_of(TASK_SET)
     ids = sorted(templates) if not args.templates else args.templates.split(",")
     for template_id in ids:
@@ -608,6 +615,9 @@ def build_parser() -> Parser:
     s.add_argument("--workers", type=int, default=None)
     s.add_argument("--fresh", action="store_true",
                    help="ignore logged candidates and evaluate everything again")
+    s.add_argument("--summary", action="store_true",
+                   help="evaluate nothing: print, per finished template, its window, budget and "
+                        "how many candidates were evaluated, passed and selected")
     s.set_defaults(func=cmd_select)
     return p
 

@@ -189,6 +189,9 @@ def test_a_window_that_passes_too_few_grows_in_candidate_order(tmp_path, monkeyp
     assert [r["number"] for r in records] == \
         [n for n, _, _ in buildable_candidates(PHYRE["00018"], 299)]
     assert sum(r["selected"] for r in records) == 100 and out.exists()
+    assert selection.selection_summary("phyre", tmp_path) == [
+        {"template": "00018", "window": 200, "budget": 2000, "evaluated": 299, "passed": 100,
+         "selected": 100}]
 
 
 def test_a_script_that_asks_for_nothing_takes_the_first_hundred(tmp_path):
