@@ -244,3 +244,45 @@ def save_gif(frames: np.ndarray, path, fps: int = 4, scale: int = 2) -> None:
     rgb = to_rgb(frames).repeat(scale, axis=1).repeat(scale, axis=2)
     images = [Image.fromarray(f) for f in rgb]
     images[0].save(path, save_all=True, append_images=images[1:], duration=int(1000 / fps), loop=0)
+
+
+# A rollout as one picture (rollout_png): panels of PANEL px with GAP px between them, painted in
+# GAP_CODE, a code no scene uses (PHYRE's palette has it as light red, for nothing in a task).
+PANEL = SCENE_SIZE
+GAP = 4
+GAP_CODE = 7
+GAP_RGB = (0xFC, 0xDF, 0xE3)
+
+
+def panel_origin(row: int, column: int) -> tuple[int, int]:
+    """(top, left) pixel of a rollout_png panel."""
+    return row * (PANEL + GAP), column * (PANEL + GAP)
+
+
+def rollout_png(context: np.ndarray, predicted: np.ndarray | None = None,
+                truth: np.ndarray | None = None) -> bytes:
+    """A PNG that any viewer shows as it is: the τ context frames and then the τ′ predicted ones
+    left to right (row 0), and under the predictions the true frames, where given (row 1).
+    Frames of any resolution are repeated up to 256 px; each panel is turned so its top row is the
+    scene's top. The image has a palette: COLOR_RGB's seven colours and the gap's."""
+    from io import BytesIO
+
+    from PIL import Image
+    context = upsample(np.asarray(context))
+    later = [] if predicted is None else list(upsample(np.asarray(predicted)))
+    rows = 1 if truth is None else 2
+    columns = len(context) + max(len(later), 0 if truth is None else len(truth))
+    top, left = panel_origin(rows, columns)
+    canvas = np.full((top - GAP, left - GAP), GAP_CODE, np.uint8)
+    for column, frame in enumerate(list(context) + later):
+        y, x = panel_origin(0, column)
+        canvas[y:y + PANEL, x:x + PANEL] = frame[::-1]
+    if truth is not None:
+        for offset, frame in enumerate(upsample(np.asarray(truth))):
+            y, x = panel_origin(1, len(context) + offset)
+            canvas[y:y + PANEL, x:x + PANEL] = frame[::-1]
+    image = Image.fromarray(canvas, mode="P")
+    image.putpalette([c for rgb in (*COLOR_RGB, GAP_RGB) for c in rgb])
+    out = BytesIO()
+    image.save(out, format="PNG", compress_level=1)  # mostly white scenes: fast and still small
+    return out.getvalue()

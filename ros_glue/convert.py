@@ -7,9 +7,10 @@ from array import array
 
 import numpy as np
 import zstandard
-from sensor_msgs.msg import Image
+from sensor_msgs.msg import CompressedImage, Image
+from std_msgs.msg import String
 
-from phyre_bench.render import to_rgb
+from phyre_bench.render import rollout_png, to_rgb
 from phyre_msgs.msg import Frames, ObjectStates
 from phyre_msgs.srv import Score
 
@@ -82,6 +83,16 @@ def images_to_msgs(frames: np.ndarray, stamp, frame_id: str = "phyre_scene") -> 
         image.header.stamp, image.header.frame_id = stamp, frame_id
         images.append(image)
     return images
+
+
+def rollout_view_msgs(context: np.ndarray, predicted: np.ndarray | None,
+                      truth: np.ndarray | None, label: str, stamp
+                      ) -> tuple[CompressedImage, String]:
+    """One rollout for viewers: a PNG of its context, predicted and (where sampled) true frames
+    (``render.rollout_png``), and a line of text that names it (task, action, score, …)."""
+    image = CompressedImage(format="png", data=rollout_png(context, predicted, truth))
+    image.header.stamp, image.header.frame_id = stamp, "phyre_rollout"
+    return image, String(data=label)
 
 
 def states_to_msg(states: np.ndarray) -> ObjectStates:

@@ -16,6 +16,8 @@ Parameters
     (of every rollout whose frames were made: what a replay through a frame classifier needs)
   context_resolution (int): side in px of the context frames (256, or the smaller size that the
     models read; predictions come back at it)
+  record_images (bool, default true): beside each rollout whose predicted frames the log holds,
+    record a PNG of it (context, prediction, truth) and a line naming it, for viewers (Foxglove)
   context_encoding (str): how the context frames of Rollout requests travel, "zstd" (the
     default) or "raw" (for a forward model that cannot decompress zstd; set it before pointing
     forward_model at such a node)
@@ -37,10 +39,13 @@ import traceback
 from dataclasses import asdict, replace
 
 import numpy as np
+from builtin_interfaces.msg import Time
 from rclpy.action import ActionServer, CancelResponse, GoalResponse
 from rclpy.callback_groups import ReentrantCallbackGroup
 from rclpy.node import Node
 from rclpy.serialization import deserialize_message, serialize_message
+from sensor_msgs.msg import CompressedImage
+from std_msgs.msg import String
 
 from phyre_bench.batch import context_states
 from phyre_bench.cache import SHIPPED_CACHE, ActionCache
@@ -53,7 +58,15 @@ from ros_glue.services import ServiceTiming, call, open_client, run_node
 
 from .overlap import end_turn, wait_turn
 from .progress import ProgressLog, to_resume
-from .recording import RECORD_TYPE, ROLLOUT_TOPIC, McapRecorder
+from .recording import (
+    IMAGE_TOPIC,
+    IMAGE_TYPE,
+    INFO_TOPIC,
+    INFO_TYPE,
+    RECORD_TYPE,
+    ROLLOUT_TOPIC,
+    McapRecorder,
+)
 from .replicas import ROLE_OF_KIND, ReplicaLost, Replicas, replica_counts, replicas_among
 from .search import SearchConfig, Stopped, check_config, checked_out_dir, run_dir, run_sweep
 
@@ -156,6 +169,24 @@ class GraphPipeline:
         return np.array(res.scores, np.float32).reshape(len(lengths), len(context))
 
 
+def task_of(type_name: str, cdr: bytes) -> str:
+    """The task a message of the log belongs to."""
+    if type_name == IMAGE_TYPE:
+        return deserialize_message(cdr, CompressedImage).header.frame_id
+    if type_name == INFO_TYPE:
+        return deserialize_message(cdr, String).data.split()[0]
+    return deserialize_message(cdr, RolloutRecord).task_id
+
+
+def rollout_label(record: RolloutRecord) -> str:
+    """The line beside a rollout's picture: its task first (``task_of`` reads it there)."""
+    x, y, r = record.action
+    truth = {1: "solved", -1: "not solved"}.get(record.gt_status, "?")
+    return (f"{record.task_id} action ({x:.3f}, {y:.3f}, {r:.3f}) score {record.score:.4f} "
+            f"by {record.model} + {record.classifier}, tau={record.tau} tau'={record.tau_prime}, "
+            f"true outcome {truth}")
+
+
 def record_message(rollout, config: SearchConfig, classifier: str) -> RolloutRecord:
     msg = RolloutRecord(task_id=rollout.task_id, action=rollout.action.astype(np.float32).tolist(),
                         model=rollout.model, model_version=rollout.model_version,
@@ -193,6 +224,7 @@ class SearchNode(Node):
         # a forward model that cannot decompress zstd (examples/my_forward_model)
         self.declare_parameter("context_encoding", "zstd")
         self.declare_parameter("service_timeout", 60.0)
+        self.declare_parameter("record_images", True)
         self.declare_parameter("replicas", "")
         self.declare_parameter("replica_wait", 60.0)
         self.group = ReentrantCallbackGroup()
@@ -310,9 +342,9 @@ class SearchNode(Node):
             log = directory / "rollouts.mcap"
             if resume:
                 recorders[tau_prime], kept = McapRecorder.resume(
-                    log, lambda cdr: deserialize_message(cdr, RolloutRecord).task_id in resumed)
+                    log, lambda type_name, cdr: task_of(type_name, cdr) in resumed)
                 self.get_logger().info(f"resuming {log}: {len(resumed)} tasks done, {kept} "
-                                       f"rollouts kept")
+                                       f"messages kept")
             else:
                 recorders[tau_prime] = McapRecorder(log)
             recorders[tau_prime].add_metadata("search_config", {"json": json.dumps(
@@ -324,11 +356,20 @@ class SearchNode(Node):
                 recorder.flush()
             progress_log.task_done(task_id, scores)
 
+        images = self.get_parameter("record_images").value
+
         def record(tau_prime, rollout):
             msg = record_message(rollout, replace(config, tau_prime=tau_prime),
                                  pipeline.classifier_name)
-            recorders[tau_prime].write(ROLLOUT_TOPIC, RECORD_TYPE, serialize_message(msg),
-                                       time.time_ns())
+            stamp = time.time_ns()
+            recorders[tau_prime].write(ROLLOUT_TOPIC, RECORD_TYPE, serialize_message(msg), stamp)
+            if images and rollout.predicted is not None:
+                image, info = convert.rollout_view_msgs(
+                    rollout.context, rollout.predicted, rollout.gt_frames, rollout_label(msg),
+                    Time(sec=stamp // 10 ** 9, nanosec=stamp % 10 ** 9))
+                image.header.frame_id = rollout.task_id
+                recorders[tau_prime].write(IMAGE_TOPIC, IMAGE_TYPE, serialize_message(image), stamp)
+                recorders[tau_prime].write(INFO_TOPIC, INFO_TYPE, serialize_message(info), stamp)
 
         def progress(done, total, task_id):
             if goal_handle.is_cancel_requested:

@@ -24,9 +24,14 @@ from mcap.writer import CompressionType, Writer
 PRIMITIVES = {"bool", "byte", "char", "float32", "float64", "int8", "uint8", "int16", "uint16",
               "int32", "uint32", "int64", "uint64", "string", "wstring"}
 RULE = "=" * 80
-ROLLOUT_TOPIC = "/search/rollouts"  # the one channel of a run's rollouts.mcap
+ROLLOUT_TOPIC = "/search/rollouts"  # every rollout of a run's rollouts.mcap
 MCAP_MAGIC = b"\x89MCAP0\r\n"  # what every MCAP file starts with
 RECORD_TYPE = "phyre_msgs/msg/RolloutRecord"
+# Beside each rollout whose predicted frames the log holds, for viewers such as Foxglove: a picture
+# of it (context, prediction, truth; header.frame_id = its task) and a line naming it, at the
+# record's log time, so scrubbing the timeline steps through rollouts.
+IMAGE_TOPIC, IMAGE_TYPE = "/search/rollout_image", "sensor_msgs/msg/CompressedImage"
+INFO_TOPIC, INFO_TYPE = "/search/rollout_info", "std_msgs/msg/String"
 
 
 def _share_dirs() -> list[Path]:
@@ -103,15 +108,16 @@ class McapRecorder:
         os.fsync(self._file.fileno())
 
     @classmethod
-    def resume(cls, path: Path | str, keep: Callable[[bytes], bool]) -> tuple[McapRecorder, int]:
-        """(a recorder on ``path`` that starts with the messages ``keep`` accepts of the log
-        already there, how many it kept). The old log may be cut short by a crash: whatever is
+    def resume(cls, path: Path | str, keep: Callable[[str, bytes], bool]
+               ) -> tuple[McapRecorder, int]:
+        """(a recorder on ``path`` that starts with the messages ``keep(type_name, cdr)`` accepts
+        of the log already there, how many it kept). The old log may be cut short by a crash: whatever is
         intact is read. It stays untouched until the new one holds everything kept."""
         path = Path(path)
         recorder = cls(path.with_name(path.name + ".resuming"))
         kept = 0
         for topic, type_name, cdr, log_time in intact_messages(path):
-            if keep(cdr):
+            if keep(type_name, cdr):
                 recorder.write(topic, type_name, cdr, log_time)
                 kept += 1
         recorder.flush()

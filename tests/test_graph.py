@@ -91,13 +91,18 @@ def test_evaluation_end_to_end_records_every_rollout(graph, tmp_path):
     from mcap.reader import make_reader
     from mcap_ros2.decoder import DecoderFactory
     with open(tmp_path / "run" / "rollouts.mcap", "rb") as f:
-        decoded = [m for _, _, _, m in make_reader(f, decoder_factories=[DecoderFactory()])
-                   .iter_decoded_messages()]
-    assert len(decoded) == len(records) and decoded[0].context.height == 256
+        decoded = [(c.topic, m.log_time, d) for _, c, m, d in
+                   make_reader(f, decoder_factories=[DecoderFactory()]).iter_decoded_messages()]
+    rollouts = {(t, d.task_id): d for topic, t, d in decoded if topic == "/search/rollouts"}
+    assert len(rollouts) == len(records) and next(iter(rollouts.values())).context.height == 256
+    # Beside each rollout whose predicted frames are recorded (all, in this graph), a PNG that
+    # decodes, outside ROS, to the record's own frames: context, then prediction, truth below it.
+    _check_rollout_images(decoded, rollouts)
     # rosbags reads the directory as a rosbag2 bag (metadata.yaml + mcap), types from the file.
     from rosbags.highlevel import AnyReader
     with AnyReader([tmp_path / "run"]) as bag:
-        msgs = [bag.deserialize(raw, c.msgtype) for c, _, raw in bag.messages()]
+        msgs = [bag.deserialize(raw, c.msgtype) for c, _, raw in bag.messages()
+                if c.topic == "/search/rollouts"]
     assert len(msgs) == len(records) and msgs[0].task_id == records[0].task_id
     assert "message_count: %d" % len(records) in (tmp_path / "run" / "metadata.yaml").read_text()
     # FPA of the oracle is exactly 100 %, and replay through a classifier node gives the same AUCCESS.
@@ -111,6 +116,41 @@ def test_evaluation_end_to_end_records_every_rollout(graph, tmp_path):
     replayed = json.loads((tmp_path / "replay" / "report.json").read_text())
     assert replayed["auccess"] == report["auccess"]
     assert replayed["attempts"] == report["attempts"]
+
+
+def _frames_of(msg) -> np.ndarray:
+    """A decoded phyre_msgs/Frames, by hand: zstd-compressed (or raw) uint8 codes."""
+    import zstandard
+    data = bytes(msg.data)
+    if msg.encoding == "zstd":
+        data = zstandard.ZstdDecompressor().decompress(data)
+    return np.frombuffer(data, np.uint8).reshape(msg.count, msg.height, msg.width)
+
+
+def _check_rollout_images(decoded, rollouts) -> None:
+    import io
+
+    from PIL import Image
+
+    from phyre_bench.render import PANEL, panel_origin, upsample
+    images = [(t, d) for topic, t, d in decoded if topic == "/search/rollout_image"]
+    infos = [d.data for topic, _, d in decoded if topic == "/search/rollout_info"]
+    assert len(images) == len(infos) == len(rollouts)
+    for log_time, image in images:
+        record = rollouts[(log_time, image.header.frame_id)]
+        assert image.format == "png"
+        codes = np.array(Image.open(io.BytesIO(bytes(image.data))))  # palette indices = codes
+        context, predicted = _frames_of(record.context), _frames_of(record.predicted)
+        truth = _frames_of(record.gt_frames) if record.gt_frames.count else None
+        rows = [(0, c, f) for c, f in enumerate(upsample(context))]
+        rows += [(0, len(context) + c, f) for c, f in enumerate(upsample(predicted))]
+        if truth is not None:
+            rows += [(1, len(context) + c, f) for c, f in enumerate(upsample(truth))]
+        assert codes.shape[0] == (2 if truth is not None else 1) * (PANEL + 4) - 4
+        for row, column, frame in rows:
+            top, left = panel_origin(row, column)
+            np.testing.assert_array_equal(codes[top:top + PANEL, left:left + PANEL], frame[::-1])
+    assert sorted(text.split()[0] for text in infos) == sorted(task for _, task in rollouts)
 
 
 def test_services_refuse_malformed_requests_and_keep_serving(graph):
