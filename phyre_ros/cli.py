@@ -40,6 +40,7 @@ from .report import build_report
 
 # Training (torch) is imported by the commands that train: the others start in a fraction of the
 # time and memory.
+LIVE_PORT = 8765  # Foxglove's own default
 DEVICE_HELP = ("where to train: auto (a GPU if torch sees one, else the CPU; the default), cpu, "
                "cuda or cuda:N")
 
@@ -233,6 +234,8 @@ def cmd_launch(args):
             tuple(int(v) for v in args.tau_prime.split(","))
     except ValueError:
         raise UsageError("--tau-prime takes N, a list N,M,… or 'sweep'") from None
+    if args.live is not None and not 0 < args.live < 65536:
+        raise UsageError("--live takes a TCP port, 1-65535")
     if args.k < 1 or args.tau < 1 or min(tau_primes) < 0:
         raise UsageError("--k and --tau must be positive and --tau-prime >= 0")
     if not 0 <= args.fold < NUM_FOLDS or args.tasks_per_template < 0:
@@ -262,7 +265,8 @@ def cmd_launch(args):
         **({"graph_config": Path(args.config)} if args.config else {}),
         cache=Path(args.cache) if args.cache else None, all_frames=args.all_frames,
         record_latents=args.record_latents, network=args.network,
-        replicas=args.replicas or "", domain=args.domain, replica_wait=args.replica_wait)
+        replicas=args.replicas or "", domain=args.domain, replica_wait=args.replica_wait,
+        live_port=args.live or 0)
     _warn_if_stale(config.fwd, config.classifier)
     print(launch_summary(config, run_launch(config, _announce_graph)))
 
@@ -280,6 +284,10 @@ def _announce_graph(description: dict, path: Path) -> None:
     # Flushed: the line is for someone who reads the output while the run goes on.
     print(f"graph up in ROS domain {description['domain_id']} ({path}); change its models with "
           f"`phyre-ros swap {path.parent} --fwd NAME[:CHECKPOINT]`", flush=True)
+    search = next((n for n in description["nodes"] if n["kind"] == "search"), {})
+    if search.get("live_port"):
+        print(f"live view: open ws://localhost:{search['live_port']} in Foxglove (Open "
+              f"connection → Foxglove WebSocket)", flush=True)
 
 
 def cmd_swap(args):
@@ -508,6 +516,9 @@ def build_parser() -> Parser:
     s.add_argument("--domain", type=int, help="the ROS domain of the replicas (with --replicas)")
     s.add_argument("--replica-wait", type=float, default=60.0, metavar="S",
                    help="how long to wait for the replicas (default 60 s)")
+    s.add_argument("--live", nargs="?", type=int, const=LIVE_PORT, metavar="PORT",
+                   help=f"serve each recorded rollout's picture live to Foxglove on "
+                        f"ws://127.0.0.1:PORT (default {LIVE_PORT}) while the run goes on")
     s.add_argument("--out", required=True, metavar="DIR")
     s.set_defaults(func=cmd_launch)
 

@@ -64,6 +64,7 @@ class LaunchConfig:
     replicas: str = ""
     domain: int | None = None
     replica_wait: float = 60.0  # s the search waits for the replicas before it gives up
+    live_port: int = 0  # serve the rollouts' pictures live to Foxglove on 127.0.0.1:PORT (0: no)
 
 
 @dataclass(frozen=True)
@@ -152,6 +153,7 @@ def describe_graph(specs: list[NodeSpec], domain: int, network: str = "local") -
         if spec.kind == "search":
             entry["forward_model"] = spec.params.get("forward_model", "fwd")
             entry["classifier"] = spec.params.get("classifier", "classifier")
+            entry["live_port"] = spec.params.get("live_port", 0)
         nodes.append(entry)
     return {"domain_id": domain, "network": network, "launcher_pid": os.getpid(), "nodes": nodes}
 
@@ -359,6 +361,8 @@ def run_launch(config: LaunchConfig, on_graph_up=None) -> LaunchResult:
         overrides.setdefault("search", {})["cache"] = str(Path(config.cache).resolve())
     if config.record_latents:
         overrides.setdefault("search", {})["record_latents"] = True
+    if config.live_port:
+        overrides.setdefault("search", {})["live_port"] = config.live_port
     specs = load_graph_config(config.graph_config, overrides)
     frames_policy(specs, config.all_frames)
     if config.replicas:

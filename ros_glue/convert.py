@@ -10,7 +10,7 @@ import zstandard
 from sensor_msgs.msg import CompressedImage, Image
 from std_msgs.msg import String
 
-from phyre_bench.render import rollout_png, to_rgb
+from phyre_bench.render import to_rgb
 from phyre_msgs.msg import Frames, ObjectStates
 from phyre_msgs.srv import Score
 
@@ -85,13 +85,12 @@ def images_to_msgs(frames: np.ndarray, stamp, frame_id: str = "phyre_scene") -> 
     return images
 
 
-def rollout_view_msgs(context: np.ndarray, predicted: np.ndarray | None,
-                      truth: np.ndarray | None, label: str, stamp
+def rollout_view_msgs(png: bytes, label: str, task_id: str, stamp
                       ) -> tuple[CompressedImage, String]:
-    """One rollout for viewers: a PNG of its context, predicted and (where sampled) true frames
-    (``render.rollout_png``), and a line of text that names it (task, action, score, …)."""
-    image = CompressedImage(format="png", data=rollout_png(context, predicted, truth))
-    image.header.stamp, image.header.frame_id = stamp, "phyre_rollout"
+    """One rollout for viewers: its PNG (``render.rollout_png``: context, predicted and, where
+    sampled, true frames) with the task as frame id, and a line of text that names it."""
+    image = CompressedImage(format="png", data=png)
+    image.header.stamp, image.header.frame_id = stamp, task_id
     return image, String(data=label)
 
 

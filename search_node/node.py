@@ -18,6 +18,8 @@ Parameters
     models read; predictions come back at it)
   record_images (bool, default true): beside each rollout whose predicted frames the log holds,
     record a PNG of it (context, prediction, truth) and a line naming it, for viewers (Foxglove)
+  live_port (int, default 0: none): also serve those pictures and lines live to Foxglove, on
+    ws://127.0.0.1:PORT (``live.py``)
   context_encoding (str): how the context frames of Rollout requests travel, "zstd" (the
     default) or "raw" (for a forward model that cannot decompress zstd; set it before pointing
     forward_model at such a node)
@@ -50,6 +52,7 @@ from std_msgs.msg import String
 from phyre_bench.batch import context_states
 from phyre_bench.cache import SHIPPED_CACHE, ActionCache
 from phyre_bench.constants import SCENE_SIZE
+from phyre_bench.render import rollout_png
 from phyre_msgs.action import Evaluate
 from phyre_msgs.msg import RolloutRecord
 from phyre_msgs.srv import Rollout, Score, Simulate
@@ -225,12 +228,19 @@ class SearchNode(Node):
         self.declare_parameter("context_encoding", "zstd")
         self.declare_parameter("service_timeout", 60.0)
         self.declare_parameter("record_images", True)
+        self.declare_parameter("live_port", 0)
         self.declare_parameter("replicas", "")
         self.declare_parameter("replica_wait", 60.0)
         self.group = ReentrantCallbackGroup()
         self._replica_sets: dict[str, Replicas] | None = None  # the evaluation's, while it runs
         self.create_timer(REPLICA_DISCOVERY_S, self._discover, callback_group=self.group)
         self.cache = ActionCache.load(self.get_parameter("cache").value)
+        self.live = None  # the Foxglove live view, when live_port asks for one
+        port = self.get_parameter("live_port").value
+        if port:
+            from .live import LiveView
+            self.live = LiveView(port)
+            self.get_logger().info(f"live view on ws://127.0.0.1:{self.live.port} (Foxglove)")
         self._busy = threading.Lock()
         self.server = ActionServer(self, Evaluate, "~/evaluate", self.execute,
                                    goal_callback=self.on_goal,
@@ -363,13 +373,17 @@ class SearchNode(Node):
                                  pipeline.classifier_name)
             stamp = time.time_ns()
             recorders[tau_prime].write(ROLLOUT_TOPIC, RECORD_TYPE, serialize_message(msg), stamp)
-            if images and rollout.predicted is not None:
+            if rollout.predicted is None or not (images or self.live):
+                return
+            png, label = rollout_png(rollout.context, rollout.predicted, rollout.gt_frames), \
+                rollout_label(msg)
+            if images:
                 image, info = convert.rollout_view_msgs(
-                    rollout.context, rollout.predicted, rollout.gt_frames, rollout_label(msg),
-                    Time(sec=stamp // 10 ** 9, nanosec=stamp % 10 ** 9))
-                image.header.frame_id = rollout.task_id
+                    png, label, rollout.task_id, Time(sec=stamp // 10 ** 9, nanosec=stamp % 10 ** 9))
                 recorders[tau_prime].write(IMAGE_TOPIC, IMAGE_TYPE, serialize_message(image), stamp)
                 recorders[tau_prime].write(INFO_TOPIC, INFO_TYPE, serialize_message(info), stamp)
+            if self.live:
+                self.live.show(png, label, rollout.task_id, stamp)
 
         def progress(done, total, task_id):
             if goal_handle.is_cancel_requested:
