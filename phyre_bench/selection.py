@@ -23,8 +23,9 @@ than 30 % of the remaining tasks) until 100 remain. A task set under PHYRE's con
 (``Conventions.phyre_window``, the ``phyre`` set) looks, as PHYRE does, at exactly the first
 ``max_search`` buildable candidates, and filters for diversity among all of them that pass. Where
 fewer than 100 of the window pass here (our engine and budget pass fewer than PHYRE's), the window
-grows in candidate order by the candidates still needed at its pass rate, until 100 pass. A
-template whose PHYRE script asks for nothing (``SearchParams.required`` false) takes the first 100
+grows in candidate order by the candidates still needed at its pass rate, until 100 pass; where the
+template's whole grid passes fewer than 100, it keeps every one that passed. A template whose PHYRE
+script asks for nothing (``SearchParams.required`` false) takes the first 100
 candidates unevaluated. Every evaluated candidate is logged, one JSON line each, so an interrupted
 selection resumes where it stopped. Each task set keeps its selection in its own directory
 (``taskset.task_set_dir``).
@@ -222,6 +223,7 @@ def select_template(template_id: str, workers: int | None = None, progress: bool
     else:
         stop_at = DIVERSITY_POOL if template.search.diversify else TASKS_PER_TEMPLATE
         window = max(template.search.max_search, 3 * stop_at) * 3
+    exhausted = False  # every candidate of the template's grid evaluated
     while True:
         _evaluate_window(task_set, template, window, done, log_path, workers, stop_at, progress)
         accepted = sum(1 for s in done.values() if s.verdict in ACCEPTED)
@@ -229,9 +231,9 @@ def select_template(template_id: str, workers: int | None = None, progress: bool
             break
         # Our engine (and our 2,000-action budget) passes fewer of PHYRE's window than Box2D did:
         # the window grows, in candidate order, by the candidates still needed at its pass rate.
-        buildable = sum(1 for _ in buildable_candidates(template, window + 1))
-        if buildable <= window:
-            break  # the template has no candidates left
+        exhausted = sum(1 for _ in buildable_candidates(template, window + 1)) <= window
+        if exhausted:
+            break
         needed = TASKS_PER_TEMPLATE - accepted
         grown = window + math.ceil(needed * len(done) / max(accepted, 1))
         if progress:
@@ -246,11 +248,15 @@ def select_template(template_id: str, workers: int | None = None, progress: bool
                                 else accepted[:DIVERSITY_POOL])
     else:
         chosen = accepted[:TASKS_PER_TEMPLATE]
-    if len(chosen) < TASKS_PER_TEMPLATE:
+    if len(chosen) < TASKS_PER_TEMPLATE and not exhausted:
         # Not enough candidates passed: keep the log; the template needs more or easier candidates.
         print(f"{template_id}: only {len(chosen)} of {TASKS_PER_TEMPLATE} tasks passed selection "
               f"after {len(ordered)} candidates; the log stays in {log_path}")
         return None
+    if len(chosen) < TASKS_PER_TEMPLATE:
+        # PHYRE's grid holds no more candidates: the template keeps every one that passed.
+        print(f"{template_id}: every candidate of the grid evaluated ({len(ordered)}); "
+              f"{len(chosen)} of {TASKS_PER_TEMPLATE} passed, and the template keeps them all")
     _write_selection(out, ordered, {s.number for s in chosen})
     log_path.unlink(missing_ok=True)
     return out

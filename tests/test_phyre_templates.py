@@ -194,6 +194,17 @@ def test_a_window_that_passes_too_few_grows_in_candidate_order(tmp_path, monkeyp
          "selected": 100}]
 
 
+def test_a_grid_that_passes_fewer_than_a_hundred_keeps_all_that_pass(tmp_path, monkeypatch):
+    # 00021's grid builds 126 candidates; with a third passing, 42 pass, and all are kept.
+    from phyre_bench import selection
+    monkeypatch.setattr(selection, "evaluate_candidate", _every_third_passes)
+    selection.select_template("00021", workers=1, progress=False, task_set="phyre",
+                              out_dir=tmp_path)
+    records = selection.read_selection("00021", tmp_path)
+    assert len(records) == 126 and sum(r["selected"] for r in records) == 42
+    assert all(r["selected"] == (r["verdict"] in selection.ACCEPTED) for r in records)
+
+
 def test_a_script_that_asks_for_nothing_takes_the_first_hundred(tmp_path):
     # PHYRE's 00001 and 00020 declare no search settings: their tasks are the window's first 100.
     from phyre_bench import selection

@@ -26,9 +26,9 @@ def build(C, ball_x, ball_scale, y_span, target_index, jar_scale, align):
     if jar.top > steps[-1].bottom:
         raise Skip("the jar reaches above the lowest step")
     if align == "right":
-        jar.set(right=steps[target_index].right)
+        jar.set(right=steps[int(target_index)].right)
     else:
-        jar.set(left=steps[target_index].left)
+        jar.set(left=steps[int(target_index)].left)
     C.add("static bar", jar_scale, bottom=0, right=jar.left, angle=90)
     right_guard = C.add("static bar", jar_scale, bottom=0, left=jar.right, angle=90)
     if right_guard.right > C.width:
