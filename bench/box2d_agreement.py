@@ -42,6 +42,7 @@ from tqdm import tqdm
 from phyre_bench import box2d_reference as box2d
 from phyre_bench.cache import SHIPPED_CACHE, ActionCache
 from phyre_bench.constants import INVALID, NOT_SOLVED, SCENE_SIZE, SOLVED
+from phyre_bench.figures import cut
 from phyre_bench.revision import git_revision
 from phyre_bench.taskset import load_tasks
 from phyre_bench.world import BOX2D_LIKE, SHIPPED_PHYSICS, Physics, simulate
@@ -273,11 +274,11 @@ HEADER = "solved-recall % | fail-recall % | random agreement % | no-action agree
 
 
 def _share(value) -> str:
-    return "–" if value is None else f"{100 * value:.0f} %"
+    return "–" if value is None else f"{cut(100 * value, 0)} %"
 
 
 def _cells(rates: dict) -> str:
-    return " | ".join(f"{100 * rates[k]:.1f}" if k in rates else "–" for k in KEYS) + " |"
+    return " | ".join(cut(100 * rates[k], 1) if k in rates else "–" for k in KEYS) + " |"
 
 
 def print_tables(report: dict) -> None:
@@ -288,7 +289,7 @@ def print_tables(report: dict) -> None:
         print("|---|---|---|---|---|---|---|---|---|")
         for name, result in variants.items():
             print(f"| {name} | {_cells(result['overall'])} {result['overall']['counts']['solving']} | "
-                  f"{len(result['no_action_disagreements'])} | {result['free_fall_px']:.3f} | "
+                  f"{len(result['no_action_disagreements'])} | {cut(result['free_fall_px'], 3)} | "
                   f"{_share(result['knife_edge_share'])} |")
     else:
         (name, result), = variants.items()
@@ -300,13 +301,13 @@ def print_tables(report: dict) -> None:
                                                                   "no_action"))
             print(f"| {template} | {_cells(rates)} {counts} |")
         print(f"no-action differences: {len(result['no_action_disagreements'])} tasks; free fall "
-              f"in {FALL_STEPS} steps with this physics: {result['free_fall_px']:.3f} px")
+              f"in {FALL_STEPS} steps with this physics: {cut(result['free_fall_px'], 3)} px")
         print(f"knife edge: of the {result['disagreements']} solving and failing actions the engines "
               f"disagree on, a 1-px move of the ball changes the outcome in either engine for "
               f"{_share(result['knife_edge_share'])}")
     fall = report["free_fall"]
-    print(f"free fall in {fall['steps']} steps: ours (shipped) {fall['ours_px']:.3f} px, "
-          f"Box2D {fall['box2d_px']:.3f} px")
+    print(f"free fall in {fall['steps']} steps: ours (shipped) {cut(fall['ours_px'], 3)} px, "
+          f"Box2D {cut(fall['box2d_px'], 3)} px")
 
 
 if __name__ == "__main__":
