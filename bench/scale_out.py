@@ -8,10 +8,10 @@ forward-model replicas here are the oracle with ``--fwd-delay``: each answers a 
 late, as a model on a remote accelerator would, using no CPU while it waits. For each N, one
 ``phyre-ros serve --nodes sim,classifier`` and N ``serve --nodes fwd --fwd-delay D`` run in one
 private ROS domain, and ``phyre-ros launch --replicas fwd=N`` ranks K = 100 cached actions on enough
-of fold 0's test tasks that each replica serves about ``--rounds`` × 2 batches. Throughput is
-rollouts recorded per second between the log's first and last rollout (the graph's start and the
-wait for replicas are outside it); each N's efficiency is its throughput over N × that of N = 1
-(the target is ≥ 0.9).
+of fold 0's test tasks that each replica serves about ``--rounds`` × 2 batches. Throughput is the
+slope of rollouts recorded against time over the middle 80 % of the log (the graph's start, the
+wait for replicas and the first and last batches are outside it); each N's efficiency is its
+throughput over N × that of N = 1 (the target is ≥ 0.9).
 
 **Bytes per action.** Where network namespaces can be made (``tests/netns.py``), the search runs on
 one "host" and one serve of all three kinds on another, joined by a bridge; the bytes that cross the
@@ -33,6 +33,8 @@ import sys
 import tempfile
 import time
 from pathlib import Path
+
+import numpy as np
 
 REPO = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(REPO))
@@ -59,10 +61,13 @@ def test_tasks(count: int) -> tuple:
 
 
 def throughput(mcap: str) -> tuple[float, int]:
-    """(rollouts per second between the log's first and last rollout, rollouts)."""
-    times = [log_time for _, _, _, log_time in read_messages(Path(mcap), "/search/rollouts")]
-    span = (max(times) - min(times)) / 1e9
-    return (len(times) - 1) / span, len(times)
+    """(rollouts per second, rollouts): the slope of the rollouts recorded against time over the
+    middle 80 % of the log. Rollouts are recorded a batch at a time, so counting from the first
+    record to the last would credit a whole first batch to no time at all."""
+    times = np.sort([t for _, _, _, t in read_messages(Path(mcap), "/search/rollouts")]) / 1e9
+    low, high = int(0.1 * len(times)), int(0.9 * len(times))
+    slope = np.polyfit(times[low:high] - times[low], np.arange(low, high), 1)[0]
+    return float(slope), len(times)
 
 
 def run_replicas(n: int, delay: float, rounds: int, work: Path) -> dict:
