@@ -69,6 +69,7 @@ from .recording import (
     RECORD_TYPE,
     ROLLOUT_TOPIC,
     McapRecorder,
+    rollout_label,
 )
 from .replicas import ROLE_OF_KIND, ReplicaLost, Replicas, replica_counts, replicas_among
 from .search import SearchConfig, Stopped, check_config, checked_out_dir, run_dir, run_sweep
@@ -179,15 +180,6 @@ def task_of(type_name: str, cdr: bytes) -> str:
     if type_name == INFO_TYPE:
         return deserialize_message(cdr, String).data.split()[0]
     return deserialize_message(cdr, RolloutRecord).task_id
-
-
-def rollout_label(record: RolloutRecord) -> str:
-    """The line beside a rollout's picture: its task first (``task_of`` reads it there)."""
-    x, y, r = record.action
-    truth = {1: "solved", -1: "not solved"}.get(record.gt_status, "?")
-    return (f"{record.task_id} action ({x:.3f}, {y:.3f}, {r:.3f}) score {record.score:.4f} "
-            f"by {record.model} + {record.classifier}, tau={record.tau} tau'={record.tau_prime}, "
-            f"true outcome {truth}")
 
 
 def record_message(rollout, config: SearchConfig, classifier: str) -> RolloutRecord:

@@ -73,6 +73,16 @@ def full_definition(type_name: str) -> str:
     return "\n".join(parts)
 
 
+def rollout_label(record) -> str:
+    """The line beside a rollout's picture (``INFO_TOPIC``), from its RolloutRecord: its task
+    first, where the search node's ``task_of`` reads it when a log is resumed."""
+    x, y, r = record.action
+    truth = {1: "solved", -1: "not solved"}.get(record.gt_status, "?")
+    return (f"{record.task_id} action ({x:.3f}, {y:.3f}, {r:.3f}) score {record.score:.4f} "
+            f"by {record.model} + {record.classifier}, tau={record.tau} tau'={record.tau_prime}, "
+            f"true outcome {truth}")
+
+
 class McapRecorder:
     """Write CDR messages to an MCAP file; ``close()`` adds metadata.yaml beside it."""
 
