@@ -62,13 +62,14 @@ TAU_PRIME_SWEEP = (0, 1, 2, 3, 5, 7, 10)
 # The shipped data (task sets, action caches), named here so that modules which only name the
 # files (a training config's default cache) need not import the simulator to do so.
 DATA_DIR = Path(__file__).resolve().parent.parent / "data"
-# The task sets, each in data/tasksets/NAME/: "spec" (tier B written from the spec's descriptions,
-# selected with our rules; every shipped number comes from it) and "phyre" (tier B rebuilt from
-# PHYRE's task scripts with PHYRE's selection window, issue 14). A process works on the one
-# TASK_SET_ENV names (default DEFAULT_TASK_SET), read once as it starts: `phyre-ros --task-set
-# NAME` sets it for itself and every node it launches, so one run never mixes two sets.
+# The task sets, each in data/tasksets/NAME/: "phyre" (tier B rebuilt from PHYRE's task scripts
+# with PHYRE's selection window, issue 14; the default) and "spec" (tier B written from the spec's
+# descriptions and selected with our rules, which the study's older numbers come from). A process
+# works on the one TASK_SET_ENV names (default DEFAULT_TASK_SET), read once as it starts:
+# `phyre-ros --task-set NAME` sets it for itself and every node it launches, so one run never mixes
+# two sets.
 TASK_SETS = ("spec", "phyre")
-DEFAULT_TASK_SET = "spec"
+DEFAULT_TASK_SET = "phyre"
 TASK_SET_ENV = "PHYRE_ROS_TASK_SET"
 
 

@@ -424,9 +424,9 @@ def build_parser() -> Parser:
     p = Parser(prog="phyre-ros", description=__doc__)
     p.add_argument("--task-set", default=TASK_SET, choices=TASK_SETS,
                    help=f"the task set every command and node works on (default: ${TASK_SET_ENV} "
-                        f"or {DEFAULT_TASK_SET}): spec, written from the spec's descriptions, or "
-                        f"phyre, tier B rebuilt from PHYRE's task scripts "
-                        f"(docs/template_fidelity.md)")
+                        f"or {DEFAULT_TASK_SET}): phyre, tier B rebuilt from PHYRE's task scripts "
+                        f"(docs/template_fidelity.md), or spec, written from the spec's "
+                        f"descriptions")
     sub = p.add_subparsers(dest="command", required=True)
 
     s = sub.add_parser("tasks", help="list task ids, or describe one")

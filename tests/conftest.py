@@ -10,6 +10,14 @@ def build_task(build, task_id="test:000") -> Task:
     return Task(task_id, builder.objects, builder.goal)
 
 
+def first_task(template: str) -> str:
+    """The first task of ``template`` in the task set this process reads (a set keeps the ids of
+    the grid points its selection passed, so which ids exist depends on the set)."""
+    from phyre_bench.taskset import load_tasks
+
+    return min(task_id for task_id in load_tasks() if task_id.startswith(f"{template}:"))
+
+
 @pytest.fixture
 def make_task():
     return build_task

@@ -24,7 +24,7 @@ def test_tasks_json_lists_ids_and_describe():
     # Every task, by template and then instance number (00023's numbers pass 999: '00023:1007'
     # comes after '00023:119').
     assert ids == sorted(load_tasks(), key=lambda t: (t.split(":")[0], int(t.split(":")[1])))
-    assert len(ids) == 2500
+    assert len(ids) == len(load_tasks()) > 2400
     out = run("tasks", "--describe", TASK).stdout
     assert "green" in out and "make the green" in out
 

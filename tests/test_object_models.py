@@ -38,7 +38,7 @@ from phyre_models.learned.object_states import (
 from phyre_models.registry import learner_class, load_learner
 
 from .blocking import BLOCKER
-from .conftest import TINY_DATA, TINY_OBJECT_MODELS
+from .conftest import TINY_DATA, TINY_OBJECT_MODELS, first_task
 
 ACTIONS = np.array([[0.5, 0.9, 0.3], [0.2, 0.8, 0.6]], np.float32)
 
@@ -131,18 +131,33 @@ def test_static_objects_never_move_and_states_stay_in_range(name, tiny_data):
     assert torch.equal(predicted[..., 3:], last[..., 3:])  # size, shape and colour are copied
 
 
-@pytest.mark.parametrize("task_id, action", [
-    ("00000:000", [0.5, 0.9, 0.3]),  # balls only
-    ("00003:000", [0.3, 0.9, 0.5]),  # dynamic jar and bar
-    ("00008:002", [0.6, 0.9, 0.2]),  # static jar
-    ("00012:000", [0.8, 0.8, 0.4]),  # static balls
-])
-def test_rendering_the_simulators_own_states_reproduces_its_frames(task_id, action):
+def assert_same_but_knife_edges(rendered, frames):
+    """Rendered states draw the simulator's frames, except where a pixel's centre lies on an
+    object's edge: states are float32, so a position such as 00000:000's green ball at x = 89.6
+    (0.35 of the scene) moves by ~1e-6 px, enough to flip a pixel at distance exactly r. So at
+    most a few pixels per frame may differ, and each must border the colour it should have had."""
+    assert rendered.shape == frames.shape
+    for t, k, j in np.argwhere(rendered != frames):
+        window = rendered[t, max(k - 1, 0):k + 2, max(j - 1, 0):j + 2]
+        assert (window == frames[t, k, j]).any(), f"frame {t} pixel ({k}, {j}) is off an edge"
+    per_frame = (rendered != frames).reshape(len(frames), -1).sum(1)
+    assert per_frame.max(initial=0) <= 2, per_frame
+
+
+# Templates whose scenes hold balls only (00000), a dynamic jar and bar (00003), a static jar
+# (00008) and static balls (00012); each test takes the template's first task.
+TEMPLATES = ("00000", "00003", "00008", "00012")
+
+
+@pytest.mark.parametrize("template", TEMPLATES)
+def test_rendering_the_simulators_own_states_reproduces_its_frames(template):
+    task_id = first_task(template)
     task = load_tasks()[task_id]
+    action = _valid_actions(task_id, 1)[0]
     run = simulate(task, action, frames=True, features=True, max_steps=6 * 60 + 1)
     assert run.frames is not None, "the test action must be valid"
-    np.testing.assert_array_equal(render_task_states(task, action, run.features), run.frames)
-    np.testing.assert_array_equal(render_feature_states(run.features), run.frames)
+    assert_same_but_knife_edges(render_task_states(task, action, run.features), run.frames)
+    assert_same_but_knife_edges(render_feature_states(run.features), run.frames)
 
 
 @pytest.fixture(scope="module")
@@ -173,21 +188,23 @@ def _context(task_id, actions, tau=3, to_end=False):
 
 @pytest.mark.parametrize("name", ["in", "tx"])
 def test_object_checkpoints_serve_rendered_rollouts_that_tx_cls_scores(name, checkpoints):
-    task = load_tasks()["00003:000"]
-    _, context, states = _context("00003:000", ACTIONS)
+    task_id = first_task("00003")
+    task = load_tasks()[task_id]
+    actions = _valid_actions(task_id, 2)
+    _, context, states = _context(task_id, actions)
     model = make_forward_model(f"{name}:{checkpoints[name]}")
     assert model.reads_states
     with pytest.raises(ValueError, match="carries none"):
-        model.rollout(RolloutBatch(task, ACTIONS, context, tau_prime=4))
-    result = model.rollout(RolloutBatch(task, ACTIONS, context, tau_prime=4, states=states))
+        model.rollout(RolloutBatch(task, actions, context, tau_prime=4))
+    result = model.rollout(RolloutBatch(task, actions, context, tau_prime=4, states=states))
     assert result.frames.shape == (2, 4, 256, 256) and result.frames.dtype == np.uint8
     n = len(task.objects) + 1
     assert result.latents.shape == (2, 3 + 4, n, 14) and result.latents.dtype == np.float32
-    for k, action in enumerate(ACTIONS):  # the history is the simulator's own states
+    for k, action in enumerate(actions):  # the history is the simulator's own states
         true = simulate(task, action, features=True, max_steps=121).features
         np.testing.assert_array_equal(result.latents[k, :3], true)
-        np.testing.assert_array_equal(render_task_states(task, action, result.latents[k, :3]),
-                                      context[k])
+        assert_same_but_knife_edges(render_task_states(task, action, result.latents[k, :3]),
+                                    context[k])
     classifier = make_classifier(f"tx_cls:{checkpoints['tx_cls']}")
     clip = np.concatenate([context, result.frames], axis=1)
     scores = classifier.score(clip, result.latents)
@@ -249,12 +266,12 @@ def _valid_actions(task_id, count, status=None):
     return cache.actions[chosen[:count]]
 
 
-@pytest.mark.parametrize("task_id", ["00000:000", "00003:000", "00008:002", "00012:000",
-                                     "00020:001"])
+@pytest.mark.parametrize("template", TEMPLATES + ("00020",))
 @pytest.mark.parametrize("context", ["1f", "3f"])
-def test_the_context_states_give_the_history_resimulating_gave(task_id, context):
+def test_the_context_states_give_the_history_resimulating_gave(template, context):
     """Bit for bit, for contexts that stop after their last second and for runs that go on to
     their end (sampled actions), for solving runs too."""
+    task_id = first_task(template)
     task = load_tasks()[task_id]
     actions = np.concatenate([_valid_actions(task_id, 6), _valid_actions(task_id, 2, SOLVED)])
     expected = _history_by_resimulating(task, actions, context)
@@ -265,7 +282,7 @@ def test_the_context_states_give_the_history_resimulating_gave(task_id, context)
 
 
 def test_context_states_of_runs_solved_early_are_padded_like_the_frames():
-    task_id = "00000:000"
+    task_id = first_task("00000")
     actions = _valid_actions(task_id, 3, SOLVED)
     statuses, frames, features = simulate_many(task_id, actions, 0, need_features=True)
     assert (statuses == SOLVED).all()
@@ -276,7 +293,7 @@ def test_context_states_of_runs_solved_early_are_padded_like_the_frames():
         run = features[k]
         np.testing.assert_array_equal(states[k, :len(run)], run)
         np.testing.assert_array_equal(states[k, len(run):], np.repeat(run[-1:], tau - len(run), 0))
-        np.testing.assert_array_equal(render_task_states(task, action, states[k]), context[k])
+        assert_same_but_knife_edges(render_task_states(task, action, states[k]), context[k])
     for context_mode in ("1f", "3f"):
         np.testing.assert_array_equal(history_from_states(states, context_mode),
                                       _history_by_resimulating(task, actions, context_mode))
@@ -295,7 +312,7 @@ def test_rollouts_from_given_states_are_the_rollouts_from_the_task(name, checkpo
     """What a rollout gave when it re-simulated its history and drew with the task's geometry:
     the same latents, and the same frames (drawn from the state rows now)."""
     model = make_forward_model(f"{name}:{checkpoints[name]}")
-    for task_id in ("00003:000", "00008:002", "00012:000", "00017:000"):
+    for task_id in (first_task(t) for t in ("00003", "00008", "00012", "00017")):
         task = load_tasks()[task_id]
         actions = _valid_actions(task_id, 6)
         _, context, states = _context(task_id, actions)
@@ -318,7 +335,7 @@ def test_object_models_serve_from_states_without_the_simulator_or_the_task_set(t
     """A forward-model process that cannot import the simulator or the task set loads IN and Tx
     from their checkpoints (through the registry, every backend module imported) and rolls out
     from the states a request carries, with the same result as here."""
-    task_id = "00003:000"
+    task_id = first_task("00003")
     actions = _valid_actions(task_id, 4)
     _, context, states = _context(task_id, actions)
     np.savez(tmp_path / "batch.npz", actions=actions, context=context, states=states)

@@ -2,6 +2,7 @@
 (../shared/reference/phyre-python-api.md), and agent loops written only against the API that score
 what `phyre-ros eval` scores on the same tasks."""
 import math
+from collections import Counter
 
 import numpy as np
 import pytest
@@ -10,6 +11,7 @@ import phyre_ros.phyre_api as phyre
 from phyre_bench.baselines import EvalConfig, fold_attempts
 from phyre_bench.cache import ActionCache
 from phyre_bench.metrics import auccess
+from phyre_bench.taskset import load_tasks
 
 pytestmark = pytest.mark.fast
 
@@ -28,7 +30,11 @@ def test_folds_are_phyres_shape_and_unknown_setups_are_named():
     assert phyre.eval_setup_to_action_tier("ball_within_template") == "ball"
     for setup in phyre.MAIN_EVAL_SETUPS:
         train, dev, test = phyre.get_fold(setup, 0)
-        assert (len(train), len(dev), len(test)) == (1600, 400, 500)
+        assert sorted([*train, *dev, *test]) == sorted(load_tasks())  # a partition of the set
+        if setup == "ball_within_template":  # a fifth of each template's tasks is its test share
+            per_template = Counter(task_id[:5] for task_id in load_tasks())
+            assert Counter(task_id[:5] for task_id in test) == \
+                {template: n // 5 for template, n in per_template.items()}
         assert all(list(ids) == sorted(ids) for ids in (train, dev, test))
         assert not set(train) & set(test) and not set(dev) & set(test)
     with pytest.raises(ValueError, match="ball_cross_template, ball_within_template"):

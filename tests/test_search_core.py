@@ -6,7 +6,7 @@ import pytest
 
 from phyre_bench.batch import context_states, simulate_many
 from phyre_bench.cache import ActionCache, build_cache
-from phyre_bench.constants import GREEN, PURPLE
+from phyre_bench.constants import GREEN, NOT_SOLVED, PURPLE, SOLVED
 from phyre_bench.fpa import fpa
 from phyre_bench.render import downsample, upsample
 from phyre_bench.taskset import load_tasks
@@ -58,7 +58,7 @@ def test_the_oracle_draws_no_context_yet_gives_the_whole_runs_frames(monkeypatch
     the whole run's frames after the context, padded with the last, also for runs that end (solved,
     or everything asleep) within the context."""
     from phyre_bench.batch import padded
-    from phyre_bench.constants import INVALID, SOLVED
+    from phyre_bench.constants import INVALID
     from phyre_bench.world import World, simulate
     cache, tasks = ActionCache.load(), load_tasks()
     oracle = make_forward_model("oracle")
@@ -218,9 +218,12 @@ def test_touch_judged_near_green_equals_the_whole_frame_rule(compiled, monkeypat
             y, x = rng.integers(0, 32, 2)
             frame[y:y + rng.integers(1, 5), x:x + rng.integers(1, 5)] = color
     assert (touching(frames) == _touching_on_whole_frames(frames)).all()
-    tasks = load_tasks()
-    task_id = sorted(tasks)[40]
-    actions = np.random.default_rng(1).random((12, 3)).astype(np.float32)
+    from phyre_bench.cache import ActionCache
+    cache = ActionCache.load()  # six solving and six failing actions: frames that touch and not
+    task_id = sorted(load_tasks())[40]
+    statuses = cache.statuses_for(task_id)
+    actions = cache.actions[np.concatenate([np.flatnonzero(statuses == SOLVED)[:6],
+                                            np.flatnonzero(statuses == NOT_SOLVED)[:6]])]
     _, real, _ = simulate_many(task_id, actions, 12)
     assert (touching(real) == _touching_on_whole_frames(real)).all()
     assert touching(real).any() and not touching(real).all()

@@ -3,7 +3,9 @@
 ``tests/data/sim_fingerprints.json`` holds, for 2 tasks of every template, the outputs of the
 simulator as it was before the speed-ups (revision 2b92ff6): status, steps and the sha256 of frames
 and features, for solved, unsolved and invalid cached actions in several modes. Regenerate it only
-for an intended change of the physics: ``python tests/test_sim_speedups.py``.
+for an intended change of the physics: ``python tests/test_sim_speedups.py``. The fingerprints are
+of the spec task set's tasks and cache, whichever set the process reads: they record the engine,
+which both sets share.
 """
 import functools
 import hashlib
@@ -17,9 +19,9 @@ from phyre_bench import actions as act
 from phyre_bench import native
 from phyre_bench import world as world_module
 from phyre_bench.cache import ActionCache
-from phyre_bench.constants import INVALID, NOT_SOLVED, SOLVED
+from phyre_bench.constants import INVALID, NOT_SOLVED, SOLVED, task_set_dir
 from phyre_bench.render import downsample
-from phyre_bench.taskset import load_tasks
+from phyre_bench.taskset import load_tasks as load_task_file
 from phyre_bench.world import BOX2D_LIKE, World, check_action, initial_frame, run_world, simulate, valid_mask
 
 FINGERPRINTS = Path(__file__).parent / "data" / "sim_fingerprints.json"
@@ -32,9 +34,16 @@ MODES = [(False, False, 60, True, 1000), (True, True, 60, True, 1000), (True, Tr
 STATUS_ONLY = 0
 
 
+FINGERPRINTED_SET = task_set_dir("spec")
+
+
 @functools.cache
 def shipped_cache() -> ActionCache:
-    return ActionCache.load()
+    return ActionCache.load(FINGERPRINTED_SET / "action_cache_1000.npz")
+
+
+def load_tasks():
+    return load_task_file(FINGERPRINTED_SET / "tasks.json.gz")
 
 
 def digest(array) -> str | None:

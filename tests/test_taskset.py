@@ -1,11 +1,18 @@
-"""The task set this process works on (``constants.TASK_SET``): 25 templates × 100 tasks that
-load, render and start (without overlaps, where its conventions reject them), and that the selection
-reproduces."""
+"""The task set this process works on (``constants.TASK_SET``): 25 templates × 100 tasks (fewer only
+where a template's grid holds fewer that pass) that load, render and start (without overlaps, where
+its conventions reject them), and that the selection reproduces."""
 
 import pytest
 
 from phyre_bench.constants import BLUE, GREEN, PURPLE, TASK_SET
-from phyre_bench.selection import ACCEPTED, action_pool, evaluate_candidate, read_selection, selection_dir
+from phyre_bench.selection import (
+    ACCEPTED,
+    action_pool,
+    evaluate_candidate,
+    read_selection,
+    selection_dir,
+    selection_summary,
+)
 from phyre_bench.taskset import build_candidate, load_tasks, templates_of
 from phyre_bench.world import World, initial_frame, initial_overlaps
 
@@ -28,7 +35,9 @@ def test_all_25_templates_are_registered():
 @pytest.mark.parametrize("template_id", TEMPLATE_IDS)
 def test_template_has_100_valid_tasks(template_id):
     tasks = _template_tasks(template_id)
-    assert len(tasks) == 100
+    if len(tasks) != 100:  # PHYRE keeps all that pass when its grid runs out before 100 do
+        row = next(r for r in selection_summary() if r["template"] == template_id)
+        assert len(tasks) < 100 and row["selected"] == row["passed"] == len(tasks), row
     for task in tasks:
         a, b = (task.objects[i] for i in task.goal)
         assert a.color == GREEN and a.dynamic

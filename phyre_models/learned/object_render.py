@@ -16,10 +16,11 @@ graph, where static objects are drawn where the task put them) or from the row's
 validation, whose batches carry no task). Objects are drawn in row order, scene objects then the red
 ball, as ``World.render`` draws them, so overlaps resolve the same way.
 
-Rendering the simulator's own features reproduces its frames exactly for one task of each of the 25
-templates (two actions each, 503 frames, both geometry sources; the tests check four of them, jars
-included). Exactness is not guaranteed: features are float32, about 1e-5 px off, which could flip a
-pixel whose centre lies on an edge.
+Rendering the simulator's own features reproduced its frames exactly for one task of each of the 25
+templates of the spec task set (two actions each, 503 frames, both geometry sources). Exactness is
+not guaranteed: features are float32, about 1e-5 px off, which flips a pixel whose centre lies on an
+edge. The phyre set has one in the tests' four templates: 00000:000's green ball at x = 89.6, y = 58.7
+(r = 7.5) has pixel (87.5, 51.5) at exactly r, and the float32 row leaves it out.
 """
 from __future__ import annotations
 
