@@ -28,15 +28,17 @@ import torch
 
 from phyre_bench.batch import simulate_many
 from phyre_bench.cache import SHIPPED_CACHE, ActionCache
-from phyre_bench.constants import INVALID
+from phyre_bench.constants import INVALID, TASK_SET
 from phyre_bench.render import downsample
 from phyre_bench.revision import git_revision
 from phyre_bench.taskset import load_tasks
+from phyre_learning.checkpoints import shipped_for
 from phyre_models import RolloutBatch, make_classifier, make_forward_model
 
-JOINT = "checkpoints/dec_joint_within_f0.pt"
+JOINT = f"checkpoints/{shipped_for('dec_joint_within_f0', TASK_SET).name}"
 DQN = "checkpoints/dqn_within_f0.pt"
-TASK = "00012:032"
+# A task of template 00012 (00012:032 in the spec set, where these ideas were first measured).
+TASK = "00012:032" if TASK_SET == "spec" else min(t for t in load_tasks() if t.startswith("00012:"))
 
 
 def context_frames(count: int) -> tuple[np.ndarray, np.ndarray]:

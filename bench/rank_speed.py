@@ -37,11 +37,12 @@ from torch.utils.flop_counter import FlopCounterMode
 
 from phyre_bench.batch import make_pool
 from phyre_bench.cache import SHIPPED_CACHE, ActionCache
-from phyre_bench.constants import INVALID
+from phyre_bench.constants import INVALID, TASK_SET
 from phyre_bench.figures import cut
 from phyre_bench.folds import get_fold
 from phyre_bench.revision import git_revision
 from phyre_bench.taskset import load_tasks
+from phyre_learning.checkpoints import shipped_for
 from phyre_models import ModelSpec
 from phyre_models.registry import context_resolution, scores_predicted_frames
 from phyre_ros.graph import LaunchConfig, run_launch
@@ -62,10 +63,11 @@ class Agent:
     tau_prime: int
 
 
+# The shipped Dec[Joint] of the task set this process reads (the demo's on the default set).
+DEC_JOINT = f"checkpoints/{shipped_for('dec_joint_within_f0', TASK_SET).name}"
 AGENTS = {
     "dqn": Agent("static", "dqn:checkpoints/dqn_within_f0.pt", 1, 0),
-    "dec_joint": Agent("dec_joint:checkpoints/dec_joint_within_f0.pt",
-                       "conv3d_latent:checkpoints/dec_joint_within_f0.pt", 1, 10),
+    "dec_joint": Agent(f"dec_joint:{DEC_JOINT}", f"conv3d_latent:{DEC_JOINT}", 1, 10),
     "oracle_touch": Agent("oracle", "touch", 3, 10),
     "oracle_conv3d_pixel": Agent("oracle", "conv3d_pixel:checkpoints/conv3d_pixel_within_f0.pt", 1, 10),
     "in_conv3d_pixel": Agent("in:checkpoints/in_within_f0.pt",

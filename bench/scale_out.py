@@ -39,9 +39,11 @@ import numpy as np
 REPO = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(REPO))
 
+from phyre_bench.constants import TASK_SET  # noqa: E402
 from phyre_bench.figures import cut  # noqa: E402
 from phyre_bench.revision import git_revision  # noqa: E402
 from phyre_bench.taskset import load_tasks  # noqa: E402
+from phyre_learning.checkpoints import shipped_for  # noqa: E402
 from phyre_ros.graph import LaunchConfig, private_domain, run_launch  # noqa: E402
 from phyre_ros.offline import read_records  # noqa: E402
 from phyre_ros.serve import ServeProcess  # noqa: E402
@@ -50,7 +52,7 @@ from search_node.search import SearchConfig, select_tasks  # noqa: E402
 
 K = 100
 BATCHES_PER_TASK = 1.5  # K = 100 cached actions hold ~73 valid ones: a batch of 50 and one of ~23
-DEMO_CHECKPOINT = REPO / "checkpoints" / "dec_joint_within_f0.pt"
+DEMO_CHECKPOINT = shipped_for("dec_joint_within_f0", TASK_SET)
 # The paper's protocol (seed paper, §4): two setups × 10 folds × 500 test tasks, K = 1,000 cached
 # actions each; one within-template fold holds 367,798 valid ones (README, issue 13).
 STUDY_ACTIONS = 2 * 10 * 367_798

@@ -48,6 +48,18 @@ def stale_for(checkpoint: Path | str, task_set: str, manifest_path: Path = MANIF
     return None
 
 
+def shipped_for(name: str, task_set: str, directory: Path = CHECKPOINT_DIR) -> Path:
+    """The shipped checkpoint ``name`` as trained on ``task_set``: ``name`` itself when it was,
+    else ``name_TASKSET`` where one is shipped (the demo's Dec[Joint] on the set it replaced), else
+    ``name`` (a launch with it says it is stale)."""
+    manifest = read_manifest(directory / "manifest.json")
+    for candidate in (name, f"{name}_{task_set}"):
+        entry = manifest.get(candidate)
+        if entry and entry.get("task_set", FIRST_TASK_SET) == task_set:
+            return directory / entry["file"]
+    return directory / f"{name}.pt"
+
+
 def save_atomic(path: Path, payload: dict) -> None:
     tmp = path.with_suffix(".tmp")
     torch.save(payload, tmp)

@@ -224,7 +224,7 @@ def test_a_checkpoint_of_another_task_set_is_stale_and_never_trained_on(joint_ch
     from dataclasses import replace
 
     from phyre_bench.constants import TASK_SET, TASK_SETS
-    from phyre_learning.checkpoints import ship, stale_for
+    from phyre_learning.checkpoints import ship, shipped_for, stale_for
     other = next(name for name in TASK_SETS if name != TASK_SET)
     entry = ship(joint_checkpoint.parent, "joint_tiny", tmp_path)
     assert entry["task_set"] == TASK_SET
@@ -233,6 +233,15 @@ def test_a_checkpoint_of_another_task_set_is_stale_and_never_trained_on(joint_ch
     assert f"trained on the {TASK_SET} task set, this run uses {other}" in stale_for(path, other,
                                                                                    manifest)
     assert stale_for(joint_checkpoint, other, manifest) is None  # not a shipped one
+    # The same name trained on another set is found under NAME_SET (the demo's replaced one).
+    assert shipped_for("joint_tiny", TASK_SET, tmp_path) == path
+    assert shipped_for("joint_tiny", other, tmp_path) == path  # none of that set: stale, named
+    ship(joint_checkpoint.parent, f"joint_tiny_{other}", tmp_path)
+    entries = json.loads(manifest.read_text())
+    entries[f"joint_tiny_{other}"]["task_set"] = other
+    manifest.write_text(json.dumps(entries))
+    assert shipped_for("joint_tiny", other, tmp_path) == tmp_path / f"joint_tiny_{other}.pt"
+    assert shipped_for("joint_tiny", TASK_SET, tmp_path) == path
     with pytest.raises(ValueError, match=f"trains on the {other} task set"):
         train(learner_class("dqn"), replace(_config("dqn", 2), task_set=other), tmp_path / "run",
               data_root / data.config.name, progress=False, workers=1)
