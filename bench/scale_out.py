@@ -1,11 +1,14 @@
 """Does the search's distribution of batches scale with replicas? And what crosses the network?
 
-  python bench/scale_out.py [--replicas 1,2,4,8] [--delay 2.0] [--rounds 4]
+  python bench/scale_out.py [--replicas 1,2,4,8] [--delay 2.0] [--rounds 4] [--fwd static]
                             [--out bench/results/scale_out.json]
 
 **Throughput.** This machine has 2 cores, so replicas that compute would only share them. The
-forward-model replicas here are the oracle with ``--fwd-delay``: each answers a batch ``--delay`` s
-late, as a model on a remote accelerator would, using no CPU while it waits. For each N, one
+forward-model replicas here are ``--fwd`` (default ``static``, which holds the last context frame,
+the least a model can compute) with ``--fwd-delay``: each answers a batch ``--delay`` s late, as a
+model on a remote accelerator would, using no CPU while it waits. With ``--fwd oracle`` the
+replicas simulate every rollout on this machine's cores first, and the run prints how busy the
+cores were (``cores_busy``: near 1, they set the pace). For each N, one
 ``phyre-ros serve --nodes sim,classifier`` and N ``serve --nodes fwd --fwd-delay D`` run in one
 private ROS domain, and ``phyre-ros launch --replicas fwd=N`` ranks K = 100 cached actions on enough
 of fold 0's test tasks that each replica serves about ``--rounds`` × 2 batches. Throughput is the
@@ -28,6 +31,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import subprocess
 import sys
 import tempfile
@@ -44,6 +48,7 @@ from phyre_bench.figures import cut  # noqa: E402
 from phyre_bench.revision import git_revision  # noqa: E402
 from phyre_bench.taskset import load_tasks  # noqa: E402
 from phyre_learning.checkpoints import shipped_for  # noqa: E402
+from phyre_models import ModelSpec  # noqa: E402
 from phyre_ros.graph import LaunchConfig, private_domain, run_launch  # noqa: E402
 from phyre_ros.offline import read_records  # noqa: E402
 from phyre_ros.serve import ServeProcess  # noqa: E402
@@ -72,17 +77,28 @@ def throughput(mcap: str) -> tuple[float, int]:
     return float(slope), len(times)
 
 
-def run_replicas(n: int, delay: float, rounds: int, work: Path) -> dict:
+def cpu_seconds() -> tuple[float, float]:
+    """(busy, all) CPU seconds of this machine since boot, from /proc/stat's first line."""
+    ticks = [int(v) for v in Path("/proc/stat").read_text().split("\n", 1)[0].split()[1:]]
+    idle = ticks[3] + ticks[4]  # idle and iowait
+    hz = os.sysconf("SC_CLK_TCK")
+    return (sum(ticks) - idle) / hz, sum(ticks) / hz
+
+
+def run_replicas(n: int, delay: float, rounds: int, fwd: str, work: Path) -> dict:
     tasks = test_tasks(max(4, round(2 * n * rounds / BATCHES_PER_TASK)))
     with private_domain() as domain:
         serves = [ServeProcess(domain, ["--nodes", "sim,classifier"], work / f"n{n}_base")]
-        serves += [ServeProcess(domain, ["--nodes", "fwd", "--fwd-delay", str(delay)],
+        serves += [ServeProcess(domain, ["--nodes", "fwd", "--fwd", fwd, "--fwd-delay", str(delay)],
                                 work / f"n{n}_fwd{i}") for i in range(n)]
         try:
             for serve in serves:
                 serve.wait_ready()
+            busy_before, all_before = cpu_seconds()
             result = run_launch(LaunchConfig(out=work / f"n{n}", task_ids=tasks, k=K,
-                                             replicas=f"fwd={n}", domain=domain))
+                                             fwd=ModelSpec.parse(fwd), replicas=f"fwd={n}",
+                                             domain=domain))
+            busy_after, all_after = cpu_seconds()
         finally:
             for serve in serves:
                 serve.stop()
@@ -90,8 +106,11 @@ def run_replicas(n: int, delay: float, rounds: int, work: Path) -> dict:
     served = {}
     for record in read_records(result.mcap_path):
         served[record.forward_model_node] = served.get(record.forward_model_node, 0) + 1
+    # The share of the machine's cores busy during the run (every process on it, the replicas'
+    # included): near 1 the cores, not the distribution, set the pace.
     return {"replicas": n, "tasks": len(tasks), "rollouts": rollouts, "rollouts_per_s": rate,
-            "ideal_rollouts_per_s": n * 2 * 50 / delay, "rollouts_per_replica": served}
+            "ideal_rollouts_per_s": n * 2 * 50 / delay, "rollouts_per_replica": served,
+            "cores_busy": (busy_after - busy_before) / (all_after - all_before)}
 
 
 def bytes_per_action(work: Path, agent: str, launch_models: list[str], serve_models: list[str],
@@ -197,13 +216,15 @@ def main() -> None:
     ap.add_argument("--replicas", default="1,2,4,8")
     ap.add_argument("--delay", type=float, default=2.0, help="s per forward-model batch")
     ap.add_argument("--rounds", type=int, default=4, help="batch pairs each replica serves")
+    ap.add_argument("--fwd", default="static", help="the replicas' forward model (static: the last "
+                    "context frame held, the cheapest to compute; oracle: the simulator)")
     ap.add_argument("--bytes-tasks", type=int, default=10, help="tasks of each bytes run")
     ap.add_argument("--out", default=str(REPO / "bench" / "results" / "scale_out.json"))
     args = ap.parse_args()
     started = time.time()
     with tempfile.TemporaryDirectory(prefix="scale_out_") as tmp:
         work = Path(tmp)
-        scaling = [run_replicas(int(n), args.delay, args.rounds, work)
+        scaling = [run_replicas(int(n), args.delay, args.rounds, args.fwd, work)
                    for n in args.replicas.split(",")]
         one = next(row["rollouts_per_s"] for row in scaling if row["replicas"] == 1)
         for row in scaling:
@@ -214,11 +235,13 @@ def main() -> None:
                    bytes_per_action(work, "dec_joint", ["--tau", "1", *models], models,
                                     args.bytes_tasks)]
     model = study_model(scaling, network)
-    print(f"forward-model replicas answering a batch {args.delay} s late (no CPU), K = {K}:")
-    print("| replicas | tasks | rollouts/s | ideal | efficiency (vs N × one) |\n|---|---|---|---|---|")
+    print(f"{args.fwd} forward-model replicas answering a batch {args.delay} s late, K = {K}:")
+    print("| replicas | tasks | rollouts/s | ideal | efficiency (vs N × one) | cores busy |\n"
+          "|---|---|---|---|---|---|")
     for row in scaling:
         print(f"| {row['replicas']} | {row['tasks']} | {cut(row['rollouts_per_s'], 1)} | "
-              f"{cut(row['ideal_rollouts_per_s'], 1)} | {cut(row['efficiency'], 2)} |")
+              f"{cut(row['ideal_rollouts_per_s'], 1)} | {cut(row['efficiency'], 2)} | "
+              f"{cut(row['cores_busy'], 2)} |")
     for row in network:
         if "skipped" in row:
             print(f"bytes per action, {row['agent']}: not measured ({row['skipped']})")
@@ -237,8 +260,8 @@ def main() -> None:
     Path(args.out).write_text(json.dumps({
         "command": "python bench/scale_out.py " + " ".join(sys.argv[1:]),
         "git_revision": git_revision(), "seconds": time.time() - started,
-        "delay_s": args.delay, "k": K, "scaling": scaling, "network": network,
-        "study": model}, indent=1))
+        "delay_s": args.delay, "fwd": args.fwd, "task_set": TASK_SET, "k": K, "scaling": scaling,
+        "network": network, "study": model}, indent=1))
     print(f"→ {args.out}")
 
 

@@ -62,6 +62,10 @@ class Physics:
     collision_slop: float = 0.05  # px of overlap allowed (Box2D's linear slop: 0.03)
     polygon_radius: float = 0.0  # px of skin around polygons (Box2D's b2_polygonRadius: 0.06)
     bounce_threshold: float = 0.0  # px/s: slower impacts do not bounce (Box2D: 1 m/s = 6)
+    # The share of an overlap left after 1 s of Chipmunk's bias-velocity correction; None keeps
+    # Chipmunk's default (0.9 ** 60 in single precision, 0.001797). Box2D's position iterations
+    # move bodies apart by 0.2 of the overlap per step (b2_baumgarte): 0.8 ** 60 is left after 1 s.
+    collision_bias: float | None = None
     # Report bodies after the position update that opens the next step (see World.pose): Box2D's
     # order, which moves a body with the velocity of the step just taken.
     read_ahead: bool = False
@@ -300,6 +304,8 @@ class World:
         chipmunk.cpSpaceSetSleepTimeThreshold(space, physics.sleep_time)
         chipmunk.cpSpaceSetIdleSpeedThreshold(space, physics.idle_speed)
         chipmunk.cpSpaceSetCollisionSlop(space, physics.collision_slop)
+        if physics.collision_bias is not None:
+            chipmunk.cpSpaceSetCollisionBias(space, physics.collision_bias)
         skin = physics.polygon_radius
         walls = chipmunk.cpBodyNewStatic()
         chipmunk.cpSpaceAddBody(space, walls)
