@@ -7,13 +7,15 @@ import pytest
 from phyre_bench.constants import BLUE, GREEN, PURPLE, TASK_SET
 from phyre_bench.selection import (
     ACCEPTED,
+    TASKS_PER_TEMPLATE,
+    UNCHECKED,
     action_pool,
     evaluate_candidate,
     read_selection,
     selection_dir,
     selection_summary,
 )
-from phyre_bench.taskset import build_candidate, load_tasks, templates_of
+from phyre_bench.taskset import build_candidate, buildable_candidates, load_tasks, templates_of
 from phyre_bench.world import World, initial_frame, initial_overlaps
 
 TEMPLATE_IDS = [f"{i:05d}" for i in range(25)]
@@ -64,7 +66,15 @@ def test_regenerating_a_sample_reproduces_the_selection():
     for template_id in TEMPLATE_IDS:
         if not (SELECTION_DIR / f"{template_id}.jsonl.gz").exists():
             continue
-        records = sorted(read_selection(template_id), key=lambda r: r["attempts"])
+        records = read_selection(template_id)
+        if all(r["verdict"] == UNCHECKED for r in records):  # taken without evaluation: the
+            # window's first candidates that build, each of them selected
+            assert [r["number"] for r in records] == \
+                [n for n, _, _ in buildable_candidates(TEMPLATES[template_id], TASKS_PER_TEMPLATE)]
+            assert all(r["selected"] for r in records)
+            checked += 1
+            continue
+        records = sorted(records, key=lambda r: r["attempts"])
         sample = records[:1] + [r for r in records if r["verdict"] not in ACCEPTED][:1]
         pool = action_pool(TEMPLATES[template_id])
         for rec in sample:
