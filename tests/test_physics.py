@@ -159,3 +159,18 @@ def test_the_bounce_threshold_stops_only_slow_impacts(make_task, height, bounces
 def test_the_shipped_physics_is_the_default():
     assert Physics() == SHIPPED_PHYSICS
     assert BOX2D_LIKE != SHIPPED_PHYSICS and BOX2D_LIKE.bounce_threshold == 6.0
+
+
+def test_the_collision_bias_is_chipmunks_unless_given(make_task):
+    """None keeps Chipmunk's own default (0.9 ** 60 in single precision); a value is the space's."""
+    from pymunk._chipmunk import lib as chipmunk
+
+    from phyre_bench.world import World
+    task = make_task(dropped_ball(10.0))
+    fresh = chipmunk.cpSpaceNew()
+    default = chipmunk.cpSpaceGetCollisionBias(fresh)
+    chipmunk.cpSpaceFree(fresh)
+    assert chipmunk.cpSpaceGetCollisionBias(World(task).space) == default
+    assert abs(default - 0.9 ** 60) < 1e-8
+    assert chipmunk.cpSpaceGetCollisionBias(World(task, physics=Physics(collision_bias=0.8 ** 60)).space) \
+        == 0.8 ** 60
