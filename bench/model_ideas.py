@@ -36,7 +36,7 @@ from phyre_learning.checkpoints import shipped_for
 from phyre_models import RolloutBatch, make_classifier, make_forward_model
 
 JOINT = f"checkpoints/{shipped_for('dec_joint_within_f0', TASK_SET).name}"
-DQN = "checkpoints/dqn_within_f0.pt"
+DQN = f"checkpoints/{shipped_for('dqn_within_f0', TASK_SET).name}"
 # A task of template 00012 (00012:032 in the spec set, where these ideas were first measured).
 TASK = "00012:032" if TASK_SET == "spec" else min(t for t in load_tasks() if t.startswith("00012:"))
 

@@ -63,10 +63,11 @@ class Agent:
     tau_prime: int
 
 
-# The shipped Dec[Joint] of the task set this process reads (the demo's on the default set).
+# The shipped checkpoints of the task set this process reads (the demo's on the default set).
 DEC_JOINT = f"checkpoints/{shipped_for('dec_joint_within_f0', TASK_SET).name}"
+DQN = f"checkpoints/{shipped_for('dqn_within_f0', TASK_SET).name}"
 AGENTS = {
-    "dqn": Agent("static", "dqn:checkpoints/dqn_within_f0.pt", 1, 0),
+    "dqn": Agent("static", f"dqn:{DQN}", 1, 0),
     "dec_joint": Agent(f"dec_joint:{DEC_JOINT}", f"conv3d_latent:{DEC_JOINT}", 1, 10),
     "oracle_touch": Agent("oracle", "touch", 3, 10),
     "oracle_conv3d_pixel": Agent("oracle", "conv3d_pixel:checkpoints/conv3d_pixel_within_f0.pt", 1, 10),
