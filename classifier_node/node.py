@@ -51,9 +51,7 @@ class ClassifierNode(Node):
             raise ValueError("the batch is empty")
         if k > self.get_parameter("max_batch").value:
             raise ValueError(f"batch of {k} is larger than max_batch")
-        if request.frames.count % k:
-            raise ValueError(f"{request.frames.count} frames do not split into {k} rollouts")
-        frames = convert.frames_from_msg(request.frames, (k, request.frames.count // k))
+        frames = convert.score_frames(request)
         latents = convert.latents_from_msg(request.latents, request.latent_shape)
         actions = convert.actions_from_msg(request.actions) if len(request.actions) else None
         if actions is not None and len(actions) != k:

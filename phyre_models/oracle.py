@@ -5,16 +5,19 @@ from __future__ import annotations
 
 import numpy as np
 
-from phyre_bench.constants import DEFAULT_STRIDE, SCENE_SIZE
+from phyre_bench.constants import DEFAULT_STRIDE
 
-from .interfaces import RolloutBatch, RolloutResult
+from .interfaces import FOLLOWS_INPUT, RolloutBatch, RolloutResult
 from .registry import add_backend
 
 
 class OracleModel:
     name, version = "oracle", "simulator"
     gives_latents = False
-    frame_size = SCENE_SIZE  # its frames are the truth FPA compares with, at 256 px
+    # Any: it draws its predictions straight at the context's size, which holds exactly the pixels
+    # a model of that size keeps of the 256-px truth (phyre_bench.render). The graph then draws
+    # at the size its classifier reads (64 px for Conv3D-Pixel), and at 256 px for ``touch``.
+    frame_size = FOLLOWS_INPUT
     reads_task = True  # it simulates the task's scene: the one model whose server needs the tasks
 
     def rollout(self, batch: RolloutBatch) -> RolloutResult:

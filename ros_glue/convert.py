@@ -183,13 +183,44 @@ def rollout_frames_to_msg(context: np.ndarray, predicted: np.ndarray | None,
                   encoding=encoding, data=b"".join(parts))
 
 
-def score_request(context: np.ndarray, predicted: np.ndarray | None,
-                  latents: np.ndarray | None, actions: np.ndarray, prefixes=()) -> Score.Request:
+def score_request(context: np.ndarray | Frames, predicted: np.ndarray | Frames | None,
+                  latents: np.ndarray | tuple | None, actions: np.ndarray, prefixes=()
+                  ) -> Score.Request:
     """A ``Score`` request for K rollouts: their K×τ×H×W context frames and K×τ′×H×W predicted
     ones (None: the context alone, for a classifier that reads latents), their latents, the K×3
-    actions and, for a τ′ sweep, the prefix lengths to score each rollout on."""
-    values, shape = latents_to_msg(latents)
-    return Score.Request(rollouts=len(context),
-                         frames=rollout_frames_to_msg(context, predicted), latents=values,
+    actions and, for a τ′ sweep, the prefix lengths to score each rollout on.
+
+    Frames and latents that came in a message may be passed on as they came, which spares
+    decoding and encoding them again: ``context`` or ``predicted`` as the ``Frames`` message that
+    carried them (predicted frames then travel in the request's own field), ``latents`` as a
+    ``Rollout`` response's (values, shape)."""
+    values, shape = latents if isinstance(latents, tuple) else latents_to_msg(latents)
+    if isinstance(context, Frames) or isinstance(predicted, Frames):
+        frames = context if isinstance(context, Frames) else frames_to_msg(context)
+        passed = predicted if isinstance(predicted, Frames) else \
+            Frames() if predicted is None else frames_to_msg(predicted)
+    else:
+        frames, passed = rollout_frames_to_msg(context, predicted), Frames()
+    return Score.Request(rollouts=len(actions), frames=frames, predicted=passed, latents=values,
                          latent_shape=shape, actions=actions_to_msg(actions),
                          prefixes=list(prefixes))
+
+
+def score_frames(request: Score.Request) -> np.ndarray:
+    """A ``Score`` request's K×T×H×W frames, each rollout's context then its prediction, from the
+    one stream of ``frames`` or, where ``predicted`` holds frames, from the two."""
+    k = request.rollouts
+    if request.frames.count % k:
+        raise ValueError(f"{request.frames.count} frames do not split into {k} rollouts")
+    context = frames_from_msg(request.frames, (k, request.frames.count // k))
+    if not request.predicted.count:
+        return context
+    if request.predicted.count % k:
+        raise ValueError(f"{request.predicted.count} predicted frames do not split into {k} "
+                         f"rollouts")
+    if (request.predicted.height, request.predicted.width) != context.shape[2:]:
+        raise ValueError(f"predicted frames of {request.predicted.height}×"
+                         f"{request.predicted.width} px do not match the context's "
+                         f"{context.shape[2]}×{context.shape[3]}")
+    predicted = frames_from_msg(request.predicted, (k, request.predicted.count // k))
+    return np.concatenate([context, predicted], axis=1)

@@ -83,10 +83,17 @@ class GraphPipeline:
 
     Every Rollout request carries the context's object states as well as its frames (the
     simulator gives both in one call), so any forward model, an object model swapped in mid-run
-    too, has what it reads in the message."""
+    too, has what it reads in the message.
+
+    It ``passes_messages``: a batch's context frames go on to the forward model and the
+    classifier in the message the simulator sent them in, and the forward model's predicted
+    frames and latents to the classifier in its own, never decoded and encoded again (a batch of
+    50 oracle rollouts is 42 MB of frames). The search decodes the predicted frames only where it
+    records them (``decode``)."""
 
     reads_states = True
     names_servers = True
+    passes_messages = True
 
     def __init__(self, node: "SearchNode", replicas: dict[str, Replicas] | None = None):
         self.node = node
@@ -136,12 +143,14 @@ class GraphPipeline:
         return call(client, request, timeout, timing=self._timings[name], on_sent=end_turn)
 
     def simulate(self, task_id, actions, frames, resolution=SCENE_SIZE, to_end=False,
-                 states=False, served=None):
+                 states=False, served=None, wire=None):
         # The cache's actions have their statuses there: the frames are then all the search needs.
         req = Simulate.Request(task_id=task_id, actions=convert.actions_to_msg(actions), frames=frames,
                                frames_only=not to_end, resolution=resolution,
                                need_features=states)
         res = self._call(Simulate, "simulator", "simulate", req, served)
+        if wire is not None:
+            wire["context"] = res.frames
         out = (np.array(res.statuses, np.int8),
                convert.frames_from_msg(res.frames, (len(actions), frames)))
         if not states:
@@ -151,10 +160,12 @@ class GraphPipeline:
         return out + (context_states([convert.states_from_msg(f) for f in res.features], frames),)
 
     def rollout(self, task_id, actions, context, tau_prime, frames_for=None, states=None,
-                served=None):
+                served=None, wire=None, decode=True):
+        encoding = self.node.get_parameter("context_encoding").value
+        sent = (wire or {}).get("context")
         req = Rollout.Request(task_id=task_id, actions=convert.actions_to_msg(actions),
-                              context=convert.frames_to_msg(
-                                  context, self.node.get_parameter("context_encoding").value),
+                              context=sent if sent is not None and sent.encoding == encoding
+                              else convert.frames_to_msg(context, encoding),
                               tau_prime=tau_prime,
                               only_frames_for=frames_for is not None,
                               frames_for=[] if frames_for is None else np.asarray(frames_for).tolist(),
@@ -162,15 +173,24 @@ class GraphPipeline:
                                                                  for s in states])
         res = self._call(Rollout, "forward_model", "rollout", req, served)
         rows = len(actions) if frames_for is None else len(frames_for)
-        predicted = convert.frames_from_msg(res.predicted, (rows, tau_prime))
+        if wire is not None:
+            wire.pop("predicted", None)  # a batch's second rollout replaces its first
+            if frames_for is None:  # every rollout's frames: the classifier may read them
+                wire["predicted"] = res.predicted
+            wire["latents"] = (res.latents, res.latent_shape)
+        predicted = convert.frames_from_msg(res.predicted, (rows, tau_prime)) if decode else None
         return predicted, convert.latents_from_msg(res.latents, res.latent_shape), res.model, \
             res.model_version
 
-    def score(self, context, predicted, latents, actions, lengths, served=None):
-        res = self._call(Score, "classifier", "score",
-                         convert.score_request(context, predicted, latents, actions, lengths), served)
+    def score(self, context, predicted, latents, actions, lengths, served=None, wire=None):
+        wire = wire or {}
+        # Every rollout's predicted frames, where they were made, go on in their message
+        request = convert.score_request(wire.get("context", context),
+                                        wire.get("predicted", predicted),
+                                        wire.get("latents", latents), actions, lengths)
+        res = self._call(Score, "classifier", "score", request, served)
         self.classifier_name = res.classifier
-        return np.array(res.scores, np.float32).reshape(len(lengths), len(context))
+        return np.array(res.scores, np.float32).reshape(len(lengths), len(actions))
 
 
 def task_of(type_name: str, cdr: bytes) -> str:

@@ -102,7 +102,12 @@ class Pipeline(Protocol):
     A pipeline whose calls may be served by one of several nodes says so with a true
     ``names_servers``: each call then gets a ``served`` dict, where it puts the node that served
     it under its role ("simulator", "forward_model", "classifier"), and the log records it. Its
-    ``in_flight``, if it has one, is how many batches each stage keeps under way (default 2)."""
+    ``in_flight``, if it has one, is how many batches each stage keeps under way (default 2).
+
+    A pipeline that carries a batch in messages may pass them on unchanged: with a true
+    ``passes_messages`` each call of the batch gets the same ``wire`` dict to keep them in, and
+    ``rollout`` gets ``decode``, false where the search reads none of the predicted frames (it
+    then returns None for them, and ``score`` finds them in ``wire``)."""
 
     def simulate(self, task_id: str, actions: np.ndarray, frames: int,
                  resolution: int = SCENE_SIZE, to_end: bool = False, states: bool = False
@@ -182,12 +187,13 @@ class _Batch:
     scores: np.ndarray | None = None  # P×B, one row per τ′
     timings_ms: dict = field(default_factory=dict)  # per action, per stage
     served: dict = field(default_factory=dict)  # role → node, from a pipeline that names_servers
+    wire: dict = field(default_factory=dict)  # its messages, for a pipeline that passes_messages
 
     def release(self) -> None:
         """Drop the arrays once the batch is recorded: a fold's batches would not fit in memory
         (Dec[Joint]'s latents alone are ~10 MB a batch, ~7 GB a fold)."""
         self.context = self.states = self.truth = self.predicted = self.latents = None
-        self.scores = None
+        self.scores, self.wire = None, {}
 
 
 class _Ranking:
@@ -203,9 +209,17 @@ class _Ranking:
         # the forward model rolls out from the context's object states: simulate passes them on
         self.reads_states = bool(getattr(pipeline, "reads_states", False))
         self.names_servers = bool(getattr(pipeline, "names_servers", False))
+        self.passes_messages = bool(getattr(pipeline, "passes_messages", False))
 
     def _served(self, b: _Batch) -> dict:
         return {"served": b.served} if self.names_servers else {}
+
+    def _wire(self, b: _Batch, **more) -> dict:
+        return {"wire": b.wire, **more} if self.passes_messages else {}
+
+    def _reads_predicted(self, b: _Batch) -> bool:
+        """Whether the search itself reads the batch's predicted frames: to record them."""
+        return self.recording and (self.config.record_frames == "all" or len(b.sampled) > 0)
 
     def batches(self, task_id: str, statuses: np.ndarray, start: int = 0) -> list[_Batch]:
         """The valid actions from index ``start`` on, in batches; the FPA samples are the task's
@@ -222,7 +236,7 @@ class _Ranking:
         out = self.pipeline.simulate(b.task_id, self.actions[b.task_id][b.index], self.config.tau,
                                      self.config.context_resolution, self.to_end,
                                      **({"states": True} if self.reads_states else {}),
-                                     **self._served(b))
+                                     **self._served(b), **self._wire(b))
         statuses, b.context = out[:2]
         if self.reads_states:
             b.states = out[2]
@@ -243,14 +257,17 @@ class _Ranking:
         actions = self.actions[b.task_id][b.index]
         frames_for = b.sampled if self.config.predicted_frames == "sampled" else None
         states = {"states": b.states} if self.reads_states else {}
+        wire = self._wire(b, decode=self._reads_predicted(b))
         b.predicted, b.latents, b.model, b.version = self.pipeline.rollout(
-            b.task_id, actions, b.context, self.horizon, frames_for, **states, **self._served(b))
+            b.task_id, actions, b.context, self.horizon, frames_for, **states, **self._served(b),
+            **wire)
         if b.latents is None and frames_for is not None:
             # A model without latents (e.g. swapped in mid-run): its frames are all a classifier
             # can score, so this batch needs them all.
             frames_for = None
             b.predicted, b.latents, b.model, b.version = self.pipeline.rollout(
-                b.task_id, actions, b.context, self.horizon, None, **states, **self._served(b))
+                b.task_id, actions, b.context, self.horizon, None, **states, **self._served(b),
+                **wire)
         b.frames_for = frames_for
         b.timings_ms["rollout"] = 1e3 * (time.perf_counter() - t0) / len(b.index)
         return b
@@ -263,7 +280,7 @@ class _Ranking:
         b.scores = self.pipeline.score(b.context, predicted, b.latents,
                                        self.actions[b.task_id][b.index],
                                        [self.config.tau + t for t in self.tau_primes],
-                                       **self._served(b))
+                                       **self._served(b), **self._wire(b))
         b.timings_ms["score"] = 1e3 * (time.perf_counter() - t0) / len(b.index)
         return b
 

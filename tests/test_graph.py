@@ -118,6 +118,33 @@ def test_evaluation_end_to_end_records_every_rollout(graph, tmp_path):
     assert replayed["attempts"] == report["attempts"]
 
 
+def test_frames_passed_on_undecoded_score_as_in_process(graph, tmp_path):
+    """With the default log (the FPA samples' predicted frames only) the search passes the
+    simulator's context and the oracle's predicted frames on to the classifier in their own
+    messages, decoding the predictions of no other batch (``GraphPipeline.passes_messages``):
+    the scores and attempts are those of an in-process run."""
+    from phyre_bench.cache import ActionCache
+    from search_node.pipeline import InProcessPipeline
+    from search_node.search import run_search
+    graph.set_parameter("search", "record_frames", "sampled")
+    try:
+        graph.evaluate(_goal(graph, tmp_path / "sampled"), timeout=600)
+    finally:
+        graph.set_parameter("search", "record_frames", "all")
+    records = _records(tmp_path / "sampled" / "rollouts.mcap")
+    with_frames = [r for r in records if r.predicted.count]
+    assert 0 < len(with_frames) < len(records)
+    config = SearchConfig(tasks=tuple(graph.task_ids), k=K, tau=1, tau_prime=6, batch=8)
+    local = []
+    report = run_search(config, ActionCache.load(graph.cache_path),
+                        InProcessPipeline("oracle", "touch"), record=local.append,
+                        task_ids=graph.task_ids)
+    assert [(r.task_id, r.score) for r in records] == [(r.task_id, r.score) for r in local]
+    assert json.loads((tmp_path / "sampled" / "report.json").read_text())["attempts"] == \
+        report["attempts"]
+    assert len({r.score for r in records}) > 1
+
+
 def _frames_of(msg) -> np.ndarray:
     """A decoded phyre_msgs/Frames, by hand: zstd-compressed (or raw) uint8 codes."""
     import zstandard

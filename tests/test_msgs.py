@@ -84,3 +84,33 @@ def test_a_score_requests_frames_are_each_rollouts_context_then_prediction(encod
         convert.rollout_frames_to_msg(context, predicted[:4], encoding)
     with pytest.raises(ValueError, match="same K rollouts"):
         convert.rollout_frames_to_msg(context, predicted[..., :8], encoding)
+
+
+def test_frames_passed_on_in_their_messages_score_as_one_stream():
+    """The search passes the simulator's context and the forward model's predicted frames on in
+    the messages they came in: the classifier reads the same K×T frames as from one stream."""
+    rng = np.random.default_rng(1)
+    context = rng.integers(0, 7, (5, 3, 16, 16), dtype=np.uint8)
+    predicted = rng.integers(0, 7, (5, 4, 16, 16), dtype=np.uint8)
+    actions = rng.random((5, 3), dtype=np.float32)
+    one_stream = convert.score_request(context, predicted, None, actions)
+    assert one_stream.predicted.count == 0
+    expected = convert.score_frames(one_stream)
+    assert np.array_equal(expected, np.concatenate([context, predicted], axis=1))
+    context_msg, predicted_msg = convert.frames_to_msg(context), convert.frames_to_msg(predicted)
+    for c, p in [(context_msg, predicted_msg), (context, predicted_msg), (context_msg, predicted)]:
+        passed = convert.score_request(c, p, None, actions)
+        assert passed.predicted.count == 20 and passed.rollouts == 5
+        assert np.array_equal(convert.score_frames(passed), expected)
+    alone = convert.score_request(context_msg, None, None, actions)
+    assert alone.frames is context_msg and np.array_equal(convert.score_frames(alone), context)
+    latents = rng.random((5, 2, 3), dtype=np.float32)
+    values, shape = convert.latents_to_msg(latents)
+    request = convert.score_request(context_msg, None, (values, shape), actions)
+    assert np.array_equal(convert.latents_from_msg(request.latents, request.latent_shape), latents)
+    with pytest.raises(ValueError, match="do not split into 4 rollouts"):
+        convert.score_frames(convert.score_request(context_msg, predicted_msg, None, actions[:4]))
+    small = convert.score_request(context_msg, convert.frames_to_msg(predicted[..., :8]), None,
+                                  actions)
+    with pytest.raises(ValueError, match="do not match the context"):
+        convert.score_frames(small)

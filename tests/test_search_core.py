@@ -264,20 +264,22 @@ def test_a_long_search_keeps_only_the_batches_under_way_in_memory():
     assert max(alive) <= 3 * 2 + 1  # the overlap's window, not every batch so far
 
 
-def test_context_drawn_at_the_models_size_scores_the_same(tmp_path, joint_checkpoint):
+@pytest.mark.parametrize("fwd", ["dec_joint", "oracle"])
+def test_context_drawn_at_the_models_size_scores_the_same(tmp_path, joint_checkpoint, fwd):
     """The launcher draws context frames at the size both models work at (32 px for the tiny
-    Dec[Joint]); scores, attempts and the predictions (repeated back up to 256 px) are bit for bit
-    those of 256-px context frames."""
+    Dec[Joint] and its classifier, which scores the oracle's frames too); scores, attempts and
+    the predictions are bit for bit those of 256-px context frames: Dec[Joint]'s repeated back up
+    to 256 px, the oracle's the very pixels of its 256-px frames that a 32-px model keeps."""
     joint = ModelSpec("dec_joint", str(joint_checkpoint))
     latent = ModelSpec("conv3d_latent", str(joint_checkpoint))
     assert context_resolution(joint, latent) == 32
     assert context_resolution(ModelSpec("static"), latent) == 32  # static keeps any size
-    assert context_resolution(ModelSpec("oracle"), latent) == 256  # the oracle's frames are truth
+    assert context_resolution(ModelSpec("oracle"), latent) == 32  # the oracle draws at any size
     assert context_resolution(ModelSpec("oracle"), ModelSpec("touch")) == 256
     cfg = SearchConfig(tasks_per_template=1, k=30, tau=1, tau_prime=4, batch=16, gt_samples=2)
     fold_ids = select_tasks(cfg, list(load_tasks()))[:2]
     cache = build_cache(fold_ids, 60, workers=1, work_dir=tmp_path, progress=False)
-    pipeline = InProcessPipeline(joint, latent)
+    pipeline = InProcessPipeline(joint if fwd == "dec_joint" else ModelSpec("oracle"), latent)
     runs = {}
     for size in (256, 32):
         recorded = []
@@ -287,10 +289,14 @@ def test_context_drawn_at_the_models_size_scores_the_same(tmp_path, joint_checkp
     (full, full_rec), (small, small_rec) = runs[256], runs[32]
     assert small["attempts"] == full["attempts"]
     assert [r.score for r in small_rec] == [r.score for r in full_rec]
+    assert len({r.score for r in small_rec}) > 1
     assert {r.context.shape[-1] for r in small_rec} == {32}
     for a, b in zip(small_rec, full_rec):
         np.testing.assert_array_equal(a.context, downsample(b.context, 32))
-        np.testing.assert_array_equal(upsample(a.predicted, 256), b.predicted)
+        if fwd == "oracle":
+            np.testing.assert_array_equal(a.predicted, downsample(b.predicted, 32))
+        else:
+            np.testing.assert_array_equal(upsample(a.predicted, 256), b.predicted)
         if b.gt_frames is not None:  # the truth for FPA stays at full size
             np.testing.assert_array_equal(a.gt_frames, b.gt_frames)
     with pytest.raises(ValueError, match="resolution must divide"):
