@@ -4,9 +4,10 @@
  * The step loop (world.py documents the rule). Python's work between Chipmunk steps cost a third
  * of a status-only simulation; here the
  * same Chipmunk calls happen in the same order with the same double arithmetic, so every run is
- * bit for bit the Python loop's. Python is called back only for what stays there: the goal's
- * contact events (rare, replayed by World._judge_contacts), recording a state, and a two-ball
- * distance within rounding of the threshold (Python's math.hypot decides, as before).
+ * bit for bit the Python loop's. Recorded states are the moving bodies' poses, which C writes into
+ * an array for the painter. Python is called back only for what stays there: the goal's
+ * contact events (rare, replayed by World._judge_contacts), a state's object features, and a
+ * two-ball distance within rounding of the threshold (Python's math.hypot decides, as before).
  *
  * Built with -ffp-contract=off: a fused multiply-add would round differently from Python. */
 #define _GNU_SOURCE  /* memrchr */
@@ -69,6 +70,26 @@ static int judge_contacts(block_run *r, int steps, int *streak) {
     return *streak >= r->steps_for_solution ? r->steps_for_solution - (*streak - steps) - 1 : -1;
 }
 
+/* Record the present state, standing for ``copies`` frames (see block_run); nonzero: stop (no
+ * room left, or Python raised). */
+static int record_state(const chipmunk_api *cp, block_run *r, int copies) {
+    if (r->n_poses >= r->max_poses)
+        return 1;
+    double *pose = r->poses + 3 * r->n_dynamic * r->n_poses;
+    for (int i = 0; i < r->n_dynamic; i++, pose += 3) {
+        void *body = r->dynamic[i];
+        vec p = where(cp, r, body);
+        double angle = cp->angle(body);
+        if (r->read_ahead && !cp->sleeping(body))
+            angle = angle + cp->get_spin(body) * r->dt;
+        pose[0] = p.x;
+        pose[1] = p.y;
+        pose[2] = angle;
+    }
+    r->pose_copies[r->n_poses++] = copies;
+    return r->python_record ? r->record(r->ctx, copies) : 0;
+}
+
 static int all_asleep(const chipmunk_api *cp, const block_run *r) {
     for (int i = 0; i < r->n_dynamic; i++)
         if (!cp->sleeping(r->dynamic[i]))
@@ -85,7 +106,7 @@ int run_blocks(const chipmunk_api *cp, block_run *r, int *steps_taken) {
         if (r->ball_ball) {
             solved = step_two_balls(cp, r, 1, &streak);
             if (solved >= 0) {
-                if (recorded && r->record(r->ctx, 1))
+                if (recorded && record_state(cp, r, 1))
                     return FAILED_RUN;
                 *steps_taken = start + 1;
                 return SOLVED_RUN;
@@ -99,7 +120,7 @@ int run_blocks(const chipmunk_api *cp, block_run *r, int *steps_taken) {
                 if (solved == -2)
                     return FAILED_RUN;
                 if (solved >= 0) {
-                    if (recorded && r->record(r->ctx, 1))
+                    if (recorded && record_state(cp, r, 1))
                         return FAILED_RUN;
                     *steps_taken = start + 1;
                     return SOLVED_RUN;
@@ -110,13 +131,13 @@ int run_blocks(const chipmunk_api *cp, block_run *r, int *steps_taken) {
             if (r->recording) {
                 int last = solvable ? start + needed - streak : r->max_steps - 1;
                 int copies = last / r->stride - start / r->stride + recorded;
-                if (copies && r->record(r->ctx, copies))
+                if (copies && record_state(cp, r, copies))
                     return FAILED_RUN;
             }
             *steps_taken = start + 1;
             return solvable ? SOLVED_RUN : NOT_SOLVED_RUN;
         }
-        if (recorded && r->record(r->ctx, 1))
+        if (recorded && record_state(cp, r, 1))
             return FAILED_RUN;
         if (r->ball_ball) {
             solved = step_two_balls(cp, r, count - 1, &streak);

@@ -13,6 +13,7 @@ typedef struct {
     void (*set_spin)(void *body, double spin);
     vec (*position)(void *body);
     vec (*velocity)(void *body);
+    double (*angle)(void *body);
 } chipmunk_api;
 
 typedef struct {
@@ -27,6 +28,12 @@ typedef struct {
     int *pending_events;  /* goal contact events not yet judged (the contact callbacks count) */
     int touching;  /* whether the contact goal touches now, as the last judgement left it */
     int early_stop, max_steps, stride, recording;
+    /* Recording writes each recorded state's World.pose of every dynamic body (x, y, angle) to
+     * poses[3 * n_dynamic * k ...] and the frames it stands for to pose_copies[k], for at most
+     * max_poses states (n_poses: how many), and calls record() only where python_record asks. */
+    double *poses;
+    int *pose_copies;
+    int max_poses, n_poses, python_record;
     double dt, block_damping;
     int damping_every, steps_for_solution;
     /* World._judge_contacts(steps, streak) → the streak; *solved: its offset or -1; *touching */

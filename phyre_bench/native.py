@@ -29,7 +29,7 @@ HEADER = SOURCE.with_name("native.h")  # the declarations C and cffi share
 API_FUNCTIONS = {"step": "cpSpaceStep", "sleeping": "cpBodyIsSleeping",
                  "energy": "cpBodyKineticEnergy", "get_spin": "cpBodyGetAngularVelocity",
                  "set_spin": "cpBodySetAngularVelocity", "position": "cpBodyGetPosition",
-                 "velocity": "cpBodyGetVelocity"}
+                 "velocity": "cpBodyGetVelocity", "angle": "cpBodyGetAngle"}
 
 
 def _build() -> Path:

@@ -6,6 +6,8 @@ shifting the centre by −0.5 px.
 """
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 
 from . import native
@@ -52,33 +54,45 @@ class Canvas:
         if ranks is None:
             after = int(self.ranks.max()) + 1
             ranks = range(after, after + len(items))
-        _paint_frames(self.image[None], self.ranks, self.step, self.offset, [items], ranks,
-                      update_ranks=True)
+        _paint_frames(self.image[None], self.ranks, self.step, self.offset,
+                      shapes_of([items], ranks), update_ranks=True)
 
-    def draw_frames(self, frames_items, ranks, out: np.ndarray | None = None) -> np.ndarray:
-        """F frames, each this canvas with the items of one entry of ``frames_items`` drawn over it
-        at ``ranks`` (as ``draw_all`` on a copy would draw them) → F×R×R colour codes, drawn into
-        ``out`` (a C-contiguous F×R×R uint8 array) when given. The spans of all frames are
+    def draw_frames(self, shapes: "Shapes", frames: int, out: np.ndarray | None = None
+                    ) -> np.ndarray:
+        """``frames`` frames, each this canvas with its ``shapes`` (``Shapes.frame``) drawn over it
+        at their ranks (as ``draw_all`` on a copy would draw them) → F×R×R colour codes, drawn
+        into ``out`` (a C-contiguous F×R×R uint8 array) when given. The spans of all frames are
         computed and painted together: numpy's per-call cost, not the pixels, dominates a frame
         of a few small shapes."""
         if out is None:
-            out = np.repeat(self.image[None], len(frames_items), axis=0)
+            out = np.repeat(self.image[None], frames, axis=0)
         else:
-            if out.shape != (len(frames_items),) + self.image.shape or out.dtype != np.uint8 \
+            if out.shape != (frames,) + self.image.shape or out.dtype != np.uint8 \
                     or not out.flags.c_contiguous:
-                raise ValueError(f"cannot draw {len(frames_items)} frames into a {out.dtype} "
+                raise ValueError(f"cannot draw {frames} frames into a {out.dtype} "
                                  f"array of shape {out.shape}")
             out[:] = self.image
-        _paint_frames(out, self.ranks, self.step, self.offset, frames_items, ranks)
+        _paint_frames(out, self.ranks, self.step, self.offset, shapes)
         return out
 
 
-def _paint_frames(images, ranks_map, step: int, offset: int, frames_items, ranks,
-                  update_ranks: bool = False) -> None:
-    """Paint each frame's (parts, color) items, one rank per item, into ``images[f]`` (F×R×R,
-    changed in place) where no pixel of a higher rank lies in ``ranks_map``: the R×R ranks of what
-    every frame already holds. ``update_ranks`` (one frame only): record what is painted in it.
-    Compiled (``native.c``, the same arithmetic) where it could be built, else numpy."""
+@dataclass
+class Shapes:
+    """What the painter paints, as arrays: the polygons, then the circles, each with its frame, draw
+    rank and colour; the polygons' vertex counts and vertices (x, y, one polygon after the other);
+    the circles' x, y and radius."""
+
+    frame: np.ndarray  # int, polygons then circles
+    rank: np.ndarray
+    color: np.ndarray
+    counts: np.ndarray  # int, per polygon
+    points: np.ndarray  # float64, V×2
+    circles: np.ndarray  # float64, C×3
+
+
+def shapes_of(frames_items, ranks) -> Shapes:
+    """``Shapes`` of each frame's (parts, color) items (see ``shapes.world_parts``), one rank per
+    item; items of colour 0 (the background) are left out."""
     polygons, polygon_points, circles, circle_shapes = [], [], [], []
     for frame, items in enumerate(frames_items):
         for (parts, color), rank in zip(items, ranks):
@@ -91,43 +105,56 @@ def _paint_frames(images, ranks_map, step: int, offset: int, frames_items, ranks
                 else:
                     polygons.append((frame, rank, color, len(pts)))
                     polygon_points.append(pts)
-    if not polygons and not circles:
+    meta = np.array([p[:3] for p in polygons] + circle_shapes, dtype=np.intc).reshape(-1, 3)
+    return Shapes(*(np.ascontiguousarray(meta[:, i]) for i in range(3)),
+                  counts=np.array([p[3] for p in polygons], dtype=np.intc),
+                  points=np.concatenate(polygon_points).astype(np.float64, copy=False)
+                  if polygons else np.zeros((0, 2)),
+                  circles=np.array(circles, dtype=np.float64).reshape(-1, 3))
+
+
+def _paint_frames(images, ranks_map, step: int, offset: int, shapes: Shapes,
+                  update_ranks: bool = False) -> None:
+    """Paint ``shapes`` into ``images[shape's frame]`` (F×R×R, changed in place) where no pixel of
+    a higher rank lies in ``ranks_map``: the R×R ranks of what every frame already holds.
+    ``update_ranks`` (one frame only): record what is painted in it. Compiled (``native.c``, the
+    same arithmetic) where it could be built, else numpy."""
+    if not len(shapes.frame):
         return
     if native.lib is None:
-        _paint_with_numpy(images, ranks_map, step, offset, polygons, polygon_points, circles,
-                          circle_shapes, update_ranks)
+        _paint_with_numpy(images, ranks_map, step, offset, shapes, update_ranks)
         return
     if not (images.flags.c_contiguous and ranks_map.flags.c_contiguous):
         raise ValueError("the compiled painter paints C-contiguous frames and ranks only")
     ffi = native.ffi
-    shapes = np.array([p[:3] for p in polygons] + circle_shapes, dtype=np.intc).reshape(-1, 3)
-    frame, rank, color = (np.ascontiguousarray(shapes[:, i]) for i in range(3))
-    counts = np.array([p[3] for p in polygons], dtype=np.intc)
-    points = np.concatenate(polygon_points).astype(np.float64, copy=False) if polygons \
-        else np.zeros((0, 2))
-    circle_values = np.array(circles, dtype=np.float64).reshape(-1, 3)
+    frame, rank, color, counts = (np.ascontiguousarray(a, dtype=np.intc) for a in
+                                  (shapes.frame, shapes.rank, shapes.color, shapes.counts))
+    points, circles = (np.ascontiguousarray(a, dtype=np.float64)
+                       for a in (shapes.points, shapes.circles))
     native.lib.paint_frames(
         ffi.from_buffer("uint8_t[]", images), images.shape[-1],
-        ffi.from_buffer("int16_t[]", ranks_map), step, offset, len(polygons),
+        ffi.from_buffer("int16_t[]", ranks_map), step, offset, len(counts),
         ffi.from_buffer("int[]", counts), ffi.from_buffer("double[]", points), len(circles),
-        ffi.from_buffer("double[]", circle_values), ffi.from_buffer("int[]", frame),
+        ffi.from_buffer("double[]", circles), ffi.from_buffer("int[]", frame),
         ffi.from_buffer("int[]", rank), ffi.from_buffer("int[]", color), update_ranks)
 
 
-def _paint_with_numpy(images, ranks_map, step, offset, polygons, polygon_points, circles,
-                      circle_shapes, update_ranks) -> None:
+def _paint_with_numpy(images, ranks_map, step, offset, shapes: Shapes, update_ranks) -> None:
     """``_paint_frames`` in numpy: the spans of every shape computed together."""
+    n_polygons = len(shapes.counts)
+    frame, rank = shapes.frame.tolist(), shapes.rank.tolist()
+    colors = dict(zip(rank, shapes.color.tolist()))
     by_count: dict[int, list] = {}  # vertex count → [(frame, rank, vertices)]
-    colors = {}
-    for (frame, rank, color, count), pts in zip(polygons, polygon_points):
-        by_count.setdefault(count, []).append((frame, rank, pts))
-        colors[rank] = color
-    for frame, rank, color in circle_shapes:
-        colors[rank] = color
+    start = 0
+    for i, count in enumerate(shapes.counts.tolist()):
+        by_count.setdefault(count, []).append((frame[i], rank[i],
+                                               shapes.points[start:start + count]))
+        start += count
     spans = [_polygon_spans(group, step, offset) for group in by_count.values()]
-    if circles:
-        spans.append(_circle_spans([(frame, rank, (x, y), radius) for (frame, rank, _), (x, y, radius)
-                                    in zip(circle_shapes, circles)], step, offset))
+    if len(shapes.circles):
+        spans.append(_circle_spans([(frame[n_polygons + j], rank[n_polygons + j], (x, y), radius)
+                                    for j, (x, y, radius) in enumerate(shapes.circles.tolist())],
+                                   step, offset))
     _paint([np.concatenate(column) for column in zip(*spans)], colors, images, ranks_map,
            step, offset, update_ranks)
 

@@ -47,7 +47,7 @@ from .constants import (
     WALL_THICKNESS,
 )
 from .creator import ObjectSpec, Task
-from .render import Canvas
+from .render import Canvas, Shapes
 
 
 @dataclass(frozen=True)
@@ -409,18 +409,22 @@ class World:
         return self.touching > 0
 
     def run_blocks(self, early_stop: bool, max_steps: int, record=None,
-                   stride: int = DEFAULT_STRIDE) -> Simulation:
+                   stride: int = DEFAULT_STRIDE, poses: bool = False
+                   ) -> tuple[Simulation, np.ndarray, np.ndarray]:
         """run_world's rule, a block of DAMPING_EVERY steps at a time, in compiled code
         (``native.c``): the block's first step and the frozen check after it, the rest of the
         block in a tight loop, then the damping. A contact goal is judged once per block, off the
         block's contact events (steps taken past the solving step change nothing); a two-ball goal
         after every step.
 
-        ``record(copies)``, if given, is called after every step whose index is a multiple of
-        ``stride`` (itself a multiple of DAMPING_EVERY, so those are blocks' first steps), with the
-        number of recorded frames this state stands for: more than one once everything is frozen,
-        when the frames up to the last step are copies of it."""
-        if record is not None and stride % DAMPING_EVERY:
+        ``poses`` (or ``record``) records the state after every step whose index is a multiple of
+        ``stride`` (itself a multiple of DAMPING_EVERY, so those are blocks' first steps), with
+        the number of recorded frames it stands for: more than one once everything is frozen,
+        when the frames up to the last step are copies of it. → (the simulation, S×D×3 recorded
+        ``pose``s of the D moving bodies, the S states' frame counts); ``record(copies)``, if
+        given, is also called at each recorded state."""
+        recording = poses or record is not None
+        if recording and stride % DAMPING_EVERY:
             raise ValueError(f"stride must be a multiple of {DAMPING_EVERY}, not {stride}")
         loop = native.ffi
         run = native.Run(self._judge_for_compiled_loop, record)
@@ -429,6 +433,10 @@ class World:
         idle_energy = loop.new("double[]", [energy for _, energy in self._damped])
         goal = [address(body) for body in self._goal_bodies] if self.ball_ball \
             else [0, 0]
+        # at most one state per stride, and the frozen one
+        room = max_steps // stride + 2 if recording else 0
+        recorded = np.empty((room, len(self.dynamic), 3))
+        copies = np.empty(room, np.intc)
         state = loop.new("block_run *", {
             "space": loop.cast("void *", address(self.space)),
             "dynamic": loop.cast("void **", dynamic), "idle_energy": idle_energy,
@@ -438,7 +446,10 @@ class World:
             "touch_distance": self._touch_distance if self.ball_ball else 0.0,
             "read_ahead": self.physics.read_ahead, "pending_events": self.touch_events.pending,
             "touching": self.touching > 0, "early_stop": early_stop, "max_steps": max_steps,
-            "stride": stride, "recording": record is not None, "dt": DT,
+            "stride": stride, "recording": recording, "dt": DT,
+            "poses": loop.from_buffer("double[]", recorded),
+            "pose_copies": loop.from_buffer("int[]", copies), "max_poses": room,
+            "python_record": record is not None,
             "block_damping": BLOCK_DAMPING, "damping_every": DAMPING_EVERY,
             "steps_for_solution": STEPS_FOR_SOLUTION, "judge": native.JUDGE,
             "record": native.RECORD, "exact_hypot": native.EXACT_HYPOT, "ctx": ctx})
@@ -446,7 +457,10 @@ class World:
         outcome = native.lib.run_blocks(CHIPMUNK_API, state, steps)
         if run.error is not None:
             raise run.error
-        return Simulation(SOLVED if outcome == 1 else NOT_SOLVED, steps=steps[0])
+        if outcome == -1:
+            raise RuntimeError(f"more states recorded than the {room} there was room for")
+        return Simulation(SOLVED if outcome == 1 else NOT_SOLVED, steps=steps[0]), \
+            recorded[:state.n_poses], copies[:state.n_poses]
 
     def _judge_for_compiled_loop(self, steps: int, streak: int) -> tuple[int, int, bool]:
         """``_judge_contacts``, and whether the goal touches now (the compiled loop keeps that)."""
@@ -519,17 +533,59 @@ class World:
         """The frame at ``resolution`` px (a divisor of 256), exactly ``downsample`` of the 256-px one.
         Objects are drawn in order (later ones on top); the static ones come from a layer painted
         once per scene, the moving ones are painted into a copy of it at their draw ranks."""
-        return self.render_poses([self.moving_parts()], resolution)[0]
+        return self.render_poses(self.moving_poses()[None], resolution)[0]
 
-    def moving_parts(self) -> list:
-        """What ``render_poses`` needs of the moving objects' present poses."""
-        return self._parts_of(self._dynamic_ranks)
+    def moving_poses(self) -> np.ndarray:
+        """D×3: the ``pose`` of each moving body now (the poses ``run_blocks`` records)."""
+        return np.array([self.pose(body) for body in self.dynamic], np.float64).reshape(-1, 3)
 
-    def render_poses(self, poses: list, resolution: int = SCENE_SIZE,
+    def render_poses(self, poses: np.ndarray, resolution: int = SCENE_SIZE,
                      out: np.ndarray | None = None) -> np.ndarray:
-        """F frames from F ``moving_parts()`` taken along a run, drawn together (F×R×R), into
-        ``out`` when given."""
-        return self.static_layer(resolution).draw_frames(poses, self._dynamic_ranks, out)
+        """F frames of the moving bodies at F×D×3 poses (``moving_poses`` taken along a run),
+        drawn together (F×R×R), into ``out`` when given."""
+        return self.static_layer(resolution).draw_frames(self._moving_shapes(poses), len(poses),
+                                                         out)
+
+    def _moving_shapes(self, poses: np.ndarray) -> Shapes:
+        """The painter's shapes of the moving bodies at F×D×3 poses, frame by frame in
+        ``_parts_of``'s order: each part moved as ``shapes.world_parts`` moves it, with the same
+        products (a stack of the same matrix products gives the same bits), all frames at once."""
+        frames = len(poses)
+        angles = poses[:, :, 2].T.tolist()  # D lists of F
+        polygons, circles = [], []  # (rank, color, F×N×2 vertices or F×2 centres, radius)
+        for d, rank in enumerate(self._dynamic_ranks):
+            obj, geom = self.specs[rank]
+            if obj.color == 0:
+                continue
+            cos, sin = ([f(a) for a in angles[d]] for f in (math.cos, math.sin))
+            turns = np.empty((frames, 2, 2))  # shapes.rotation of each frame's angle
+            turns[:, 0, 0], turns[:, 0, 1], turns[:, 1, 1] = cos, sin, cos
+            turns[:, 1, 0] = np.negative(sin)
+            at = poses[:, d, None, :2]  # F×1×2
+            for part, points in zip(geom.parts, geom.local_points):
+                if not isinstance(part, shapes.Circle):
+                    polygons.append((rank, obj.color, np.matmul(points[None], turns) + at))
+                elif part.centre == (0.0, 0.0):
+                    circles.append((rank, obj.color, at[:, 0], part.radius))
+                else:
+                    circles.append((rank, obj.color, np.matmul(points[None], turns)[:, 0] + at[:, 0],
+                                    part.radius))
+        # Frame by frame: the polygons' (frame, rank, colour, vertex count), then the circles'.
+        meta = np.array([(rank, color, vertices.shape[1]) for rank, color, vertices in polygons]
+                        + [(rank, color, 0) for rank, color, _, _ in circles], np.intc)
+        each_frame = np.repeat(meta.reshape(1, -1, 3), frames, axis=0)  # F×S×3
+        each_frame = np.concatenate([each_frame[:, :len(polygons)].reshape(-1, 3),
+                                     each_frame[:, len(polygons):].reshape(-1, 3)])
+        frame = np.concatenate([np.repeat(np.arange(frames, dtype=np.intc), len(polygons)),
+                                np.repeat(np.arange(frames, dtype=np.intc), len(circles))])
+        rank, color = each_frame[:, 0], each_frame[:, 1]
+        counts = each_frame[:frames * len(polygons), 2]
+        points = np.concatenate([p[2] for p in polygons], axis=1).reshape(-1, 2) if polygons \
+            else np.zeros((0, 2))
+        values = np.empty((frames, len(circles), 3))
+        for k, (_, _, centres, radius) in enumerate(circles):
+            values[:, k, :2], values[:, k, 2] = centres, radius
+        return Shapes(frame, rank, color, counts, points, values.reshape(-1, 3))
 
     def static_layer(self, resolution: int) -> Canvas:
         """The scene's static objects painted at ``resolution``, kept for the STATIC_LAYERS
@@ -549,11 +605,13 @@ class World:
                 _STATIC_LAYERS.popitem(last=False)
         return layer
 
-    def _parts_of(self, ranks) -> list:
+    def _parts_of(self, ranks, poses=None) -> list:
+        """(world parts, colour) items of the objects at ``ranks``, where they stand now or at
+        ``poses`` (one (x, y, angle) per rank): ``Canvas.draw_all``'s input."""
         items = []
-        for rank in ranks:
+        for k, rank in enumerate(ranks):
             body, (obj, geom) = self.bodies[rank], self.specs[rank]
-            x, y, angle = self.pose(body)
+            x, y, angle = self.pose(body) if poses is None else poses[k]
             items.append((shapes.world_parts(geom, (x, y), angle), obj.color))
         return items
 
@@ -599,25 +657,26 @@ def run_world(world: World, *, stride: int = DEFAULT_STRIDE, frames: bool = Fals
     frame_list, feature_list = [], []
     if isinstance(world, World) and native.lib is not None and \
             (not (frames or features) or stride % DAMPING_EVERY == 0):
-        poses, copies_of = [], []  # frames are drawn together at the end: see render_poses
-
-        def keep(copies):
-            nonlocal room
-            if frames and room > 0:
-                poses.append(world.moving_parts())
-                copies_of.append(min(copies, room))
-                room -= copies_of[-1]
-            if features:
-                feature_list.extend([world.features()] * copies)
-        result = world.run_blocks(early_stop, max_steps, keep if frames or features else None,
-                                  stride)
+        # The moving bodies' poses are recorded in C and drawn together at the end: see
+        # render_poses. Features are read in Python at each recorded state.
+        result, poses, copies = world.run_blocks(
+            early_stop, max_steps,
+            (lambda copies: feature_list.extend([world.features()] * copies)) if features else None,
+            stride, poses=frames)
+        copies_of = []
+        for copy_count in copies.tolist():  # at most ``room`` frames are drawn
+            if room <= 0:
+                break
+            copies_of.append(min(copy_count, room))
+            room -= copies_of[-1]
+        poses = poses[:len(copies_of)]
         skip = min(skip_frames, sum(copies_of) - 1)
         while skip > 0:  # the poses of the skipped frames are not drawn
             left_out = min(skip, copies_of[0])
             skip -= left_out
             copies_of[0] -= left_out
             if not copies_of[0]:
-                del poses[0], copies_of[0]
+                poses, copies_of = poses[1:], copies_of[1:]
         if frames_into is not None:
             drawn = _draw_into(world, poses, copies_of, resolution, frames_into) if frames \
                 else frames_into

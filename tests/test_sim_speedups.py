@@ -244,17 +244,11 @@ if __name__ == "__main__":
     print("wrote", FINGERPRINTS)
 
 
-def shifted(items, offset):
-    """``World.moving_parts`` items moved by ``offset`` px."""
-    move = np.asarray(offset, np.float64)
-    return [([(kind, pts + move, radius) for kind, pts, radius in parts], color)
-            for parts, color in items]
-
-
 def test_frames_drawn_together_equal_frames_drawn_one_by_one():
-    """``Canvas.draw_frames`` paints a run's frames in one pass; each must be what drawing that
-    frame's moving objects into its own copy of the static layer gives, static objects of a higher
-    draw rank staying on top of moving ones."""
+    """``World.render_poses`` paints a run's frames in one pass from the poses recorded along it;
+    each must be what drawing that frame's moving objects, moved to their world parts one by one
+    (``shapes.world_parts``), into its own copy of the static layer gives, static objects of a
+    higher draw rank staying on top of moving ones."""
     tasks, cache = load_tasks(), shipped_cache()
     firsts = {}
     for task_id in tasks:
@@ -267,18 +261,18 @@ def test_frames_drawn_together_equal_frames_drawn_one_by_one():
         static_on_top += max(world._static_ranks, default=-1) > min(world._dynamic_ranks)
         poses = []
         for _ in range(6):
-            poses.append(world.moving_parts())
+            poses.append(world.moving_poses())
             for _ in range(40):
                 world.step()
         # The moving objects shifted over the whole scene as well, so that they cross static ones.
-        start = world.moving_parts()
-        poses += [shifted(start, (dx, dy)) for dx in range(-200, 201, 50) for dy in range(-200, 201, 50)]
+        start = world.moving_poses()
+        poses += [start + (dx, dy, 0.0) for dx in range(-200, 201, 50) for dy in range(-200, 201, 50)]
         for resolution in (256, 64):
-            together = world.render_poses(poses, resolution)
+            together = world.render_poses(np.stack(poses), resolution)
             layer = world.static_layer(resolution)
-            for frame, parts in zip(together, poses):
+            for frame, pose in zip(together, poses):
                 alone = layer.copy()
-                alone.draw_all(parts, world._dynamic_ranks)
+                alone.draw_all(world._parts_of(world._dynamic_ranks, pose), world._dynamic_ranks)
                 assert np.array_equal(frame, alone.image), (task_id, resolution)
     assert static_on_top >= 5  # the rank rule is exercised, not only plain overpainting
 
