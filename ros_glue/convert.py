@@ -46,8 +46,8 @@ def frames_to_msg(frames: np.ndarray, encoding: str = "zstd") -> Frames:
                   data=data)
 
 
-def frames_from_msg(msg: Frames, leading: tuple[int, ...] | None = None) -> np.ndarray:
-    """Frames → count×H×W (or leading×H×W when ``leading`` multiplies to count)."""
+def _frame_bytes(msg: Frames) -> int:
+    """The bytes ``msg``'s frames decode to, once its header is checked."""
     expected = msg.count * msg.height * msg.width
     if expected > MAX_FRAME_BYTES:
         raise ValueError(f"{msg.count}×{msg.height}×{msg.width} frames are more than the "
@@ -55,6 +55,17 @@ def frames_from_msg(msg: Frames, leading: tuple[int, ...] | None = None) -> np.n
     if msg.encoding not in FRAME_ENCODINGS:
         raise ValueError(f"unknown frame encoding {msg.encoding!r}; expected one of "
                          f"{', '.join(e for e in FRAME_ENCODINGS if e)}")
+    return expected
+
+
+def _wrong_size(msg: Frames, size: int) -> ValueError:
+    return ValueError(f"frames carry {size} bytes, expected {msg.count}×{msg.height}×"
+                      f"{msg.width} = {msg.count * msg.height * msg.width}")
+
+
+def frames_from_msg(msg: Frames, leading: tuple[int, ...] | None = None) -> np.ndarray:
+    """Frames → count×H×W (or leading×H×W when ``leading`` multiplies to count)."""
+    expected = _frame_bytes(msg)
     raw = bytes(msg.data)
     if msg.encoding == "zstd":
         try:
@@ -63,14 +74,46 @@ def frames_from_msg(msg: Frames, leading: tuple[int, ...] | None = None) -> np.n
             raise ValueError(f"frames are not valid zstd data: {err}") from None
     data = np.frombuffer(raw, dtype=np.uint8)
     if data.size != expected:
-        raise ValueError(f"frames carry {data.size} bytes, expected {msg.count}×{msg.height}×"
-                         f"{msg.width} = {expected}")
+        raise _wrong_size(msg, data.size)
     frames = data.reshape(msg.count, msg.height, msg.width)
     if leading is not None:
         if int(np.prod(leading)) != msg.count:
             raise ValueError(f"{msg.count} frames do not split into {leading}")
         frames = frames.reshape(*leading, msg.height, msg.width)
     return frames
+
+
+def frames_into(msg: Frames, out: np.ndarray) -> np.ndarray:
+    """Frames decoded straight into ``out`` (K×…×H×W uint8 holding exactly the message's frames,
+    each of its K rows contiguous: a slice of a larger array along its second axis, say), with
+    no array of their own in between; → ``out``."""
+    expected = _frame_bytes(msg)
+    if out.size != expected or out.shape[-2:] != (msg.height, msg.width):
+        raise ValueError(f"{msg.count} frames of {msg.height}×{msg.width} px do not fill an array "
+                         f"of shape {out.shape}")
+    if msg.encoding != "zstd":
+        if len(msg.data) != expected:
+            raise _wrong_size(msg, len(msg.data))
+        out[...] = np.frombuffer(bytes(msg.data), np.uint8).reshape(out.shape)
+        return out
+    reader = _zstd().decompressor.stream_reader(bytes(msg.data))
+    filled = 0
+    try:
+        for row in out:
+            view = memoryview(row).cast("B")
+            done = 0
+            while done < len(view):
+                got = reader.readinto(view[done:])
+                if not got:
+                    raise _wrong_size(msg, filled + done)
+                done += got
+            filled += done
+        if reader.read(1):
+            raise ValueError(f"frames carry more than the {msg.count}×{msg.height}×{msg.width} "
+                             f"= {expected} bytes they claim")
+    except zstandard.ZstdError as err:
+        raise ValueError(f"frames are not valid zstd data: {err}") from None
+    return out
 
 
 def images_to_msgs(frames: np.ndarray, stamp, frame_id: str = "phyre_scene") -> list[Image]:
@@ -212,15 +255,20 @@ def score_frames(request: Score.Request) -> np.ndarray:
     k = request.rollouts
     if request.frames.count % k:
         raise ValueError(f"{request.frames.count} frames do not split into {k} rollouts")
-    context = frames_from_msg(request.frames, (k, request.frames.count // k))
     if not request.predicted.count:
-        return context
+        return frames_from_msg(request.frames, (k, request.frames.count // k))
     if request.predicted.count % k:
         raise ValueError(f"{request.predicted.count} predicted frames do not split into {k} "
                          f"rollouts")
-    if (request.predicted.height, request.predicted.width) != context.shape[2:]:
+    size = (request.frames.height, request.frames.width)
+    if (request.predicted.height, request.predicted.width) != size:
         raise ValueError(f"predicted frames of {request.predicted.height}×"
                          f"{request.predicted.width} px do not match the context's "
-                         f"{context.shape[2]}×{context.shape[3]}")
-    predicted = frames_from_msg(request.predicted, (k, request.predicted.count // k))
-    return np.concatenate([context, predicted], axis=1)
+                         f"{size[0]}×{size[1]}")
+    # Each message decoded into its columns of the one array: no concatenated copy of the
+    # batch's frames (55 MB for 50 oracle rollouts at 256 px).
+    tau = request.frames.count // k
+    frames = np.empty((k, tau + request.predicted.count // k) + size, np.uint8)
+    frames_into(request.frames, frames[:, :tau])
+    frames_into(request.predicted, frames[:, tau:])
+    return frames

@@ -71,6 +71,31 @@ def test_zstd_frames_that_decompress_to_the_wrong_size_are_refused():
 
 
 @pytest.mark.parametrize("encoding", ["zstd", "raw"])
+def test_frames_decoded_into_columns_of_a_larger_array(encoding):
+    """``frames_into`` fills a slice of a batch array straight from the message, and refuses a
+    message whose frames do not fill it, bad zstd data, and data longer or shorter than claimed."""
+    from phyre_msgs.msg import Frames
+    rng = np.random.default_rng(2)
+    frames = rng.integers(0, 7, (4, 3, 8, 8), dtype=np.uint8)
+    batch = np.full((4, 5, 8, 8), 99, np.uint8)
+    assert convert.frames_into(convert.frames_to_msg(frames, encoding), batch[:, 1:4]) is not None
+    assert np.array_equal(batch[:, 1:4], frames) and (batch[:, [0, 4]] == 99).all()
+    with pytest.raises(ValueError, match="do not fill"):
+        convert.frames_into(convert.frames_to_msg(frames, encoding), batch[:, :2])
+    longer = convert.frames_to_msg(np.zeros((13, 8, 8), np.uint8), encoding)
+    shorter = convert.frames_to_msg(np.zeros((11, 8, 8), np.uint8), encoding)
+    for data, fragment in [(longer.data, "more than" if encoding == "zstd" else "expected"),
+                           (shorter.data, "expected")]:
+        claimed = Frames(count=12, height=8, width=8, encoding=encoding, data=data)
+        with pytest.raises(ValueError, match=fragment):
+            convert.frames_into(claimed, batch[:, 1:4])
+    if encoding == "zstd":
+        with pytest.raises(ValueError, match="not valid zstd"):
+            convert.frames_into(Frames(count=12, height=8, width=8, encoding="zstd",
+                                       data=b"not zstd at all"), batch[:, 1:4])
+
+
+@pytest.mark.parametrize("encoding", ["zstd", "raw"])
 def test_a_score_requests_frames_are_each_rollouts_context_then_prediction(encoding):
     rng = np.random.default_rng(0)
     context = rng.integers(0, 7, (5, 3, 16, 16), dtype=np.uint8)
