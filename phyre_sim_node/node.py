@@ -103,7 +103,8 @@ class SimNode(Node):
             return response
         response.success = True
         response.statuses = statuses.tolist()
-        response.frames = convert.frames_to_msg(frames)
+        # one Zstandard frame per action: the search logs each action's as it came
+        response.frames, response.frame_bytes = convert.rows_to_msg(frames)
         if request.need_features:
             response.features = [convert.states_to_msg(f) if f is not None else ObjectStates()
                                  for f in features]

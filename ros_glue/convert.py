@@ -46,6 +46,35 @@ def frames_to_msg(frames: np.ndarray, encoding: str = "zstd") -> Frames:
                   data=data)
 
 
+def rows_to_msg(frames: np.ndarray) -> tuple[Frames, list[int]]:
+    """K×…×H×W frames → (a zstd Frames of them all, the compressed size of each of the K rows):
+    each row is a Zstandard frame of its own, one after the other, which ``frames_from_msg``
+    reads as one stream and ``row_msgs`` hands out row by row without decompressing them."""
+    frames = np.ascontiguousarray(frames, dtype=np.uint8)
+    if frames.ndim < 3:
+        raise ValueError("rows of frames need at least 3 dimensions (K, H, W)")
+    compressor = _zstd().compressor
+    rows = [compressor.compress(row.data) for row in frames]
+    h, w = frames.shape[-2:]
+    return Frames(count=int(frames.size // max(h * w, 1)), height=h, width=w, encoding="zstd",
+                  data=b"".join(rows)), [len(row) for row in rows]
+
+
+def row_msgs(msg: Frames, row_bytes) -> list[Frames]:
+    """A ``rows_to_msg`` message cut into its rows' own messages, given each row's compressed
+    size: the same bytes, never decompressed."""
+    rows = len(row_bytes)
+    if msg.encoding != "zstd" or not rows or msg.count % rows or sum(row_bytes) != len(msg.data):
+        raise ValueError(f"{len(msg.data)} bytes of {msg.encoding or 'raw'} frames do not split "
+                         f"into {rows} zstd rows of {sum(row_bytes)} bytes")
+    out, start = [], 0
+    for size in row_bytes:
+        out.append(Frames(count=msg.count // rows, height=msg.height, width=msg.width,
+                          encoding="zstd", data=msg.data[start:start + size]))
+        start += size
+    return out
+
+
 def _frame_bytes(msg: Frames) -> int:
     """The bytes ``msg``'s frames decode to, once its header is checked."""
     expected = msg.count * msg.height * msg.width
@@ -65,17 +94,8 @@ def _wrong_size(msg: Frames, size: int) -> ValueError:
 
 def frames_from_msg(msg: Frames, leading: tuple[int, ...] | None = None) -> np.ndarray:
     """Frames → count×H×W (or leading×H×W when ``leading`` multiplies to count)."""
-    expected = _frame_bytes(msg)
-    raw = bytes(msg.data)
-    if msg.encoding == "zstd":
-        try:
-            raw = _zstd().decompressor.decompress(raw, max_output_size=expected)
-        except zstandard.ZstdError as err:
-            raise ValueError(f"frames are not valid zstd data: {err}") from None
-    data = np.frombuffer(raw, dtype=np.uint8)
-    if data.size != expected:
-        raise _wrong_size(msg, data.size)
-    frames = data.reshape(msg.count, msg.height, msg.width)
+    _frame_bytes(msg)  # a claimed size is refused before any memory is taken for it
+    frames = frames_into(msg, np.empty((msg.count, msg.height, msg.width), np.uint8))
     if leading is not None:
         if int(np.prod(leading)) != msg.count:
             raise ValueError(f"{msg.count} frames do not split into {leading}")
@@ -96,7 +116,8 @@ def frames_into(msg: Frames, out: np.ndarray) -> np.ndarray:
             raise _wrong_size(msg, len(msg.data))
         out[...] = np.frombuffer(bytes(msg.data), np.uint8).reshape(out.shape)
         return out
-    reader = _zstd().decompressor.stream_reader(bytes(msg.data))
+    # across Zstandard frames: a message of rows_to_msg holds one per row
+    reader = _zstd().decompressor.stream_reader(bytes(msg.data), read_across_frames=True)
     filled = 0
     try:
         for row in out:

@@ -151,6 +151,8 @@ class GraphPipeline:
         res = self._call(Simulate, "simulator", "simulate", req, served)
         if wire is not None:
             wire["context"] = res.frames
+            if len(res.frame_bytes):  # each action's own Zstandard frame, logged as it came
+                wire["context_rows"] = convert.row_msgs(res.frames, res.frame_bytes)
         out = (np.array(res.statuses, np.int8),
                convert.frames_from_msg(res.frames, (len(actions), frames)))
         if not states:
@@ -206,7 +208,8 @@ def record_message(rollout, config: SearchConfig, classifier: str) -> RolloutRec
     msg = RolloutRecord(task_id=rollout.task_id, action=rollout.action.astype(np.float32).tolist(),
                         model=rollout.model, model_version=rollout.model_version,
                         classifier=classifier, tau=config.tau, tau_prime=config.tau_prime,
-                        context=convert.frames_to_msg(rollout.context),
+                        context=rollout.context_wire if rollout.context_wire is not None
+                        else convert.frames_to_msg(rollout.context),
                         score=rollout.score, gt_status=rollout.gt_status,
                         simulate_ms=rollout.timings_ms["simulate"],
                         rollout_ms=rollout.timings_ms["rollout"], score_ms=rollout.timings_ms["score"],

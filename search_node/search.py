@@ -35,6 +35,10 @@ from phyre_models.interfaces import trim_latents
 
 from .overlap import overlapped
 
+# The code this process runs, read as it starts: a report names it even if commits land while a
+# long evaluation runs (HEAD read at the end would name code the run never ran).
+REVISION = git_revision()
+
 
 @dataclass
 class SearchConfig:
@@ -92,6 +96,9 @@ class Rollout:
     timings_ms: dict
     latents: np.ndarray | None = None  # the forward model's, when config.record_latents
     served_by: dict = field(default_factory=dict)  # role → the node that served its batch
+    # The context as the simulator sent it, for a recorder that stores it as it came (a pipeline
+    # that passes_messages puts the batch's rows under wire["context_rows"])
+    context_wire: object = None
 
 
 class Pipeline(Protocol):
@@ -291,6 +298,7 @@ class _Ranking:
             {int(j): n for n, j in enumerate(b.frames_for)}
         if self.config.record_frames == "sampled":
             rows = {j: rows[j] for j in b.sampled.tolist() if j in rows}
+        context_rows = b.wire.get("context_rows") or [None] * len(b.index)
         for tau_prime, batch_scores in zip(self.tau_primes, b.scores):
             kept = trim_latents(b.latents, self.horizon - tau_prime)
             for j, i in enumerate(b.index):
@@ -300,7 +308,7 @@ class _Ranking:
                 yield tau_prime, Rollout(b.task_id, self.actions[b.task_id][i], b.model, b.version,
                                          b.context[j], predicted, float(batch_scores[j]),
                                          int(statuses[i]), gt_frames, b.timings_ms, latents,
-                                         b.served)
+                                         b.served, context_rows[j])
 
 
 def run_search(config: SearchConfig, cache, pipeline: Pipeline,
@@ -519,7 +527,7 @@ def ranking_report(config: dict, attempts: dict[str, list[int]], statuses_by_tas
     statuses = [statuses_by_task[task_id] for task_id in attempts]
     if any((s == UNKNOWN).any() for s in statuses):
         raise RuntimeError("a ranked action was never simulated")  # a bug, never bad input
-    return {"config": config, "git_revision": git_revision(), "num_tasks": len(lists),
+    return {"config": config, "git_revision": REVISION, "num_tasks": len(lists),
             "auccess": auccess(lists), "success_at_10": success_at(lists, 10),
             "optimal_auccess": auccess([agents.optimal_attempts(s, k) for s in statuses]),
             "rand_auccess": auccess([agents.rand_attempts(s) for s in statuses]),

@@ -121,8 +121,9 @@ def test_evaluation_end_to_end_records_every_rollout(graph, tmp_path):
 def test_frames_passed_on_undecoded_score_as_in_process(graph, tmp_path):
     """With the default log (the FPA samples' predicted frames only) the search passes the
     simulator's context and the oracle's predicted frames on to the classifier in their own
-    messages, decoding the predictions of no other batch (``GraphPipeline.passes_messages``):
-    the scores and attempts are those of an in-process run."""
+    messages, decoding the predictions of no other batch (``GraphPipeline.passes_messages``), and
+    logs each action's context in the simulator's bytes: the scores, attempts and logged
+    contexts are those of an in-process run."""
     from phyre_bench.cache import ActionCache
     from search_node.pipeline import InProcessPipeline
     from search_node.search import run_search
@@ -140,6 +141,10 @@ def test_frames_passed_on_undecoded_score_as_in_process(graph, tmp_path):
                         InProcessPipeline("oracle", "touch"), record=local.append,
                         task_ids=graph.task_ids)
     assert [(r.task_id, r.score) for r in records] == [(r.task_id, r.score) for r in local]
+    # Each record's context is the simulator's Zstandard frame of that action, logged as it came
+    # (convert.row_msgs): it decodes to the in-process rollout's context.
+    for record, rollout in zip(records, local):
+        assert np.array_equal(_frames_of(record.context), rollout.context)
     assert json.loads((tmp_path / "sampled" / "report.json").read_text())["attempts"] == \
         report["attempts"]
     assert len({r.score for r in records}) > 1

@@ -70,6 +70,29 @@ def test_zstd_frames_that_decompress_to_the_wrong_size_are_refused():
         convert.frames_from_msg(Frames(count=2, height=4, width=4, encoding="zstd", data=wrong.data))
 
 
+def test_rows_compressed_one_by_one_read_as_one_stream_and_split_undecoded():
+    """The simulator's frames: one Zstandard frame per action. ``frames_from_msg`` reads them as
+    one batch, and ``row_msgs`` gives each action's frames as a message of its own, the same
+    bytes, which decodes to that action's frames; sizes that do not add up are refused."""
+    rng = np.random.default_rng(3)
+    frames = rng.integers(0, 7, (5, 3, 16, 16), dtype=np.uint8)
+    msg, row_bytes = convert.rows_to_msg(frames)
+    assert len(row_bytes) == 5 and sum(row_bytes) == len(msg.data)
+    assert np.array_equal(convert.frames_from_msg(msg, (5, 3)), frames)
+    rows = convert.row_msgs(msg, row_bytes)
+    assert b"".join(bytes(row.data) for row in rows) == bytes(msg.data)
+    for row, expected in zip(rows, frames):
+        assert np.array_equal(convert.frames_from_msg(row), expected)
+    batch = np.zeros((5, 4, 16, 16), np.uint8)
+    convert.frames_into(msg, batch[:, 1:])
+    assert np.array_equal(batch[:, 1:], frames)
+    for wrong in (row_bytes[:-1], [row_bytes[0] + 1] + row_bytes[1:], row_bytes[:2]):
+        with pytest.raises(ValueError, match="do not split"):
+            convert.row_msgs(msg, wrong)
+    with pytest.raises(ValueError, match="do not split"):
+        convert.row_msgs(convert.frames_to_msg(frames, "raw"), row_bytes)
+
+
 @pytest.mark.parametrize("encoding", ["zstd", "raw"])
 def test_frames_decoded_into_columns_of_a_larger_array(encoding):
     """``frames_into`` fills a slice of a batch array straight from the message, and refuses a
