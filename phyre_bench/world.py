@@ -127,6 +127,8 @@ class CompiledScene:
     occluder_boxes: list = field(default_factory=list)  # (left, right, bottom, top) of each occluder
     features: np.ndarray | None = None  # N×14 initial features of the scene objects
     recipes: list = field(default_factory=list)  # how World builds each object (see _recipe)
+    # World._moving_layout's, per ball size (None: no ball)
+    moving_layouts: dict = field(default_factory=dict)
 
     @property
     def ball_ball_goal(self) -> bool:
@@ -282,6 +284,52 @@ def _free_space(space, bodies, shapes, handles) -> None:
         chipmunk.cpShapeFree(shape)
     for body in bodies:
         chipmunk.cpBodyFree(body)
+
+
+class _MovingLayout:
+    """The parts of a world's moving bodies as ``World._moving_shapes`` moves them: polygons
+    grouped by vertex count (the bodies, D indices, and their local vertices, P×N×2), circles
+    centred on their body (their bodies) and off it (their bodies and local centres, Q×1×2), and
+    each frame's draw ranks, colours and vertex counts in the same order."""
+
+    def __init__(self, bodies):
+        polygons: dict[int, list] = {}
+        centred, off_centre = [], []
+        for d, rank, color, geom in bodies:
+            if color == 0:  # the background colour: nothing to paint
+                continue
+            for part, local in zip(geom.parts, geom.local_points):
+                if not isinstance(part, shapes.Circle):
+                    polygons.setdefault(len(local), []).append((d, rank, color, local))
+                elif part.centre == (0.0, 0.0):
+                    centred.append((d, rank, color, part.radius))
+                else:
+                    off_centre.append((d, rank, color, part.radius, local))
+        self.polygons = [(np.array([p[0] for p in group]), np.stack([p[3] for p in group]))
+                         for group in polygons.values()]
+        circles = centred + off_centre
+        self.centred_circles = np.array([c[0] for c in centred], np.intp)
+        self.off_centre_circles = np.array([c[0] for c in off_centre], np.intp)
+        self.off_centre_points = np.stack([c[4] for c in off_centre]) if off_centre \
+            else np.zeros((0, 1, 2))
+        self.circle_radii = np.array([c[3] for c in circles], np.float64)
+        self._groups = [[(p[1], p[2], len(p[3])) for p in group] for group in polygons.values()]
+        self._circles = [(c[1], c[2]) for c in circles]
+        self._per_frame: dict[int, tuple] = {}
+
+    def per_frame(self, frames: int) -> tuple:
+        """(frame, rank, colour) of every shape of ``frames`` frames, polygons then circles, and the
+        polygons' vertex counts, in the order ``_moving_shapes`` lays them out."""
+        meta = self._per_frame.get(frames)
+        if meta is None:
+            rows = [(f, rank, color, count) for group in self._groups for f in range(frames)
+                    for rank, color, count in group]
+            rows += [(f, rank, color, 0) for f in range(frames) for rank, color in self._circles]
+            table = np.array(rows, np.intc).reshape(-1, 4)
+            meta = self._per_frame[frames] = (
+                *(np.ascontiguousarray(table[:, k]) for k in range(3)),
+                np.ascontiguousarray(table[:len(table) - frames * len(self._circles), 3]))
+        return meta
 
 
 class World:
@@ -547,45 +595,42 @@ class World:
                                                          out)
 
     def _moving_shapes(self, poses: np.ndarray) -> Shapes:
-        """The painter's shapes of the moving bodies at F×D×3 poses, frame by frame in
-        ``_parts_of``'s order: each part moved as ``shapes.world_parts`` moves it, with the same
-        products (a stack of the same matrix products gives the same bits), all frames at once."""
+        """The painter's shapes of the moving bodies at F×D×3 poses, all frames at once: each
+        part moved as ``shapes.world_parts`` moves it, with the same products (a stack of the
+        same 2×2 matrix products gives the same bits), polygons grouped by vertex count. The order
+        of a frame's shapes does not change what is painted: ranks decide, and the parts of one
+        rank (one object) share its colour."""
+        layout = self._moving_layout()
         frames = len(poses)
-        angles = poses[:, :, 2].T.tolist()  # D lists of F
-        polygons, circles = [], []  # (rank, color, F×N×2 vertices or F×2 centres, radius)
-        for d, rank in enumerate(self._dynamic_ranks):
-            obj, geom = self.specs[rank]
-            if obj.color == 0:
-                continue
-            cos, sin = ([f(a) for a in angles[d]] for f in (math.cos, math.sin))
-            turns = np.empty((frames, 2, 2))  # shapes.rotation of each frame's angle
-            turns[:, 0, 0], turns[:, 0, 1], turns[:, 1, 1] = cos, sin, cos
-            turns[:, 1, 0] = np.negative(sin)
-            at = poses[:, d, None, :2]  # F×1×2
-            for part, points in zip(geom.parts, geom.local_points):
-                if not isinstance(part, shapes.Circle):
-                    polygons.append((rank, obj.color, np.matmul(points[None], turns) + at))
-                elif part.centre == (0.0, 0.0):
-                    circles.append((rank, obj.color, at[:, 0], part.radius))
-                else:
-                    circles.append((rank, obj.color, np.matmul(points[None], turns)[:, 0] + at[:, 0],
-                                    part.radius))
-        # Frame by frame: the polygons' (frame, rank, colour, vertex count), then the circles'.
-        meta = np.array([(rank, color, vertices.shape[1]) for rank, color, vertices in polygons]
-                        + [(rank, color, 0) for rank, color, _, _ in circles], np.intc)
-        each_frame = np.repeat(meta.reshape(1, -1, 3), frames, axis=0)  # F×S×3
-        each_frame = np.concatenate([each_frame[:, :len(polygons)].reshape(-1, 3),
-                                     each_frame[:, len(polygons):].reshape(-1, 3)])
-        frame = np.concatenate([np.repeat(np.arange(frames, dtype=np.intc), len(polygons)),
-                                np.repeat(np.arange(frames, dtype=np.intc), len(circles))])
-        rank, color = each_frame[:, 0], each_frame[:, 1]
-        counts = each_frame[:frames * len(polygons), 2]
-        points = np.concatenate([p[2] for p in polygons], axis=1).reshape(-1, 2) if polygons \
-            else np.zeros((0, 2))
-        values = np.empty((frames, len(circles), 3))
-        for k, (_, _, centres, radius) in enumerate(circles):
-            values[:, k, :2], values[:, k, 2] = centres, radius
-        return Shapes(frame, rank, color, counts, points, values.reshape(-1, 3))
+        angles = poses[:, :, 2].ravel().tolist()
+        cos = np.array([math.cos(a) for a in angles]).reshape(poses.shape[:2])
+        sin = np.array([math.sin(a) for a in angles]).reshape(poses.shape[:2])
+        turns = np.empty(poses.shape[:2] + (2, 2))  # F×D shapes.rotation matrices
+        turns[..., 0, 0], turns[..., 0, 1], turns[..., 1, 0], turns[..., 1, 1] = \
+            cos, sin, np.negative(sin), cos
+        at = poses[:, :, None, :2]  # F×D×1×2 positions
+        points = [(np.matmul(local[None], turns[:, bodies]) + at[:, bodies]).reshape(-1, 2)
+                  for bodies, local in layout.polygons]
+        values = np.empty((frames, len(layout.circle_radii), 3))
+        values[:, :, 2] = layout.circle_radii
+        centred, off_centre = layout.centred_circles, layout.off_centre_circles
+        values[:, :len(centred), :2] = poses[:, centred, :2]
+        if len(off_centre):
+            values[:, len(centred):, :2] = (np.matmul(layout.off_centre_points[None],
+                                                      turns[:, off_centre]) + at[:, off_centre])[:, :, 0]
+        return Shapes(*layout.per_frame(frames),
+                      points=np.concatenate(points) if points else np.zeros((0, 2)),
+                      circles=values.reshape(-1, 3))
+
+    def _moving_layout(self) -> "_MovingLayout":
+        """The moving bodies' parts, arranged for ``_moving_shapes``: kept per scene and ball size."""
+        key = None if len(self.specs) == len(self.scene.recipes) else self.specs[-1][1].diameter
+        layout = self.scene.moving_layouts.get(key)
+        if layout is None:
+            layout = self.scene.moving_layouts[key] = _MovingLayout(
+                [(d, rank, self.specs[rank][0].color, self.specs[rank][1])
+                 for d, rank in enumerate(self._dynamic_ranks)])
+        return layout
 
     def static_layer(self, resolution: int) -> Canvas:
         """The scene's static objects painted at ``resolution``, kept for the STATIC_LAYERS
