@@ -2,6 +2,7 @@
 model makes of the machine.
 
   python bench/rank_speed.py [--tasks 4] [--k 1000] [--agents dqn,dec_joint,...] [--no-graph]
+                             [--repeats 1]
 
 For each agent, on the same test tasks of ball_within_template fold 0 (``--tasks`` of them, from
 templates spread over the 25) and the cache's first K actions:
@@ -17,7 +18,9 @@ templates spread over the 25) and the cache's first K actions:
 
 It prints, per agent, the projected wall time of one full fold at the paper's protocol: every
 valid action among the cache's first 1,000 on fold 0's 500 test tasks, at the graph's rate. The
-machine is shared and noisy: read the ratios. Writes bench/results/rank_speed.json.
+machine is shared and noisy: read the ratios. ``--repeats N`` runs each agent N times in-process
+and N times through the graph, one after the other in turn, and takes each side's median rate
+(every rate is kept in the results). Writes bench/results/rank_speed.json.
 """
 from __future__ import annotations
 
@@ -198,8 +201,12 @@ def main():
     ap.add_argument("--no-graph", action="store_true", help="in-process and model-alone only")
     ap.add_argument("--threads", type=int, default=1,
                     help="torch threads in-process (the graph's nodes run with one each)")
+    ap.add_argument("--repeats", type=int, default=1,
+                    help="in-process and graph runs per agent, in turn; each side's median counts")
     ap.add_argument("--out", default="bench/results/rank_speed.json")
     args = ap.parse_args()
+    if args.repeats < 1:
+        ap.error("--repeats must be at least 1")
     names = args.agents.split(",")
     unknown = [n for n in names if n not in AGENTS]
     if unknown:
@@ -224,14 +231,26 @@ def main():
             agent = AGENTS[name]
             config = search_config(agent, args.k)
             row = {"agent": asdict(agent), "predicted_frames": config.predicted_frames}
-            row["in_process"], pipeline = in_process(agent, config, cache, tasks, pool,
-                                                     work / f"{name}.mcap")
-            row["model_alone"] = model_alone(pipeline, config, cache, tasks[0], config.batch)
-            del pipeline
+            runs = {"in_process": [], "graph": []}
+            for repeat in range(args.repeats):
+                run, pipeline = in_process(agent, config, cache, tasks, pool,
+                                           work / f"{name}_{repeat}.mcap")
+                runs["in_process"].append(run)
+                if not repeat:
+                    row["model_alone"] = model_alone(pipeline, config, cache, tasks[0],
+                                                     config.batch)
+                del pipeline
+                if not args.no_graph:
+                    runs["graph"].append(through_graph(agent, config, tasks,
+                                                       work / f"{name}_{repeat}"))
+                    if runs["graph"][-1]["auccess"] != run["auccess"]:
+                        raise SystemExit(f"{name}: graph and in-process AUCCESS differ")
+            for side, side_runs in runs.items():
+                if side_runs:  # the run of the median rate (the lower middle one of an even count)
+                    row[side] = sorted(side_runs, key=lambda r: r["actions_per_s"])[
+                        (len(side_runs) - 1) // 2]
+                    row[f"{side}_actions_per_s_runs"] = [r["actions_per_s"] for r in side_runs]
             if not args.no_graph:
-                row["graph"] = through_graph(agent, config, tasks, work / name)
-                if row["graph"]["auccess"] != row["in_process"]["auccess"]:
-                    raise SystemExit(f"{name}: graph and in-process AUCCESS differ")
                 row["graph_over_in_process_time"] = (row["in_process"]["actions_per_s"]
                                                      / row["graph"]["actions_per_s"])
             rate = row.get("graph", row["in_process"])["actions_per_s"]
