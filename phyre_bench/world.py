@@ -127,7 +127,7 @@ class CompiledScene:
     occluder_boxes: list = field(default_factory=list)  # (left, right, bottom, top) of each occluder
     features: np.ndarray | None = None  # N×14 initial features of the scene objects
     recipes: list = field(default_factory=list)  # how World builds each object (see _recipe)
-    # World._moving_layout's, per ball size (None: no ball)
+    # World._moving_layout's, with the ball and without it
     moving_layouts: dict = field(default_factory=dict)
 
     @property
@@ -290,9 +290,11 @@ class _MovingLayout:
     """The parts of a world's moving bodies as ``World._moving_shapes`` moves them: polygons
     grouped by vertex count (the bodies, D indices, and their local vertices, P×N×2), circles
     centred on their body (their bodies) and off it (their bodies and local centres, Q×1×2), and
-    each frame's draw ranks, colours and vertex counts in the same order."""
+    each frame's draw ranks, colours and vertex counts in the same order. A world's ball, the
+    last moving body, is a centred circle whose radius comes with the world (``ball_slot``, its
+    place among the circles, or None), so one layout serves every ball of a scene."""
 
-    def __init__(self, bodies):
+    def __init__(self, bodies, ball: bool):
         polygons: dict[int, list] = {}
         centred, off_centre = [], []
         for d, rank, color, geom in bodies:
@@ -313,6 +315,7 @@ class _MovingLayout:
         self.off_centre_points = np.stack([c[4] for c in off_centre]) if off_centre \
             else np.zeros((0, 1, 2))
         self.circle_radii = np.array([c[3] for c in circles], np.float64)
+        self.ball_slot = len(centred) - 1 if ball else None
         self._groups = [[(p[1], p[2], len(p[3])) for p in group] for group in polygons.values()]
         self._circles = [(c[1], c[2]) for c in circles]
         self._per_frame: dict[int, tuple] = {}
@@ -613,6 +616,8 @@ class World:
                   for bodies, local in layout.polygons]
         values = np.empty((frames, len(layout.circle_radii), 3))
         values[:, :, 2] = layout.circle_radii
+        if layout.ball_slot is not None:
+            values[:, layout.ball_slot, 2] = self.specs[-1][1].parts[0].radius
         centred, off_centre = layout.centred_circles, layout.off_centre_circles
         values[:, :len(centred), :2] = poses[:, centred, :2]
         if len(off_centre):
@@ -623,13 +628,14 @@ class World:
                       circles=values.reshape(-1, 3))
 
     def _moving_layout(self) -> "_MovingLayout":
-        """The moving bodies' parts, arranged for ``_moving_shapes``: kept per scene and ball size."""
-        key = None if len(self.specs) == len(self.scene.recipes) else self.specs[-1][1].diameter
-        layout = self.scene.moving_layouts.get(key)
+        """The moving bodies' parts, arranged for ``_moving_shapes``: kept per scene, with the ball
+        and without it."""
+        ball = len(self.specs) > len(self.scene.recipes)
+        layout = self.scene.moving_layouts.get(ball)
         if layout is None:
-            layout = self.scene.moving_layouts[key] = _MovingLayout(
+            layout = self.scene.moving_layouts[ball] = _MovingLayout(
                 [(d, rank, self.specs[rank][0].color, self.specs[rank][1])
-                 for d, rank in enumerate(self._dynamic_ranks)])
+                 for d, rank in enumerate(self._dynamic_ranks)], ball)
         return layout
 
     def static_layer(self, resolution: int) -> Canvas:
