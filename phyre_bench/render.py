@@ -57,7 +57,7 @@ class Canvas:
         _paint_frames(self.image[None], self.ranks, self.step, self.offset,
                       shapes_of([items], ranks), update_ranks=True)
 
-    def draw_frames(self, shapes: "Shapes", frames: int, out: np.ndarray | None = None
+    def draw_frames(self, shapes: Shapes, frames: int, out: np.ndarray | None = None
                     ) -> np.ndarray:
         """``frames`` frames, each this canvas with its ``shapes`` (``Shapes.frame``) drawn over it
         at their ranks (as ``draw_all`` on a copy would draw them) → F×R×R colour codes, drawn
@@ -106,8 +106,7 @@ def shapes_of(frames_items, ranks) -> Shapes:
                     polygons.append((frame, rank, color, len(pts)))
                     polygon_points.append(pts)
     meta = np.array([p[:3] for p in polygons] + circle_shapes, dtype=np.intc).reshape(-1, 3)
-    return Shapes(*(np.ascontiguousarray(meta[:, i]) for i in range(3)),
-                  counts=np.array([p[3] for p in polygons], dtype=np.intc),
+    return Shapes(*meta.T, counts=np.array([p[3] for p in polygons], dtype=np.intc),
                   points=np.concatenate(polygon_points).astype(np.float64, copy=False)
                   if polygons else np.zeros((0, 2)),
                   circles=np.array(circles, dtype=np.float64).reshape(-1, 3))

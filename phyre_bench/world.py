@@ -329,9 +329,9 @@ class _MovingLayout:
                     for rank, color, count in group]
             rows += [(f, rank, color, 0) for f in range(frames) for rank, color in self._circles]
             table = np.array(rows, np.intc).reshape(-1, 4)
-            meta = self._per_frame[frames] = (
-                *(np.ascontiguousarray(table[:, k]) for k in range(3)),
-                np.ascontiguousarray(table[:len(table) - frames * len(self._circles), 3]))
+            # contiguous columns, as the painter passes them to C (no copy per call)
+            meta = self._per_frame[frames] = tuple(np.ascontiguousarray(column) for column in (
+                *table[:, :3].T, table[:len(table) - frames * len(self._circles), 3]))
         return meta
 
 
