@@ -24,6 +24,6 @@ search:
     simulator: sim
     forward_model: fwd
     classifier: classifier
-    batch: 50
+    batch: 100          # actions per service call (search_node.search.SearchConfig.batch)
     gt_samples: 4
     service_timeout: 300.0  # s per batched call; learned models on 2 CPU cores can take a while

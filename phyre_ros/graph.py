@@ -30,7 +30,7 @@ from phyre_msgs.srv import Score
 from ros_glue import convert
 from ros_glue.services import CHECKPOINT_ROOTS, call, open_client, wait_for
 from search_node.recording import read_metadata
-from search_node.search import run_dir
+from search_node.search import SearchConfig, run_dir
 
 from .launch import DDS_PROFILES, Launcher, NodeSpec, load_graph_config, ros_environment, wait_until_ready
 from .offline import check_replayable, read_records, replay_report, write_json
@@ -468,7 +468,7 @@ def replay(config: ReplayConfig) -> dict:
     scores = np.zeros(len(records), np.float32)
     with private_domain() as domain, Graph(out, [spec], domain) as graph:
         client = open_client(graph.node, Score, "/classifier/score")
-        batch = search_config.get("batch", 50)
+        batch = search_config.get("batch", SearchConfig.batch)
         for start in range(0, len(records), batch):
             chunk = records[start:start + batch]
             # Context and predicted frames, or the context alone where the run did not make

@@ -15,8 +15,8 @@ from phyre_msgs.msg import Frames, ObjectStates
 from phyre_msgs.srv import Score
 
 FRAME_ENCODINGS = ("zstd", "raw", "")
-# The most a Frames message may hold, decompressed: a batch of 50 rollouts of 17 frames (a whole
-# run) at 256 px is 56 MB. A few kB of zstd can claim gigabytes (4,000 white frames are 8 kB),
+# The most a Frames message may hold, decompressed: a batch of 100 rollouts of 17 frames (a whole
+# run) at 256 px is 111 MB. A few kB of zstd can claim gigabytes (4,000 white frames are 8 kB),
 # and would take them before anything could look at the frames.
 MAX_FRAME_BYTES = 2 ** 27
 # One (de)compressor per thread: they keep state between calls, and the search calls from a thread

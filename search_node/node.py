@@ -232,7 +232,7 @@ class SearchNode(Node):
         self.declare_parameter("forward_model", "fwd")
         self.declare_parameter("classifier", "classifier")
         self.declare_parameter("cache", str(SHIPPED_CACHE))
-        self.declare_parameter("batch", 50)
+        self.declare_parameter("batch", SearchConfig.batch)
         self.declare_parameter("gt_samples", 4)
         self.declare_parameter("record_latents", False)
         self.declare_parameter("predicted_frames", "all")

@@ -49,7 +49,10 @@ class SearchConfig:
     k: int = 100  # actions ranked per task (the cache's first K)
     tau: int = 3  # context frames (seconds)
     tau_prime: int = 10  # predicted seconds
-    batch: int = 50  # actions per service call
+    # Actions per service call. 100 ranked the DQN 1.15 × and oracle + touch 1.13 × as fast
+    # through the graph as 50 did (each call's fixed cost in every node is shared by twice as many
+    # actions); bench/results/batch_size.json.
+    batch: int = 100
     fwd: str = "oracle"
     classifier: str = "touch"
     gt_samples: int = 4  # rollouts per task whose ground-truth frames are recorded (for FPA)
