@@ -1,5 +1,5 @@
-/* The hot loops in C (phyre_bench/native.py builds and loads them): World.run_blocks' step loop,
- * render.py's painter and the touch classifier's test.
+/* The hot loops in C (phyre_bench/native.py builds and loads them): World's building of its
+ * objects, World.run_blocks' step loop, render.py's painter and the touch classifier's test.
  *
  * The step loop (world.py documents the rule). Python's work between Chipmunk steps cost a third
  * of a status-only simulation; here the
@@ -18,6 +18,54 @@
 #include "native.h"
 
 enum { NOT_SOLVED_RUN = 0, SOLVED_RUN = 1, FAILED_RUN = -1 };
+
+/* World.__init__'s loop over its objects, the same Chipmunk calls in the same order: a body, its
+ * position and angle, its shapes and their materials, then the body and its shapes into the space.
+ * From Python these were some 80 cffi calls a world, as long as its simulation's first frame. */
+void add_objects(const chipmunk_api *cp, void *space, const object_recipes *objects,
+                 double skin, double friction, double elasticity, double density,
+                 uintptr_t *bodies, uintptr_t *shapes) {
+    const transform identity = {1.0, 0.0, 0.0, 1.0, 0.0, 0.0};
+    const double *vertices = objects->vertices;
+    int part = 0;
+    for (int i = 0; i < objects->n_objects; i++) {
+        int dynamic = objects->dynamic[i], first = part;
+        void *body = dynamic ? cp->body_new(0.0, 0.0) : cp->body_new_static();
+        vec at = {objects->poses[3 * i], objects->poses[3 * i + 1]};
+        cp->set_position(body, at);
+        cp->set_angle(body, objects->poses[3 * i + 2]);
+        for (; part < objects->part_end[i]; part++) {
+            int count = objects->vertex_counts[part];
+            void *shape;
+            if (count) {
+                shape = cp->poly_new(body, count, (vec *)vertices, identity, skin);
+                vertices += 2 * count;
+            } else {
+                vec centre = {objects->circles[3 * part + 1], objects->circles[3 * part + 2]};
+                shape = cp->circle_new(body, objects->circles[3 * part], centre);
+            }
+            cp->set_friction(shape, friction);
+            cp->set_elasticity(shape, elasticity);
+            cp->set_collision_type(shape, objects->collision_types[i]);
+            if (dynamic)
+                cp->set_density(shape, density);
+            shapes[part] = (uintptr_t)shape;
+        }
+        cp->add_body(space, body);
+        for (int p = first; p < part; p++)
+            cp->add_shape(space, (void *)shapes[p]);
+        bodies[i] = (uintptr_t)body;
+    }
+}
+
+void free_world(const chipmunk_api *cp, void *space, const uintptr_t *shapes, int n_shapes,
+                const uintptr_t *bodies, int n_bodies) {
+    cp->space_free(space);
+    for (int i = 0; i < n_shapes; i++)
+        cp->shape_free((void *)shapes[i]);
+    for (int i = 0; i < n_bodies; i++)
+        cp->body_free((void *)bodies[i]);
+}
 
 /* World.pose's (x, y) of a body. */
 static vec where(const chipmunk_api *cp, const block_run *r, void *body) {

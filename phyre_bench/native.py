@@ -1,12 +1,12 @@
-"""The hot loops, compiled (``native.c``): ``World.run_blocks``' step loop, ``render``'s painter
-and the ``touch`` classifier's test. Built with the machine's C compiler on first use into
-``build/native/`` (one file per version of the source, so an edit rebuilds it; written under a
-temporary name and renamed, so processes starting together do not trip over each other), and
-loaded with cffi; the step loop calls pymunk's Chipmunk.
+"""The hot loops, compiled (``native.c``): ``World``'s building of its objects and its step loop
+(``run_blocks``), ``render``'s painter and the ``touch`` classifier's test. Built with the
+machine's C compiler on first use into ``build/native/`` (one file per version of the source, so
+an edit rebuilds it; written under a temporary name and renamed, so processes starting together
+do not trip over each other), and loaded with cffi; the C code calls pymunk's Chipmunk.
 
-``lib`` is None, with ``UNAVAILABLE`` saying why, where no compiler could build it: ``run_world``
-then steps with its step-by-step loop, ``render`` paints with numpy and ``touch`` looks with
-numpy, to the same results, slower."""
+``lib`` is None, with ``UNAVAILABLE`` saying why, where no compiler could build it: ``World`` then
+builds its objects with one cffi call per Chipmunk call, ``run_world`` steps with its step-by-step
+loop, ``render`` paints with numpy and ``touch`` looks with numpy, to the same results, slower."""
 from __future__ import annotations
 
 import hashlib
@@ -29,7 +29,15 @@ HEADER = SOURCE.with_name("native.h")  # the declarations C and cffi share
 API_FUNCTIONS = {"step": "cpSpaceStep", "sleeping": "cpBodyIsSleeping",
                  "energy": "cpBodyKineticEnergy", "get_spin": "cpBodyGetAngularVelocity",
                  "set_spin": "cpBodySetAngularVelocity", "position": "cpBodyGetPosition",
-                 "velocity": "cpBodyGetVelocity", "angle": "cpBodyGetAngle"}
+                 "velocity": "cpBodyGetVelocity", "angle": "cpBodyGetAngle",
+                 "body_new": "cpBodyNew", "body_new_static": "cpBodyNewStatic",
+                 "set_position": "cpBodySetPosition", "set_angle": "cpBodySetAngle",
+                 "poly_new": "cpPolyShapeNew", "circle_new": "cpCircleShapeNew",
+                 "set_friction": "cpShapeSetFriction", "set_elasticity": "cpShapeSetElasticity",
+                 "set_collision_type": "cpShapeSetCollisionType",
+                 "set_density": "cpShapeSetDensity", "add_body": "cpSpaceAddBody",
+                 "add_shape": "cpSpaceAddShape", "space_free": "cpSpaceFree",
+                 "shape_free": "cpShapeFree", "body_free": "cpBodyFree"}
 
 
 def _build() -> Path:

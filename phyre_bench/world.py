@@ -129,6 +129,7 @@ class CompiledScene:
     recipes: list = field(default_factory=list)  # how World builds each object (see _recipe)
     # World._moving_layout's, with the ball and without it
     moving_layouts: dict = field(default_factory=dict)
+    compiled_recipes: tuple | None = None  # the recipes as native.c reads them, on first use
 
     @property
     def ball_ball_goal(self) -> bool:
@@ -286,6 +287,115 @@ def _free_space(space, bodies, shapes, handles) -> None:
         chipmunk.cpBodyFree(body)
 
 
+def _ball_recipe(ball: np.ndarray):
+    radius = float(ball[2])
+    red = ObjectSpec("ball", 0.0, True, float(ball[0]), float(ball[1]), 0.0, RED)
+    return _recipe(red, shapes.ShapeGeometry((shapes.Circle(radius),), 2 * radius), 0)
+
+
+def _add_objects(space, recipes, skin: float) -> tuple[list, list]:
+    """World's objects built with one cffi call per Chipmunk call (without the compiled code):
+    → (bodies, shapes), cpBody * and cpShape * in order."""
+    new_poly, new_circle, add_shape = chipmunk.cpPolyShapeNew, chipmunk.cpCircleShapeNew, \
+        chipmunk.cpSpaceAddShape
+    set_friction, set_elasticity = chipmunk.cpShapeSetFriction, chipmunk.cpShapeSetElasticity
+    set_type, set_density = chipmunk.cpShapeSetCollisionType, chipmunk.cpShapeSetDensity
+    bodies, all_shapes = [], []
+    for obj, _, ctype, parts in recipes:
+        dynamic = obj.dynamic
+        body = chipmunk.cpBodyNew(0.0, 0.0) if dynamic else chipmunk.cpBodyNewStatic()
+        chipmunk.cpBodySetPosition(body, (obj.x, obj.y))
+        chipmunk.cpBodySetAngle(body, obj.angle)
+        made = []
+        for count, vertices, radius, centre in parts:
+            shape = new_poly(body, count, vertices, IDENTITY, skin) if count \
+                else new_circle(body, radius, centre)
+            # _set_material, inlined: this loop runs for every shape of every simulation.
+            set_friction(shape, SHAPE_FRICTION)
+            set_elasticity(shape, SHAPE_ELASTICITY)
+            set_type(shape, ctype)
+            if dynamic:
+                set_density(shape, DENSITY)
+            made.append(shape)
+        chipmunk.cpSpaceAddBody(space, body)
+        for shape in made:
+            add_shape(space, shape)
+        bodies.append(body)
+        all_shapes += made
+    return bodies, all_shapes
+
+
+def _compiled_recipes(objects) -> tuple:
+    """(dynamic, (x, y, angle), collision type, parts as in ``_recipe``) of each object, as
+    native.c's ``object_recipes`` (the struct and the arrays it points into, which must live as
+    long as it does), with its object and part counts."""
+    nffi = native.ffi
+    parts = [part for *_, object_parts in objects for part in object_parts]
+    vertices = [value for count, cp_vertices, _, _ in parts if count
+                for vertex in cp_vertices for value in (vertex.x, vertex.y)]
+    circles = [value for count, _, radius, centre in parts
+               for value in ((0.0, 0.0, 0.0) if count else (radius, centre[0], centre[1]))]
+    arrays = {
+        "dynamic": nffi.new("int[]", [int(dynamic) for dynamic, *_ in objects]),
+        "poses": nffi.new("double[]", [value for _, pose, _, _ in objects for value in pose]),
+        "collision_types": nffi.new("uintptr_t[]", [ctype for _, _, ctype, _ in objects]),
+        "part_end": nffi.new("int[]", np.cumsum([len(p) for *_, p in objects]).tolist()),
+        "vertex_counts": nffi.new("int[]", [part[0] for part in parts]),
+        "vertices": nffi.new("double[]", vertices) if vertices else nffi.NULL,
+        "circles": nffi.new("double[]", circles)}
+    struct = nffi.new("object_recipes *", {"n_objects": len(objects), **arrays})
+    return (struct, arrays), len(objects), len(parts)
+
+
+# The walls as native.c builds them: a static body at the origin with four boxes. (Python's builder
+# sets no pose and adds the body before it makes the shapes: neither changes the space, which
+# numbers shapes as they are added.)
+_WALLS = (False, (0.0, 0.0, 0.0), 0, [(4, vertices, None, None) for vertices in WALL_VERTICES])
+
+
+def _add_objects_compiled(space, scene: CompiledScene, ball_recipe, skin: float) -> tuple:
+    """The walls and World's objects built by native.c's ``add_objects``, the same calls in the
+    same order: → (bodies, shapes), their addresses in order (uintptr_t arrays)."""
+    if scene.compiled_recipes is None:
+        scene.compiled_recipes = _compiled_recipes(
+            [_WALLS] + [(obj.dynamic, (obj.x, obj.y, obj.angle), ctype, parts)
+                        for obj, _, ctype, parts in scene.recipes])
+    (objects, _), n_objects, n_parts = scene.compiled_recipes
+    extra = ball_recipe is not None
+    nffi = native.ffi
+    bodies = nffi.new(_ADDRESSES, n_objects + extra)
+    made = nffi.new(_ADDRESSES, n_parts + extra)
+    at = nffi.cast("void *", address(space))
+    native.lib.add_objects(CHIPMUNK_API, at, objects, skin, SHAPE_FRICTION, SHAPE_ELASTICITY,
+                           DENSITY, bodies, made)
+    if extra:  # one dynamic circle: only its place and size are its own
+        obj, _, _, ((_, _, radius, centre),) = ball_recipe
+        poses = nffi.new(_TRIPLE, (obj.x, obj.y, obj.angle))
+        circle = nffi.new(_TRIPLE, (radius, centre[0], centre[1]))
+        ball = nffi.new(_RECIPES, {"n_objects": 1, "poses": poses, "circles": circle,
+                                   **_BALL_RECIPE})
+        native.lib.add_objects(CHIPMUNK_API, at, ball, skin, SHAPE_FRICTION, SHAPE_ELASTICITY,
+                               DENSITY, bodies + n_objects, made + n_parts)
+    return bodies, made
+
+
+# The ball's object_recipes fields that every ball shares (read only, so threads may share them).
+_BALL_RECIPE = {"dynamic": native.ffi.new("int[]", [1]),
+                "collision_types": native.ffi.new("uintptr_t[]", [0]),
+                "part_end": native.ffi.new("int[]", [1]),
+                "vertex_counts": native.ffi.new("int[]", [0])} if native.lib is not None else {}
+if native.lib is not None:  # the types of the arrays every world makes, looked up once
+    _ADDRESSES, _TRIPLE, _RECIPES = (native.ffi.typeof(t) for t in
+                                     ("uintptr_t[]", "double[3]", "object_recipes *"))
+
+
+def _free_compiled(space, lib, bodies, shapes, handles) -> None:
+    """_free_space for a world native.c built (``handles`` stay alive until here, as there);
+    ``lib``: native.c's, as it was when the world was built."""
+    lib.free_world(CHIPMUNK_API, native.ffi.cast("void *", address(space)), shapes, len(shapes),
+                   bodies, len(bodies))
+
+
 class _MovingLayout:
     """The parts of a world's moving bodies as ``World._moving_shapes`` moves them: polygons
     grouped by vertex count (the bodies, D indices, and their local vertices, P×N×2), circles
@@ -340,7 +450,9 @@ class World:
 
     Built with raw Chipmunk calls in exactly the order pymunk's wrappers made them (a static body
     for the walls, then every object's body, its position and angle, its shapes and their materials),
-    so the simulation is bit-identical to a pymunk-built one at a fraction of the cost. ``bodies``
+    so the simulation is bit-identical to a pymunk-built one at a fraction of the cost; native.c's
+    ``add_objects`` makes those calls from C, where it is built (a world's some 80 cffi calls cost
+    as much as its first frame). ``bodies``
     are ``cpBody *``, task objects in order and then the ball. Every action gets a fresh space: one
     reused across actions would keep its spatial index's stamps and tree shape and its hash sets'
     orders from earlier actions, which reorder collision pairs and so change results.
@@ -358,49 +470,29 @@ class World:
         if physics.collision_bias is not None:
             chipmunk.cpSpaceSetCollisionBias(space, physics.collision_bias)
         skin = physics.polygon_radius
-        walls = chipmunk.cpBodyNewStatic()
-        chipmunk.cpSpaceAddBody(space, walls)
-        all_bodies, all_shapes = [walls], []
-        for vertices in WALL_VERTICES:
-            shape = chipmunk.cpPolyShapeNew(walls, 4, vertices, IDENTITY, skin)
-            _set_material(shape, 0, None)
-            chipmunk.cpSpaceAddShape(space, shape)
-            all_shapes.append(shape)
-        self.bodies, self.body_shapes, self.specs = [], [], []
         recipes = self.scene.recipes
         if ball is not None:
-            radius = float(ball[2])
-            red = ObjectSpec("ball", 0.0, True, float(ball[0]), float(ball[1]), 0.0, RED)
-            geom = shapes.ShapeGeometry((shapes.Circle(radius),), 2 * radius)
-            recipes = recipes + [_recipe(red, geom, 0)]
-        new_poly, new_circle, add_shape = chipmunk.cpPolyShapeNew, chipmunk.cpCircleShapeNew, \
-            chipmunk.cpSpaceAddShape
-        set_friction, set_elasticity = chipmunk.cpShapeSetFriction, chipmunk.cpShapeSetElasticity
-        set_type, set_density = chipmunk.cpShapeSetCollisionType, chipmunk.cpShapeSetDensity
-        for obj, geom, ctype, parts in recipes:
-            dynamic = obj.dynamic
-            body = chipmunk.cpBodyNew(0.0, 0.0) if dynamic else chipmunk.cpBodyNewStatic()
-            chipmunk.cpBodySetPosition(body, (obj.x, obj.y))
-            chipmunk.cpBodySetAngle(body, obj.angle)
-            made = []
-            for count, vertices, radius, centre in parts:
-                shape = new_poly(body, count, vertices, IDENTITY, skin) if count \
-                    else new_circle(body, radius, centre)
-                # _set_material, inlined: this loop runs for every shape of every simulation.
-                set_friction(shape, SHAPE_FRICTION)
-                set_elasticity(shape, SHAPE_ELASTICITY)
-                set_type(shape, ctype)
-                if dynamic:
-                    set_density(shape, DENSITY)
-                made.append(shape)
-            chipmunk.cpSpaceAddBody(space, body)
-            for shape in made:
-                add_shape(space, shape)
-            all_bodies.append(body)
-            all_shapes += made
-            self.bodies.append(body)
-            self.body_shapes.append(made)
-            self.specs.append((obj, geom))
+            recipes = recipes + [_ball_recipe(ball)]
+        self.specs = [(obj, geom) for obj, geom, _, _ in recipes]
+        if native.lib is not None:  # the walls, then the objects
+            bodies, made = _add_objects_compiled(space, self.scene,
+                                                 recipes[-1] if ball is not None else None, skin)
+            self.bodies = [ffi.cast("cpBody *", body) for body in bodies[1:len(bodies)]]
+            self._shapes, self._first_shape = made, len(WALL_VERTICES)
+            free = functools.partial(_free_compiled, lib=native.lib, bodies=bodies, shapes=made)
+        else:
+            walls = chipmunk.cpBodyNewStatic()
+            chipmunk.cpSpaceAddBody(space, walls)
+            wall_shapes = []
+            for vertices in WALL_VERTICES:
+                shape = chipmunk.cpPolyShapeNew(walls, 4, vertices, IDENTITY, skin)
+                _set_material(shape, 0, None)
+                chipmunk.cpSpaceAddShape(space, shape)
+                wall_shapes.append(shape)
+            self.bodies, made = _add_objects(space, recipes, skin)
+            self._shapes, self._first_shape = made, 0
+            free = functools.partial(_free_space, bodies=[walls] + self.bodies,
+                                     shapes=wall_shapes + made)
         # Draw ranks (indices into bodies) of the static and the moving objects, for render.
         self._static_ranks = [i for i, (obj, _) in enumerate(self.specs) if not obj.dynamic]
         self._dynamic_ranks = [i for i, (obj, _) in enumerate(self.specs) if obj.dynamic]
@@ -429,8 +521,17 @@ class World:
             handles.append(ffi.new_handle(physics.bounce_threshold))
             handler = chipmunk.cpSpaceAddCollisionHandler(space, ANY_TYPE, ANY_TYPE)
             handler.beginFunc, handler.userData = _slow_impacts_do_not_bounce, handles[-1]
-        self.space = ffi.gc(space, functools.partial(_free_space, bodies=all_bodies, shapes=all_shapes,
-                                                     handles=handles))
+        self.space = ffi.gc(space, functools.partial(free, handles=handles))
+
+    @property
+    def body_shapes(self) -> list[list]:
+        """Each object's Chipmunk shapes (cpShape *), in order."""
+        out, start = [], self._first_shape  # (the walls' come first where native.c built them)
+        for _, geom in self.specs:
+            count = len(geom.parts)
+            out.append([ffi.cast("cpShape *", self._shapes[k]) for k in range(start, start + count)])
+            start += count
+        return out
 
     def step(self) -> None:
         chipmunk.cpSpaceStep(self.space, DT)
