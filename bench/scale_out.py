@@ -56,7 +56,7 @@ from search_node.recording import read_messages  # noqa: E402
 from search_node.search import SearchConfig, select_tasks  # noqa: E402
 
 K = 100
-BATCHES_PER_TASK = 1.5  # K = 100 cached actions hold ~73 valid ones: a batch of 50 and one of ~23
+BATCHES_PER_TASK = 1.0  # K = 100 cached actions hold ~73 valid ones: one batch of the search's 100
 DEMO_CHECKPOINT = shipped_for("dec_joint_within_f0", TASK_SET)
 # The paper's protocol (seed paper, §4): two setups × 10 folds × 500 test tasks, K = 1,000 cached
 # actions each; one within-template fold holds 367,798 valid ones (README, issue 13).
