@@ -7,7 +7,7 @@ import torch
 
 from phyre_bench.taskset import load_tasks
 from phyre_bench.world import initial_frame, valid_mask
-from phyre_models.learned.dqn import scene_features
+from phyre_models.learned.dqn import _MARGIN, _patch_groups, scene_features
 from phyre_models.registry import load_learner
 
 DQN = "checkpoints/dqn_within_f0.pt"
@@ -63,3 +63,40 @@ def test_patched_features_and_scores_are_bit_identical_to_whole_frames(one_threa
                                                     torch.from_numpy(actions))).numpy())
     hook.remove()
     assert patched_batches >= 25
+
+
+def test_film_in_place_while_serving_gives_the_bits_of_film_while_training(one_thread):
+    """Without a gradient FiLM overwrites each stage's output (FiLMResNet.conditioned): the same
+    products and sums as the new tensors it makes while a gradient is recorded."""
+    net = load_learner(DQN).net.eval()
+    tasks = load_tasks()
+    rng = np.random.default_rng(3)
+    for task_id in sorted(tasks)[::400]:
+        frames, actions = (torch.from_numpy(a) for a in _batch(tasks[task_id], rng, 40))
+        with torch.enable_grad():
+            training = net(frames, actions)
+        assert training.requires_grad  # the out-of-place FiLM ran
+        with torch.inference_mode():
+            serving = net(frames, actions)
+        assert torch.equal(serving, training.detach())
+
+
+def test_patch_groups_pick_the_cheapest_split_of_the_sorted_patches():
+    """_patch_groups against trying every split by brute force: the same batches of patches."""
+    rng = np.random.default_rng(11)
+    for _ in range(200):
+        n = int(rng.integers(0, 60))
+        firsts = rng.integers(0, 30, size=(n, 2))
+        spans = [((int(r), int(r + h)), (int(c), int(c + w)))
+                 for (r, c), (h, w) in zip(firsts, rng.integers(0, 12, size=(n, 2)))]
+        needs = [(min(32, r1 - r0 + 1 + 2 * _MARGIN), min(32, c1 - c0 + 1 + 2 * _MARGIN))
+                 for (r0, r1), (c0, c1) in spans]
+        order = sorted(range(n), key=lambda k: needs[k][0] * needs[k][1])
+
+        def group(members, needs=needs):
+            return (members, max(needs[k][0] for k in members), max(needs[k][1] for k in members))
+
+        options = [[group(order)]] if n else [[]]
+        options += [[group(order[:s]), group(order[s:])] for s in range(1, n)]
+        costs = [sum(len(g) * h * w for g, h, w in option) for option in options]
+        assert _patch_groups(spans, 32) == options[costs.index(min(costs))]

@@ -59,12 +59,18 @@ class FiLMResNet(nn.Module):
         return self.stages[0](self.stem(one_hot(frame)))
 
     def conditioned(self, features, action):
-        """frame_features and the actions → logits: FiLM after every stage."""
+        """frame_features and the actions → logits: FiLM after every stage. Where no gradient
+        is recorded (serving), FiLM overwrites each stage's output, ``features`` among them: the
+        same products and sums without two new B×C×H×W tensors per stage."""
         film = self.action_net(action).split([2 * w for w in self.widths], dim=1)
         x = features
         for i, (stage, params) in enumerate(zip(self.stages, film)):
             scale, shift = params.chunk(2, dim=1)
-            x = (x if i == 0 else stage(x)) * (1 + scale[:, :, None, None]) + shift[:, :, None, None]
+            x = x if i == 0 else stage(x)
+            if torch.is_grad_enabled():
+                x = x * (1 + scale[:, :, None, None]) + shift[:, :, None, None]
+            else:
+                x = x.mul_(1 + scale[:, :, None, None]).add_(shift[:, :, None, None])
         return self.out(x.mean(dim=(2, 3))).squeeze(1)
 
 
@@ -152,17 +158,24 @@ def _patch_groups(spans: list, size: int) -> list[tuple[list[int], int, int]]:
     needs = [(min(size, rows[1] - rows[0] + 1 + 2 * _MARGIN),
               min(size, cols[1] - cols[0] + 1 + 2 * _MARGIN)) for rows, cols in spans]
     order = sorted(range(len(needs)), key=lambda k: needs[k][0] * needs[k][1])
-
-    def group(members):
-        return members, max(needs[k][0] for k in members), max(needs[k][1] for k in members)
-
-    best = [group(order)] if order else []
-    cost = len(order) * best[0][1] * best[0][2] if order else 0
-    for split in range(1, len(order)):
-        halves = [group(order[:split]), group(order[split:])]
-        split_cost = sum(len(g) * h * w for g, h, w in halves)
+    if not order:
+        return []
+    # the largest patch height and width of order[:n] (before[n]) and of order[n:] (after[n])
+    before, after = [(0, 0)], [(0, 0)]
+    for k in order:
+        before.append((max(before[-1][0], needs[k][0]), max(before[-1][1], needs[k][1])))
+    for k in reversed(order):
+        after.append((max(after[-1][0], needs[k][0]), max(after[-1][1], needs[k][1])))
+    after.reverse()
+    n = len(order)
+    best = [(order, *before[n])]
+    cost = n * before[n][0] * before[n][1]
+    for split in range(1, n):
+        split_cost = split * before[split][0] * before[split][1] + \
+            (n - split) * after[split][0] * after[split][1]
         if split_cost < cost:
-            best, cost = halves, split_cost
+            best = [(order[:split], *before[split]), (order[split:], *after[split])]
+            cost = split_cost
     return best
 
 
