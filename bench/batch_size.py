@@ -75,7 +75,12 @@ def main():
     unknown = [a for a in agents if a not in AGENTS]
     if unknown:
         parser.error(f"unknown agents {unknown}; choose from {', '.join(AGENTS)}")
-    batches = [int(b) for b in args.batches.split(",")]
+    try:
+        batches = [int(b) for b in args.batches.split(",")]
+    except ValueError:
+        parser.error(f"--batches takes whole numbers separated by commas, not {args.batches!r}")
+    if min(batches) < 1:
+        parser.error("every batch size must be at least 1")
     tasks = tuple(select_tasks(SearchConfig(tasks_per_template=args.tasks_per_template),
                                list(load_tasks())))
     results = {"command": "python bench/batch_size.py " + " ".join(sys.argv[1:]),

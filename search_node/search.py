@@ -332,6 +332,8 @@ def check_config(config: SearchConfig, cache, tau_primes) -> list[str]:
         raise ValueError(f"k must be in 1..{cache.num_actions} (the cache's actions)")
     if not tau_primes or len(set(tau_primes)) > MAX_SWEEP:
         raise ValueError(f"give 1 to {MAX_SWEEP} tau_prime values (each gets a log of its own)")
+    if config.batch < 1:
+        raise ValueError(f"batch must be >= 1 (actions per service call), not {config.batch}")
     if config.tau < 1 or min(tau_primes) < 0:
         raise ValueError("tau must be >= 1 and every tau_prime >= 0")
     if config.tau + max(tau_primes) > MAX_FRAMES:

@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 from phyre_bench.batch import context_states, simulate_many
-from phyre_bench.cache import ActionCache, build_cache
+from phyre_bench.cache import SHIPPED_CACHE, ActionCache, build_cache
 from phyre_bench.constants import GREEN, NOT_SOLVED, PURPLE, SOLVED
 from phyre_bench.fpa import fpa
 from phyre_bench.render import downsample, upsample
@@ -14,7 +14,7 @@ from phyre_models import ModelSpec, RolloutBatch, make_classifier, make_forward_
 from phyre_models.registry import context_resolution
 from phyre_models.touch import longest_run, touching
 from search_node.pipeline import InProcessPipeline
-from search_node.search import SearchConfig, run_search, run_sweep, select_tasks
+from search_node.search import SearchConfig, check_config, run_search, run_sweep, select_tasks
 
 
 def test_touch_detects_adjacent_pixels_and_runs():
@@ -448,3 +448,10 @@ def test_refine_rolls_out_as_many_actions_as_uniform_drawn_near_the_best(tmp_pat
             assert min(np.abs(child.action - b.action).max() for b in best) < 6 * REFINE_STEP
         assert all(r.gt_status == simulate_many(task_id, r.action[None], 0)[0][0]
                    for r in children[:5])
+
+
+@pytest.mark.parametrize("batch", [0, -5])
+def test_a_batch_of_no_actions_is_refused_before_anything_runs(batch):
+    cache = ActionCache.load(SHIPPED_CACHE)
+    with pytest.raises(ValueError, match="batch must be >= 1"):
+        check_config(SearchConfig(batch=batch), cache, [10])
