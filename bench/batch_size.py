@@ -28,13 +28,12 @@ import numpy as np
 import yaml
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from rank_speed import AGENTS, FOLD, FULL_K, SETUP  # noqa: E402
+from rank_speed import AGENTS, FULL_K, search_config, through_graph  # noqa: E402
 
 from phyre_bench.figures import cut  # noqa: E402
 from phyre_bench.revision import git_revision  # noqa: E402
 from phyre_bench.taskset import load_tasks  # noqa: E402
-from phyre_models import ModelSpec  # noqa: E402
-from phyre_ros.graph import DEFAULT_CONFIG, LaunchConfig, run_launch  # noqa: E402
+from phyre_ros.graph import DEFAULT_CONFIG  # noqa: E402
 from phyre_ros.offline import read_records  # noqa: E402
 from search_node.search import SearchConfig, select_tasks  # noqa: E402
 
@@ -94,22 +93,15 @@ def main():
             for round_ in range(args.repeats):
                 for batch in batches:
                     out = work / f"{name}_{batch}_{round_}"
-                    result = run_launch(LaunchConfig(
-                        out=out, setup=SETUP, fold=FOLD, task_ids=tasks, k=FULL_K, tau=agent.tau,
-                        tau_primes=(agent.tau_prime,), fwd=ModelSpec.parse(agent.fwd),
-                        classifier=ModelSpec.parse(agent.classifier),
-                        graph_config=graph_config(batch, work)))
-                    report = result.reports[agent.tau_prime]
+                    row = through_graph(agent, search_config(agent, FULL_K), tasks, out,
+                                        graph_config(batch, work))
                     scores = scores_of(out / "rollouts.mcap")
                     reference = reference or scores
-                    runs[batch].append({"actions_per_s": report["actions_scored_per_s"],
-                                        "seconds": report["seconds"], "auccess": report["auccess"],
-                                        "node_cpu_s": result.node_cpu_s,
-                                        "scores_against_first": compare(scores, reference)})
+                    runs[batch].append({**row, "scores_against_first": compare(scores, reference)})
                     print(f"{name} batch {batch} round {round_}: "
-                          f"{cut(report['actions_scored_per_s'], 0)} actions/s, AUCCESS "
-                          f"{cut(100 * report['auccess'], 2)}, node CPU "
-                          f"{ {n: cut(s, 1) for n, s in result.node_cpu_s.items()} }", flush=True)
+                          f"{cut(row['actions_per_s'], 0)} actions/s, AUCCESS "
+                          f"{cut(100 * row['auccess'], 2)}, node CPU "
+                          f"{ {n: cut(c, 1) for n, c in row['node_cpu_s'].items()} }", flush=True)
                     shutil.rmtree(out)  # its numbers are read; the logs are large
             medians = {b: statistics.median(r["actions_per_s"] for r in runs[b]) for b in batches}
             results["agents"][name] = {

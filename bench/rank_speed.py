@@ -48,7 +48,7 @@ from phyre_bench.taskset import load_tasks
 from phyre_learning.checkpoints import shipped_for
 from phyre_models import ModelSpec
 from phyre_models.registry import context_resolution, scores_predicted_frames
-from phyre_ros.graph import LaunchConfig, run_launch
+from phyre_ros.graph import DEFAULT_CONFIG, LaunchConfig, run_launch
 from ros_glue.services import MALLOC_ENVIRONMENT
 from search_node.node import record_message
 from search_node.pipeline import InProcessPipeline
@@ -135,10 +135,12 @@ def in_process(agent: Agent, config: SearchConfig, cache, tasks, pool, log: Path
             "auccess": report["auccess"]}, pipeline
 
 
-def through_graph(agent: Agent, config: SearchConfig, tasks, out: Path) -> dict:
+def through_graph(agent: Agent, config: SearchConfig, tasks, out: Path,
+                  graph_config: Path = DEFAULT_CONFIG) -> dict:
     launch = LaunchConfig(out=out, setup=SETUP, fold=FOLD, task_ids=tuple(tasks), k=config.k,
                           tau=agent.tau, tau_primes=(agent.tau_prime,),
-                          fwd=ModelSpec.parse(agent.fwd), classifier=ModelSpec.parse(agent.classifier))
+                          fwd=ModelSpec.parse(agent.fwd), classifier=ModelSpec.parse(agent.classifier),
+                          graph_config=graph_config)
     result = run_launch(launch)
     report = result.reports[agent.tau_prime]
     return {"actions_per_s": report["actions_scored_per_s"], "seconds": report["seconds"],
