@@ -49,7 +49,6 @@ typedef struct {
     const double *circles;
 } object_recipes;
 
-
 typedef struct {
     void *space;
     void **dynamic;  /* the dynamic bodies */
