@@ -10,7 +10,7 @@ import numpy as np
 from .constants import DEFAULT_STRIDE, FEATURE_SIZE, INVALID, MAX_STEPS, SCENE_SIZE
 from .render import check_resolution
 from .taskset import load_tasks
-from .world import simulate
+from .world import simulate, simulate_batch
 
 
 def padded(frames: np.ndarray, count: int) -> np.ndarray:
@@ -35,16 +35,19 @@ def context_states(features: list, count: int, rows: int | None = None) -> np.nd
     return out
 
 
-def _one(job, into: np.ndarray | None = None):
-    """One action's (status, frames, features); its frames drawn into ``into`` (its row of the
-    batch's array, zeros) when given, else returned (from a pool's worker)."""
+def _steps(n_frames: int, frames_only: bool) -> int:
+    """The steps a run takes: with ``frames_only``, up to the step that records the last
+    requested frame, (n_frames - 1) * stride."""
+    return (n_frames - 1) * DEFAULT_STRIDE + 1 if frames_only and n_frames else MAX_STEPS
+
+
+def _one(job):
+    """One action's (status, frames, features), in a pool's worker."""
     task_id, action, n_frames, need_features, frames_only, resolution = job
-    # The last requested frame is recorded at step (n_frames - 1) * stride.
-    steps = (n_frames - 1) * DEFAULT_STRIDE + 1 if frames_only and n_frames else MAX_STEPS
-    if into is None:
-        into = np.zeros((n_frames, resolution, resolution), np.uint8)
-    result = simulate(load_tasks()[task_id], action, features=need_features, max_steps=steps,
-                      resolution=resolution, frames_into=into)
+    into = np.zeros((n_frames, resolution, resolution), np.uint8)
+    result = simulate(load_tasks()[task_id], action, features=need_features,
+                      max_steps=_steps(n_frames, frames_only), resolution=resolution,
+                      frames_into=into)
     return result.status, into, None if result.status == INVALID else result.features
 
 
@@ -66,10 +69,13 @@ def simulate_many(task_id: str, actions: np.ndarray, n_frames: int = 0,
     if pool is not None and len(jobs) > 1:
         statuses, frames, features = zip(*pool.map(_one, jobs))
         frames = np.stack(frames)
-    else:  # each run drawn straight into its row
+    else:  # each run drawn straight into its row, all of them in one painter pass
         frames = np.zeros((len(jobs), n_frames, resolution, resolution), np.uint8)
-        statuses, _, features = zip(*(_one(job, row) for job, row in zip(jobs, frames))) \
-            if jobs else ((), (), ())
+        results = simulate_batch(load_tasks()[task_id], [action for _, action, *_ in jobs],
+                                 frames, features=[job[3] for job in jobs],
+                                 max_steps=_steps(n_frames, frames_only), resolution=resolution)
+        statuses = [result.status for result in results]
+        features = [None if result.status == INVALID else result.features for result in results]
     return (np.array(statuses, np.int8), frames,
             list(features) if need_features or len(features_of) else None)
 

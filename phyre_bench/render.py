@@ -66,12 +66,21 @@ class Canvas:
         of a few small shapes."""
         if out is None:
             out = np.repeat(self.image[None], frames, axis=0)
-        else:
-            if out.shape != (frames,) + self.image.shape or out.dtype != np.uint8 \
-                    or not out.flags.c_contiguous:
-                raise ValueError(f"cannot draw {frames} frames into a {out.dtype} "
-                                 f"array of shape {out.shape}")
-            out[:] = self.image
+            _paint_frames(out, self.ranks, self.step, self.offset, shapes)
+            return out
+        if len(out) != frames:
+            raise ValueError(f"cannot draw {frames} frames into an array of {len(out)}")
+        return self.draw_frames_at(shapes, out, slice(None))
+
+    def draw_frames_at(self, shapes: Shapes, out: np.ndarray, frame_ids) -> np.ndarray:
+        """``draw_frames`` into some frames of ``out`` (a C-contiguous F×R×R uint8 array): the
+        frames ``frame_ids`` (indices or a slice) become this canvas with the ``shapes`` of each
+        drawn over it; ``shapes.frame`` indexes ``out``. The other frames are left as they are."""
+        if out.ndim != 3 or out.shape[1:] != self.image.shape or out.dtype != np.uint8 \
+                or not out.flags.c_contiguous:
+            raise ValueError(f"cannot draw {self.image.shape} frames into a {out.dtype} "
+                             f"array of shape {out.shape}")
+        out[frame_ids] = self.image
         _paint_frames(out, self.ranks, self.step, self.offset, shapes)
         return out
 

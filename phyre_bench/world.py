@@ -13,6 +13,7 @@ import functools
 import math
 import threading
 import weakref
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -426,23 +427,24 @@ class _MovingLayout:
             else np.zeros((0, 1, 2))
         self.circle_radii = np.array([c[3] for c in circles], np.float64)
         self.ball_slot = len(centred) - 1 if ball else None
-        self._groups = [[(p[1], p[2], len(p[3])) for p in group] for group in polygons.values()]
-        self._circles = [(c[1], c[2]) for c in circles]
-        self._per_frame: dict[int, tuple] = {}
+        # each group's and the circles' (rank, colour[, vertex count]) columns, for per_frame
+        self._groups = [np.array([(p[1], p[2], len(p[3])) for p in group], np.intc).reshape(-1, 3)
+                        for group in polygons.values()]
+        self._circles = np.array([(c[1], c[2]) for c in circles], np.intc).reshape(-1, 2)
 
-    def per_frame(self, frames: int) -> tuple:
-        """(frame, rank, colour) of every shape of ``frames`` frames, polygons then circles, and the
-        polygons' vertex counts, in the order ``_moving_shapes`` lays them out."""
-        meta = self._per_frame.get(frames)
-        if meta is None:
-            rows = [(f, rank, color, count) for group in self._groups for f in range(frames)
-                    for rank, color, count in group]
-            rows += [(f, rank, color, 0) for f in range(frames) for rank, color in self._circles]
-            table = np.array(rows, np.intc).reshape(-1, 4)
-            # contiguous columns, as the painter passes them to C (no copy per call)
-            meta = self._per_frame[frames] = tuple(np.ascontiguousarray(column) for column in (
-                *table[:, :3].T, table[:len(table) - frames * len(self._circles), 3]))
-        return meta
+    def per_frame(self, frame_ids: np.ndarray) -> tuple:
+        """(frame, rank, colour) of every shape of the frames ``frame_ids`` (the painter's frame
+        index of each set of poses), polygons then circles, and the polygons' vertex counts, in
+        the order ``_moving_shapes`` lays them out: each group frame by frame."""
+        frames = len(frame_ids)
+        tables = [(np.repeat(frame_ids, len(table)), np.tile(table, (frames, 1)))
+                  for table in self._groups + [self._circles]]
+        frame = np.concatenate([ids for ids, _ in tables]).astype(np.intc)
+        rank = np.concatenate([table[:, 0] for _, table in tables])
+        color = np.concatenate([table[:, 1] for _, table in tables])
+        counts = np.concatenate([table[:, 2] for _, table in tables[:-1]] +
+                                [np.zeros(0, np.intc)])
+        return frame, rank, color, counts
 
 
 class World:
@@ -578,6 +580,12 @@ class World:
         recording = poses or record is not None
         if recording and stride % DAMPING_EVERY:
             raise ValueError(f"stride must be a multiple of {DAMPING_EVERY}, not {stride}")
+        if max_steps == 1:  # a one-frame context: setting up the loop costs more than its step
+            self.step()  # the loop's first step; no goal is solved in one, nothing sleeps yet
+            if record is not None:
+                record(1)
+            recorded = self.moving_poses()[None] if recording else np.empty((0, 0, 3))
+            return Simulation(NOT_SOLVED, steps=1), recorded, np.ones(len(recorded), np.intc)
         loop = native.ffi
         run = native.Run(self._judge_for_compiled_loop, record)
         ctx = loop.new_handle(run)
@@ -698,12 +706,15 @@ class World:
         return self.static_layer(resolution).draw_frames(self._moving_shapes(poses), len(poses),
                                                          out)
 
-    def _moving_shapes(self, poses: np.ndarray) -> Shapes:
+    def _moving_shapes(self, poses: np.ndarray, ball_radii=None,
+                       frame_ids: np.ndarray | None = None) -> Shapes:
         """The painter's shapes of the moving bodies at F×D×3 poses, all frames at once: each
         part moved as ``shapes.world_parts`` moves it, with the same products (a stack of the
         same 2×2 matrix products gives the same bits), polygons grouped by vertex count. The order
         of a frame's shapes does not change what is painted: ranks decide, and the parts of one
-        rank (one object) share its colour."""
+        rank (one object) share its colour. ``ball_radii``: the ball's radius in each frame
+        (default: this world's ball), for poses of several worlds of one scene; ``frame_ids``: the
+        painter's frame of each (default 0 to F - 1)."""
         layout = self._moving_layout()
         frames = len(poses)
         angles = poses[:, :, 2].ravel().tolist()
@@ -718,13 +729,14 @@ class World:
         values = np.empty((frames, len(layout.circle_radii), 3))
         values[:, :, 2] = layout.circle_radii
         if layout.ball_slot is not None:
-            values[:, layout.ball_slot, 2] = self.specs[-1][1].parts[0].radius
+            values[:, layout.ball_slot, 2] = self.specs[-1][1].parts[0].radius \
+                if ball_radii is None else ball_radii
         centred, off_centre = layout.centred_circles, layout.off_centre_circles
         values[:, :len(centred), :2] = poses[:, centred, :2]
         if len(off_centre):
             values[:, len(centred):, :2] = (np.matmul(layout.off_centre_points[None],
                                                       turns[:, off_centre]) + at[:, off_centre])[:, :, 0]
-        return Shapes(*layout.per_frame(frames),
+        return Shapes(*layout.per_frame(np.arange(frames) if frame_ids is None else frame_ids),
                       points=np.concatenate(points) if points else np.zeros((0, 2)),
                       circles=values.reshape(-1, 3))
 
@@ -772,11 +784,12 @@ def simulate(task: Task, action=None, *, stride: int = DEFAULT_STRIDE, frames: b
              features: bool = False, early_stop: bool = True, max_steps: int = MAX_STEPS,
              resolution: int = SCENE_SIZE, max_frames: int | None = None,
              skip_frames: int = 0, physics: Physics = SHIPPED_PHYSICS,
-             frames_into: np.ndarray | None = None) -> Simulation:
+             frames_into: np.ndarray | None = None,
+             paint_later: list | None = None) -> Simulation:
     """Simulate ``task`` with the tier-B ``action`` (None: no ball). Deterministic. Frames are
     ``resolution`` px square (see ``World.render``); ``skip_frames``: leave out the first ones, but
     never the last (see ``run_world``); ``max_frames``: draw only the first ones (the
-    run still goes on to its status); ``frames_into``: see ``run_world``."""
+    run still goes on to its status); ``frames_into``, ``paint_later``: see ``run_world``."""
     ball = None
     if action is not None:
         ball, reason = check_action(task, action)
@@ -784,13 +797,57 @@ def simulate(task: Task, action=None, *, stride: int = DEFAULT_STRIDE, frames: b
             return Simulation(INVALID, reason=reason)
     return run_world(World(task, ball, physics), stride=stride, frames=frames, features=features,
                      early_stop=early_stop, max_steps=max_steps, resolution=resolution,
-                     max_frames=max_frames, skip_frames=skip_frames, frames_into=frames_into)
+                     max_frames=max_frames, skip_frames=skip_frames, frames_into=frames_into,
+                     paint_later=paint_later)
+
+
+def simulate_batch(task: Task, actions, frames_into: np.ndarray, *,
+                   features: Sequence[bool] | None = None, **options) -> list[Simulation]:
+    """``simulate`` of each of K actions (``options``: its other arguments), action k's frames
+    drawn into ``frames_into[k]`` (a C-contiguous K×T×R×R uint8 array; an invalid action's row
+    is left as it is); ``features``: K flags, whose runs record their object states. With the
+    compiled loop, every run's frames are painted together after the last run, in one painter
+    call instead of one per action: its setup costs more than a few small shapes' pixels, and
+    each frame is painted on its own, so the pixels are the same."""
+    if frames_into.ndim != 4 or len(frames_into) != len(actions) \
+            or frames_into.dtype != np.uint8 or not frames_into.flags.c_contiguous:
+        raise ValueError(f"frames_into must be a C-contiguous {len(actions)}×T×R×R uint8 array, "
+                         f"not {frames_into.dtype} {frames_into.shape}")
+    pending: list | None = [] if native.lib is not None else None
+    results, rows = [], []
+    for k, action in enumerate(actions):
+        drawn_later = len(pending) if pending is not None else 0
+        results.append(simulate(task, action, features=bool(features is not None and features[k]),
+                                frames_into=frames_into[k], paint_later=pending, **options))
+        if pending is not None and len(pending) > drawn_later:
+            rows.append(k)
+    if pending:
+        _paint_runs(pending, rows, options.get("resolution", SCENE_SIZE), frames_into)
+    return results
+
+
+def _paint_runs(pending: list, rows: list, resolution: int, out: np.ndarray) -> None:
+    """The frames of runs of one scene, each with a ball ((world, poses, copies) as ``run_world``
+    leaves them in ``paint_later``), painted in one pass into their rows of ``out``
+    (K×T×R×R) and spread out there as ``_draw_into`` does."""
+    world = pending[0][0]
+    flat = out.reshape(-1, resolution, resolution)  # a view: ``out`` is C-contiguous
+    distinct = [len(poses) for _, poses, _ in pending]
+    frame_ids = np.concatenate([row * out.shape[1] + np.arange(count)
+                                for row, count in zip(rows, distinct)])
+    radii = np.repeat([ran.specs[-1][1].parts[0].radius for ran, _, _ in pending], distinct)
+    shapes = world._moving_shapes(np.concatenate([poses for _, poses, _ in pending]), radii,
+                                  frame_ids)
+    world.static_layer(resolution).draw_frames_at(shapes, flat, frame_ids)
+    for row, (_, _, copies_of) in zip(rows, pending):
+        _spread(copies_of, out[row])
 
 
 def run_world(world: World, *, stride: int = DEFAULT_STRIDE, frames: bool = False,
               features: bool = False, early_stop: bool = True, max_steps: int = MAX_STEPS,
               resolution: int = SCENE_SIZE, max_frames: int | None = None,
-              skip_frames: int = 0, frames_into: np.ndarray | None = None) -> Simulation:
+              skip_frames: int = 0, frames_into: np.ndarray | None = None,
+              paint_later: list | None = None) -> Simulation:
     """The step loop: record every ``stride`` steps, stop when solved or (early_stop) frozen;
     at most ``max_frames`` frames are drawn. The first ``skip_frames`` of them are left out, and
     not drawn, but the last frame always stays: a run that stops early is padded with it (the
@@ -798,7 +855,9 @@ def run_world(world: World, *, stride: int = DEFAULT_STRIDE, frames: bool = Fals
 
     ``frames_into``: a T×R×R uint8 array (C-contiguous) that receives the frames after the
     skipped ones, the first T, padded with the last to T, drawn straight into it (the oracle's
-    rollout array: no frame is copied on its way there); it is the result's ``frames``."""
+    rollout array: no frame is copied on its way there); it is the result's ``frames``.
+    ``paint_later``: with ``frames_into`` and the compiled loop, the frames are not drawn yet:
+    (world, poses, copies) is appended to it for ``_paint_runs`` (``simulate_batch``)."""
     if frames_into is not None:
         frames = len(frames_into) > 0  # none wanted (τ′ = 0): the run gives its status only
         limit = skip_frames + len(frames_into)
@@ -829,7 +888,10 @@ def run_world(world: World, *, stride: int = DEFAULT_STRIDE, frames: bool = Fals
             copies_of[0] -= left_out
             if not copies_of[0]:
                 poses, copies_of = poses[1:], copies_of[1:]
-        if frames_into is not None:
+        if frames_into is not None and frames and paint_later is not None:
+            paint_later.append((world, poses, copies_of))
+            drawn = frames_into
+        elif frames_into is not None:
             drawn = _draw_into(world, poses, copies_of, resolution, frames_into) if frames \
                 else frames_into
         else:
@@ -880,10 +942,15 @@ def run_world(world: World, *, stride: int = DEFAULT_STRIDE, frames: bool = Fals
 def _draw_into(world: World, poses: list, copies_of: list, resolution: int,
                out: np.ndarray) -> np.ndarray:
     """The run's frames (pose i standing for copies_of[i] frames in a row) drawn into ``out``,
-    padded with the last: each distinct pose painted once, at the front, then moved out to its
-    place from the back (a pose's place is never before its own index)."""
-    distinct = len(poses)
-    world.render_poses(poses, resolution, out=out[:distinct])
+    padded with the last: each distinct pose painted once, at the front, then spread out."""
+    world.render_poses(poses, resolution, out=out[:len(poses)])
+    return _spread(copies_of, out)
+
+
+def _spread(copies_of: list, out: np.ndarray) -> np.ndarray:
+    """Frames painted once per distinct pose at the front of ``out`` moved out to their places,
+    from the back (a pose's place is never before its own index), and padded with the last."""
+    distinct = len(copies_of)
     start = sum(copies_of)
     for i in reversed(range(distinct)):
         start -= copies_of[i]

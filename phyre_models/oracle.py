@@ -23,7 +23,7 @@ class OracleModel:
     def rollout(self, batch: RolloutBatch) -> RolloutResult:
         # Imported here, not with the module: the registry imports every backend module, and a
         # forward-model node serving a learned model needs no simulator.
-        from phyre_bench.world import simulate
+        from phyre_bench.world import simulate_batch
 
         if batch.task is None:
             raise ValueError("the oracle simulates the task, and the batch names none")
@@ -32,12 +32,12 @@ class OracleModel:
         steps = (tau + batch.tau_prime - 1) * DEFAULT_STRIDE + 1
         wanted = batch.wanted(batch.actions)
         out = np.empty((len(wanted), batch.tau_prime) + batch.context.shape[2:], np.uint8)
-        for k, action in enumerate(wanted):
-            # The context frames are given: they are not drawn again. A run solved within them
-            # keeps its last frame, which pads the whole rollout. Each rollout is drawn straight
-            # into its row of the batch's array.
-            result = simulate(batch.task, action, max_steps=steps, skip_frames=tau,
-                              resolution=batch.context.shape[-1], frames_into=out[k])
+        # The context frames are given: they are not drawn again. A run solved within them
+        # keeps its last frame, which pads the whole rollout. Each rollout is drawn straight
+        # into its row of the batch's array.
+        results = simulate_batch(batch.task, wanted, out, max_steps=steps, skip_frames=tau,
+                                 resolution=batch.context.shape[-1])
+        for action, result in zip(wanted, results):
             if result.frames is None:
                 raise ValueError(f"action {action.tolist()} is invalid: {result.reason}")
         return RolloutResult(out)

@@ -62,11 +62,11 @@ def test_the_oracle_draws_no_context_yet_gives_the_whole_runs_frames(monkeypatch
     from phyre_bench.world import World, simulate
     cache, tasks = ActionCache.load(), load_tasks()
     oracle = make_forward_model("oracle")
-    drawn, render_poses = [], World.render_poses
+    drawn, moving_shapes = [], World._moving_shapes
 
-    def counted(world, poses, resolution=256, out=None):
+    def counted(world, poses, *args):  # the painter's input: every pose drawn, of all runs
         drawn.append(len(poses))
-        return render_poses(world, poses, resolution, out)
+        return moving_shapes(world, poses, *args)
     checked = solved = 0
     for task_id in cache.task_ids[::500]:
         statuses = cache.statuses_for(task_id)[:1000]
@@ -78,10 +78,11 @@ def test_the_oracle_draws_no_context_yet_gives_the_whole_runs_frames(monkeypatch
             _, context, _ = simulate_many(task_id, actions, tau, frames_only=True)
             drawn.clear()
             with monkeypatch.context() as patch:
-                patch.setattr(World, "render_poses", counted)
+                patch.setattr(World, "_moving_shapes", counted)
                 rollout = oracle.rollout(RolloutBatch(tasks[task_id], actions, context,
                                                       tau_prime)).frames
-            assert max(drawn) <= tau_prime  # the context's poses were not drawn
+            # the context's poses were not drawn (most runs move on through all τ + τ′ frames)
+            assert 0 < sum(drawn) <= len(actions) * tau_prime
             for action, predicted in zip(actions, rollout):
                 whole = simulate(tasks[task_id], action, frames=True).frames
                 assert np.array_equal(predicted, padded(whole, tau + tau_prime)[tau:])

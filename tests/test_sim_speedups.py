@@ -293,3 +293,47 @@ def test_frames_drawn_into_an_array_are_the_runs_frames_padded(count, skip):
             assert np.array_equal(out, padded(drawn, count)), (task_id, action)
         compared += 1
     assert compared > 30
+
+
+@pytest.mark.parametrize("count,skip,resolution", [(1, 0, 64), (3, 0, 256), (10, 3, 64), (7, 10, 32)])
+def test_a_batch_painted_in_one_pass_equals_its_runs_drawn_one_by_one(count, skip, resolution):
+    """``simulate_batch`` (the simulator node's and the oracle's batches) paints all its runs'
+    frames in one pass after the last run: each row must be that action's run drawn alone, and an
+    invalid action's row stays as it was; statuses and object states are the runs' own."""
+    from phyre_bench.world import simulate_batch
+    tasks, cache = load_tasks(), shipped_cache()
+    for task_id in list(tasks)[::150]:
+        statuses = cache.statuses_for(task_id)
+        picks = [int(i) for s in (SOLVED, NOT_SOLVED, INVALID) for i in
+                 np.flatnonzero(statuses == s)[:3]]
+        actions = cache.actions[picks]
+        out = np.full((len(actions), count, resolution, resolution), 99, np.uint8)
+        steps = (skip + count - 1) * 60 + 1
+        together = simulate_batch(tasks[task_id], actions, out, features=[True, False] * 5,
+                                  max_steps=steps, skip_frames=skip, resolution=resolution)
+        for k, (action, result) in enumerate(zip(actions, together)):
+            alone = np.full((count, resolution, resolution), 99, np.uint8)
+            single = simulate(tasks[task_id], action, features=k % 2 == 0, max_steps=steps,
+                              skip_frames=skip, resolution=resolution, frames_into=alone)
+            assert result.status == single.status and result.steps == single.steps
+            assert np.array_equal(out[k], alone), (task_id, k)
+            if single.status == INVALID:
+                assert (out[k] == 99).all()
+            else:
+                assert np.array_equal(result.features, single.features)
+                assert (result.features is None) == (k % 2 == 1)
+
+
+def test_a_batch_without_the_compiler_gives_the_same_rows(monkeypatch):
+    from phyre_bench.world import simulate_batch
+    tasks, cache = load_tasks(), shipped_cache()
+    task_id = next(iter(tasks))
+    actions = cache.actions[:12]
+    compiled = np.zeros((12, 3, 64, 64), np.uint8)
+    simulate_batch(tasks[task_id], actions, compiled, max_steps=121, resolution=64)
+    monkeypatch.setattr(native, "lib", None)
+    plain = np.zeros_like(compiled)
+    simulate_batch(tasks[task_id], actions, plain, max_steps=121, resolution=64)
+    assert compiled.any() and np.array_equal(compiled, plain)
+    with pytest.raises(ValueError, match="C-contiguous"):
+        simulate_batch(tasks[task_id], actions, compiled[:, ::2], resolution=64)
