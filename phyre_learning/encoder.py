@@ -43,8 +43,12 @@ class BasicBlock(nn.Module):
             nn.Conv2d(c_in, c_out, 1, stride, bias=False), nn.BatchNorm2d(c_out))
 
     def forward(self, x):
-        y = torch.relu(self.bn1(self.conv1(x)))
-        return torch.relu(self.bn2(self.conv2(y)) + self.shortcut(x))
+        if torch.is_grad_enabled():
+            y = torch.relu(self.bn1(self.conv1(x)))
+            return torch.relu(self.bn2(self.conv2(y)) + self.shortcut(x))
+        # serving: the same operations, each writing into the tensor the one before made
+        y = self.bn1(self.conv1(x)).relu_()
+        return self.bn2(self.conv2(y)).add_(self.shortcut(x)).relu_()
 
 
 class FrameEncoder(nn.Module):

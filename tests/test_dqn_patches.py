@@ -66,8 +66,9 @@ def test_patched_features_and_scores_are_bit_identical_to_whole_frames(one_threa
 
 
 def test_film_in_place_while_serving_gives_the_bits_of_film_while_training(one_thread):
-    """Without a gradient FiLM overwrites each stage's output (FiLMResNet.conditioned): the same
-    products and sums as the new tensors it makes while a gradient is recorded."""
+    """Without a gradient FiLM overwrites each stage's output (FiLMResNet.conditioned), and each
+    BasicBlock its batch norms' outputs (ReLU, the shortcut's sum): the same products and sums as
+    the new tensors both make while a gradient is recorded."""
     net = load_learner(DQN).net.eval()
     tasks = load_tasks()
     rng = np.random.default_rng(3)
