@@ -504,6 +504,7 @@ class World:
         # (body, kinetic energy below which Box2D's angular damping skips it): see damp_rotation.
         self._damped = [(body, chipmunk.cpBodyGetMass(body) * physics.idle_speed ** 2)
                         for body in self.dynamic]
+        self._feature_rows = None  # features' rows before the first step, on first use
         self.touching = 0
         self.touch_events = GoalEvents()
         self.ball_ball = self.scene.ball_ball_goal
@@ -669,11 +670,16 @@ class World:
                 set_spin(body, get_spin(body) * factor)
 
     def features(self) -> np.ndarray:
-        rows = self.scene.features.copy()
-        out = [rows]
-        for i, (body, (obj, geom)) in enumerate(zip(self.bodies, self.specs)):
-            if not obj.dynamic:
-                continue
+        """N×14 object states now (``feature_row``): the scene's objects, then the ball. Only
+        the moving bodies' centre and angle change; the rest of every row is the world's first."""
+        if self._feature_rows is None:
+            rows = [self.scene.features]
+            if len(self.specs) > len(self.scene.recipes):
+                ball, geom = self.specs[-1]
+                rows.append(feature_row(ball.shape, ball.color, (0.0, 0.0), 0.0, geom.diameter)[None])
+            self._feature_rows = np.concatenate(rows)
+        rows = self._feature_rows.copy()
+        for rank, body in zip(self._dynamic_ranks, self.dynamic):
             centre = chipmunk.cpBodyGetCenterOfGravity(body)
             if self.physics.read_ahead:
                 x, y, angle = self.pose(body)
@@ -682,12 +688,11 @@ class World:
             else:
                 at = chipmunk.cpBodyLocalToWorld(body, centre)
                 com, angle = (at.x, at.y), chipmunk.cpBodyGetAngle(body)
-            row = feature_row(obj.shape, obj.color, com, angle, geom.diameter)
-            if i < len(rows):
-                rows[i] = row
-            else:
-                out.append(row[None])
-        return np.concatenate(out)
+            # feature_row's arithmetic, in Python floats, cast to float32 as it is stored
+            row = rows[rank]
+            row[0], row[1] = com[0] / SCENE_SIZE, com[1] / SCENE_SIZE
+            row[2] = (angle % (2 * math.pi)) / (2 * math.pi)
+        return rows
 
     def render(self, resolution: int = SCENE_SIZE) -> np.ndarray:
         """The frame at ``resolution`` px (a divisor of 256), exactly ``downsample`` of the 256-px one.
