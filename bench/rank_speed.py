@@ -35,7 +35,6 @@ from pathlib import Path
 
 import numpy as np
 import torch
-from rclpy.serialization import serialize_message
 from torch.utils.flop_counter import FlopCounterMode
 
 from phyre_bench.batch import make_pool
@@ -50,7 +49,7 @@ from phyre_models import ModelSpec
 from phyre_models.registry import context_resolution, scores_predicted_frames
 from phyre_ros.graph import DEFAULT_CONFIG, LaunchConfig, run_launch
 from ros_glue.services import MALLOC_ENVIRONMENT
-from search_node.node import record_message
+from search_node.node import record_cdr
 from search_node.pipeline import InProcessPipeline
 from search_node.recording import RECORD_TYPE, ROLLOUT_TOPIC, McapRecorder
 from search_node.search import SearchConfig, run_search, select_tasks
@@ -125,8 +124,8 @@ def in_process(agent: Agent, config: SearchConfig, cache, tasks, pool, log: Path
     recorder = McapRecorder(log)
 
     def record(rollout):
-        msg = record_message(rollout, config, pipeline.classifier.name)
-        recorder.write(ROLLOUT_TOPIC, RECORD_TYPE, serialize_message(msg), time.time_ns())
+        recorder.write(ROLLOUT_TOPIC, RECORD_TYPE, record_cdr(rollout, config, pipeline.classifier.name),
+                       time.time_ns())
     try:
         report = run_search(config, cache, pipeline, record=record, task_ids=tasks)
     finally:

@@ -2,6 +2,7 @@
 actions K×3 floats in [0, 1]. Frames also become sensor_msgs Images (rgb8), for viewers."""
 from __future__ import annotations
 
+import struct
 import threading
 from array import array
 
@@ -293,3 +294,58 @@ def score_frames(request: Score.Request) -> np.ndarray:
     frames_into(request.frames, frames[:, :tau])
     frames_into(request.predicted, frames[:, tau:])
     return frames
+
+
+# A RolloutRecord's CDR as rclpy's serialize_message lays it out (rmw_fastrtps, little-endian
+# XCDR1): rclpy's conversion of a Python message costs 60-70 µs a record whatever it holds, more
+# than anything else the search does per rollout. ``tests/test_msgs.py`` compares the two.
+_CDR_HEADER = b"\x00\x01\x00\x00"
+_NO_FRAMES = (struct.pack("<3I", 0, 0, 0), struct.pack("<I", 1) + b"\x00", struct.pack("<I", 0))
+_EMPTY_SEQUENCE = struct.pack("<I", 0)
+_PADDING = [bytes(n) for n in range(4)]
+
+
+def _cdr_text(value: str) -> bytes:
+    data = value.encode()
+    return struct.pack("<I", len(data) + 1) + data + b"\x00"
+
+
+def _cdr_frames(msg: Frames | None) -> tuple[bytes, ...]:
+    if msg is None:
+        return _NO_FRAMES
+    data = msg.data if isinstance(msg.data, bytes) else bytes(msg.data)
+    return (struct.pack("<3I", msg.count, msg.height, msg.width), _cdr_text(msg.encoding),
+            struct.pack("<I", len(data)) + data)
+
+
+def rollout_record_cdr(*, task_id: str, action: np.ndarray, model: str, model_version: str,
+                       classifier: str, tau: int, tau_prime: int, context: Frames,
+                       predicted: Frames | None, latents: np.ndarray | None, score: float,
+                       gt_status: int, gt_frames: Frames | None, simulate_ms: float,
+                       rollout_ms: float, score_ms: float, simulator_node: str,
+                       forward_model_node: str, classifier_node: str) -> bytes:
+    """The serialized phyre_msgs/RolloutRecord of these fields (None: an empty Frames, no
+    latents), as ``serialize_message`` lays the message out: its fields in .msg order, each
+    aligned to its size counted from after the header. Every piece below starts with a 4-byte
+    field, but for gt_status, which follows the score in the same piece."""
+    if latents is None:
+        values = shape = _EMPTY_SEQUENCE
+    else:
+        flat = np.ascontiguousarray(latents, dtype="<f4")
+        values = struct.pack("<I", flat.size) + flat.tobytes()
+        shape = struct.pack(f"<{flat.ndim + 1}I", flat.ndim, *flat.shape)
+    pieces = (_cdr_text(task_id), np.asarray(action, "<f4").reshape(3).tobytes(),
+              _cdr_text(model), _cdr_text(model_version), _cdr_text(classifier),
+              struct.pack("<2I", tau, tau_prime), *_cdr_frames(context), *_cdr_frames(predicted),
+              values, shape, struct.pack("<fb", score, gt_status), *_cdr_frames(gt_frames),
+              struct.pack("<3f", simulate_ms, rollout_ms, score_ms), _cdr_text(simulator_node),
+              _cdr_text(forward_model_node), _cdr_text(classifier_node))
+    out, size = [_CDR_HEADER], 0
+    for piece in pieces:
+        pad = -size % 4
+        if pad:
+            out.append(_PADDING[pad])
+            size += pad
+        out.append(piece)
+        size += len(piece)
+    return b"".join(out)

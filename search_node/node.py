@@ -204,25 +204,23 @@ def task_of(type_name: str, cdr: bytes) -> str:
     return deserialize_message(cdr, RolloutRecord).task_id
 
 
-def record_message(rollout, config: SearchConfig, classifier: str) -> RolloutRecord:
-    msg = RolloutRecord(task_id=rollout.task_id, action=rollout.action.astype(np.float32).tolist(),
-                        model=rollout.model, model_version=rollout.model_version,
-                        classifier=classifier, tau=config.tau, tau_prime=config.tau_prime,
-                        context=rollout.context_wire if rollout.context_wire is not None
-                        else convert.frames_to_msg(rollout.context),
-                        score=rollout.score, gt_status=rollout.gt_status,
-                        simulate_ms=rollout.timings_ms["simulate"],
-                        rollout_ms=rollout.timings_ms["rollout"], score_ms=rollout.timings_ms["score"],
-                        simulator_node=rollout.served_by.get("simulator", ""),
-                        forward_model_node=rollout.served_by.get("forward_model", ""),
-                        classifier_node=rollout.served_by.get("classifier", ""))
-    if rollout.predicted is not None:  # None: not made or not recorded (a rollout FPA skips)
-        msg.predicted = convert.frames_to_msg(rollout.predicted)
-    if rollout.gt_frames is not None:
-        msg.gt_frames = convert.frames_to_msg(rollout.gt_frames)
-    if rollout.latents is not None:
-        msg.latents, msg.latent_shape = convert.latents_to_msg(rollout.latents)
-    return msg
+def record_cdr(rollout, config: SearchConfig, classifier: str) -> bytes:
+    """The rollout's serialized RolloutRecord, as the log stores it."""
+    return convert.rollout_record_cdr(
+        task_id=rollout.task_id, action=rollout.action, model=rollout.model,
+        model_version=rollout.model_version, classifier=classifier, tau=config.tau,
+        tau_prime=config.tau_prime,
+        context=rollout.context_wire if rollout.context_wire is not None
+        else convert.frames_to_msg(rollout.context),
+        # None: not made or not recorded (a rollout FPA skips)
+        predicted=None if rollout.predicted is None else convert.frames_to_msg(rollout.predicted),
+        latents=rollout.latents, score=rollout.score, gt_status=rollout.gt_status,
+        gt_frames=None if rollout.gt_frames is None else convert.frames_to_msg(rollout.gt_frames),
+        simulate_ms=rollout.timings_ms["simulate"], rollout_ms=rollout.timings_ms["rollout"],
+        score_ms=rollout.timings_ms["score"],
+        simulator_node=rollout.served_by.get("simulator", ""),
+        forward_model_node=rollout.served_by.get("forward_model", ""),
+        classifier_node=rollout.served_by.get("classifier", ""))
 
 
 class SearchNode(Node):
@@ -384,14 +382,14 @@ class SearchNode(Node):
         images = self.get_parameter("record_images").value
 
         def record(tau_prime, rollout):
-            msg = record_message(rollout, replace(config, tau_prime=tau_prime),
-                                 pipeline.classifier_name)
+            cdr = record_cdr(rollout, replace(config, tau_prime=tau_prime),
+                             pipeline.classifier_name)
             stamp = time.time_ns()
-            recorders[tau_prime].write(ROLLOUT_TOPIC, RECORD_TYPE, serialize_message(msg), stamp)
+            recorders[tau_prime].write(ROLLOUT_TOPIC, RECORD_TYPE, cdr, stamp)
             if rollout.predicted is None or not (images or self.live):
                 return
             png, label = rollout_png(rollout.context, rollout.predicted, rollout.gt_frames), \
-                rollout_label(msg)
+                rollout_label(deserialize_message(cdr, RolloutRecord))
             if images:
                 image, info = convert.rollout_view_msgs(
                     png, label, rollout.task_id, Time(sec=stamp // 10 ** 9, nanosec=stamp % 10 ** 9))

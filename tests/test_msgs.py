@@ -162,3 +162,39 @@ def test_frames_passed_on_in_their_messages_score_as_one_stream():
                                   actions)
     with pytest.raises(ValueError, match="do not match the context"):
         convert.score_frames(small)
+
+
+def test_rollout_records_written_by_hand_read_back_as_rclpy_writes_them():
+    """The search writes each RolloutRecord's CDR itself (convert.rollout_record_cdr): it must
+    read back as the message rclpy's serialize_message makes of the same fields, at its length,
+    for every kind of record the log holds (frames in either encoding or none, latents or
+    none, non-ASCII text)."""
+    from phyre_msgs.msg import RolloutRecord
+    rng = np.random.default_rng(0)
+
+    def frames(count, encoding="zstd"):
+        return convert.frames_to_msg(rng.integers(0, 7, (count, 8, 8)).astype(np.uint8), encoding)
+
+    for case in range(120):
+        latents = rng.random((2, int(rng.integers(1, 5)))).astype(np.float32) \
+            if case % 5 == 0 else None
+        fields = dict(
+            task_id=f"0000{case % 7}:{case:03d}" + "é" * (case % 3), action=rng.random(3),
+            model="m" * (case % 5), model_version="v1", classifier="c" * (case % 4),
+            tau=int(rng.integers(0, 5)), tau_prime=int(rng.integers(0, 9)),
+            context=frames(int(rng.integers(1, 4))), score=float(rng.random()),
+            gt_status=int(rng.choice([-1, 1])), simulate_ms=float(rng.random() * 10),
+            rollout_ms=1.5, score_ms=0.25, simulator_node="sim" * (case % 2),
+            forward_model_node="fwd", classifier_node="cls" * (case % 3))
+        optional = {"predicted": frames(2) if case % 2 else None,
+                    "gt_frames": frames(3, "raw") if case % 3 == 0 else None}
+        ours = convert.rollout_record_cdr(**fields, **optional, latents=latents)
+        values, shape = convert.latents_to_msg(latents)
+        reference = RolloutRecord(**fields, latents=values, latent_shape=shape,
+                                  **{k: v for k, v in optional.items() if v is not None})
+        reference.action = np.asarray(fields["action"], np.float32)
+        theirs = serialize_message(reference)
+        assert len(ours) == len(theirs), case  # (their padding bytes are left uninitialised)
+        back = deserialize_message(ours, RolloutRecord)
+        assert back == deserialize_message(theirs, RolloutRecord), case
+        assert back.task_id == fields["task_id"] and back.score == np.float32(fields["score"])
