@@ -66,8 +66,9 @@ class ForwardModelNode(Node):
         if len(request.states) not in (0, len(actions)):
             raise ValueError(f"{len(request.states)} object-state entries for {len(actions)} "
                              f"actions")
+        # Every request carries them, for any model swapped in; only an object model reads them.
         states = np.stack([convert.states_from_msg(s) for s in request.states]) \
-            if len(request.states) else None
+            if len(request.states) and getattr(model, "reads_states", False) else None
         return RolloutBatch(task, actions, context, request.tau_prime, frames_for, states)
 
     def on_rollout(self, request, response):

@@ -157,6 +157,11 @@ class GraphPipeline:
                convert.frames_from_msg(res.frames, (len(actions), frames)))
         if not states:
             return out
+        if wire is not None and all(f.count == frames for f in res.features):
+            # Each action's states cover the whole context, as the Rollout request wants them:
+            # they go on in their messages (the search itself reads no states).
+            wire["states"] = res.features
+            return out + (None,)
         # unpadded per action (a run may go on past the context, or stop early): the first
         # frames seconds, padded like the frames
         return out + (context_states([convert.states_from_msg(f) for f in res.features], frames),)
@@ -171,8 +176,8 @@ class GraphPipeline:
                               tau_prime=tau_prime,
                               only_frames_for=frames_for is not None,
                               frames_for=[] if frames_for is None else np.asarray(frames_for).tolist(),
-                              states=[] if states is None else [convert.states_to_msg(s)
-                                                                 for s in states])
+                              states=(wire or {}).get("states", []) if states is None
+                              else [convert.states_to_msg(s) for s in states])
         res = self._call(Rollout, "forward_model", "rollout", req, served)
         rows = len(actions) if frames_for is None else len(frames_for)
         if wire is not None:

@@ -117,7 +117,8 @@ class Pipeline(Protocol):
     A pipeline that carries a batch in messages may pass them on unchanged: with a true
     ``passes_messages`` each call of the batch gets the same ``wire`` dict to keep them in, and
     ``rollout`` gets ``decode``, false where the search reads none of the predicted frames (it
-    then returns None for them, and ``score`` finds them in ``wire``)."""
+    then returns None for them, and ``score`` finds them in ``wire``); its ``simulate`` may
+    likewise return None for the states it keeps there for ``rollout``."""
 
     def simulate(self, task_id: str, actions: np.ndarray, frames: int,
                  resolution: int = SCENE_SIZE, to_end: bool = False, states: bool = False
