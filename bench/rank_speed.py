@@ -45,6 +45,7 @@ from phyre_bench.folds import get_fold
 from phyre_bench.revision import git_revision
 from phyre_bench.taskset import load_tasks
 from phyre_learning.checkpoints import shipped_for
+from phyre_learning.devices import matmul_gflops
 from phyre_models import ModelSpec
 from phyre_models.registry import context_resolution, scores_predicted_frames
 from phyre_ros.graph import DEFAULT_CONFIG, LaunchConfig, run_launch
@@ -78,18 +79,6 @@ AGENTS = {
     "tx_conv3d_pixel": Agent("tx:checkpoints/tx_within_f0.pt",
                              "conv3d_pixel:checkpoints/conv3d_pixel_within_f0.pt", 3, 10),
 }
-
-
-def matmul_gflops(size: int = 2048, repeats: int = 5) -> float:
-    """The best of ``repeats`` float32 size² matmuls, in GFLOP/s (2·n³ per product)."""
-    a, b = torch.randn(size, size), torch.randn(size, size)
-    a @ b  # warm-up
-    best = float("inf")
-    for _ in range(repeats):
-        start = time.perf_counter()
-        a @ b
-        best = min(best, time.perf_counter() - start)
-    return 2 * size ** 3 / best / 1e9
 
 
 def table(results: dict) -> str:

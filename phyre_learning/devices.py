@@ -7,6 +7,8 @@ generator and are moved.
 """
 from __future__ import annotations
 
+import time
+
 import numpy as np
 import torch
 
@@ -46,3 +48,23 @@ def model_input(module: torch.nn.Module, array, dtype: torch.dtype | None = None
 
 def to_numpy(tensor: torch.Tensor) -> np.ndarray:
     return tensor.detach().cpu().numpy()
+
+
+def matmul_gflops(size: int = 2048, repeats: int = 5, threads: int | None = None) -> float:
+    """This machine's speed as a reference for timings made beside it: the best of ``repeats``
+    float32 size² matmuls on the CPU, in GFLOP/s (2·n³ per product), on ``threads`` torch
+    threads (None: as set)."""
+    before = torch.get_num_threads()
+    if threads is not None:
+        torch.set_num_threads(threads)
+    try:
+        a, b = torch.randn(size, size), torch.randn(size, size)
+        a @ b  # warm-up
+        best = float("inf")
+        for _ in range(repeats):
+            start = time.perf_counter()
+            a @ b
+            best = min(best, time.perf_counter() - start)
+    finally:
+        torch.set_num_threads(before)
+    return 2 * size ** 3 / best / 1e9

@@ -84,6 +84,7 @@ class LaunchResult:
     report_path: str
     mcap_path: str
     node_cpu_s: dict  # node name → CPU seconds it used during the evaluation
+    reference: dict | None = None  # this machine's speed beside the run (``speed_reference``)
 
 
 def graph_overrides(fwd: ModelSpec | None, classifier: ModelSpec | None) -> dict[str, dict]:
@@ -351,6 +352,20 @@ class Graph:
         return result
 
 
+# A machine shared with other work runs the same code at different speeds on different days: a
+# launch times this before the graph starts and after it stops, so that its wall time can be
+# read against the machine's speed of the moment (as bench/rank_speed.py's same-run matmul).
+REFERENCE_SIZE = 1024
+REFERENCE_WHAT = (f"best of 5 float32 {REFERENCE_SIZE}x{REFERENCE_SIZE} matmuls on one torch "
+                  f"thread in the launcher, GFLOP/s, before the graph starts and after it stops")
+
+
+def speed_reference() -> float:
+    # Imported here: only a launch needs torch in the launcher's process.
+    from phyre_learning.devices import matmul_gflops
+    return matmul_gflops(REFERENCE_SIZE, threads=1)
+
+
 def run_launch(config: LaunchConfig, on_graph_up=None) -> LaunchResult:
     """One evaluation of ``config.tau_primes`` through a running graph: a single τ′ writes DIR/,
     a sweep one goal that writes DIR/tau_prime_N/ for each. Once the graph is up, DIR/graph.json
@@ -383,6 +398,7 @@ def run_launch(config: LaunchConfig, on_graph_up=None) -> LaunchResult:
                          tau_prime=tau_primes[-1],
                          tau_primes=tau_primes if config.sweep else [], out_dir=str(out))
     domain_held = contextlib.nullcontext(config.domain) if config.replicas else private_domain()
+    matmul_before = speed_reference()
     with domain_held as domain:
         start = time.perf_counter()
         with Graph(out, specs, domain, config.network) as graph, \
@@ -407,9 +423,16 @@ def run_launch(config: LaunchConfig, on_graph_up=None) -> LaunchResult:
             if bar is not None:
                 bar.close()
         seconds = time.perf_counter() - start
-    reports = {t: json.loads((run_dir(out, t, config.sweep) / "report.json").read_text())
-               for t in tau_primes}
-    return LaunchResult(reports, seconds, result.report_path, result.mcap_path, node_cpu_s)
+    reference = {"matmul_gflops_before": matmul_before, "matmul_gflops_after": speed_reference(),
+                 "what": REFERENCE_WHAT}
+    reports = {}
+    for t in tau_primes:  # each report gets the reference beside its timings
+        path = run_dir(out, t, config.sweep) / "report.json"
+        reports[t] = dict(json.loads(path.read_text()), speed_reference=reference)
+        write_json_atomically(reports[t], path)
+    return LaunchResult(reports, seconds, result.report_path, result.mcap_path, node_cpu_s,
+                        reference)
+
 
 
 @contextlib.contextmanager
@@ -449,6 +472,10 @@ def launch_summary(config: LaunchConfig, result: LaunchResult) -> str:
     if result.node_cpu_s:
         lines.append("CPU time of the nodes during the evaluation: " + ", ".join(
             f"{name} {cut(cpu, 1)} s" for name, cpu in sorted(result.node_cpu_s.items())))
+    if result.reference:
+        lines.append(f"this machine's speed beside the run (one-thread matmul): "
+                     f"{cut(result.reference['matmul_gflops_before'], 1)} GFLOP/s before, "
+                     f"{cut(result.reference['matmul_gflops_after'], 1)} after")
     lines.append(f"report: {result.report_path}\nrollouts: {result.mcap_path} (look at it with "
                  f"`phyre-ros fpa {result.mcap_path}`, the `mcap` CLI, or Foxglove)")
     return "\n".join(lines)

@@ -49,8 +49,8 @@ def test_a_killed_launch_resumes_where_it_stopped(tmp_path):
     tasks = select_tasks(SearchConfig(tasks_per_template=1), list(load_tasks()))[:12]
     cache = tmp_path / "cache.npz"
     build_cache(tasks, 60, workers=1, work_dir=tmp_path / "work", progress=False).save(cache)
-    subprocess.run(_launch(tmp_path / "whole", tasks, cache), check=True, capture_output=True,
-                   timeout=300)
+    whole_run = subprocess.run(_launch(tmp_path / "whole", tasks, cache), check=True,
+                               capture_output=True, text=True, timeout=300)
 
     out = tmp_path / "killed"
     launcher = subprocess.Popen(_launch(out, tasks, cache), stdout=subprocess.DEVNULL,
@@ -72,6 +72,11 @@ def test_a_killed_launch_resumes_where_it_stopped(tmp_path):
     whole = json.loads((tmp_path / "whole" / "report.json").read_text())
     again = json.loads((out / "report.json").read_text())
     assert again["attempts"] == whole["attempts"] and again["auccess"] == whole["auccess"]
+    # each launch's report says how fast the machine was beside it, and so does its summary
+    for report in (whole, again):
+        reference = report["speed_reference"]
+        assert reference["matmul_gflops_before"] > 0 and reference["matmul_gflops_after"] > 0
+    assert "this machine's speed beside the run" in whole_run.stdout
     rollouts = _rollouts(out / "rollouts.mcap")
     assert rollouts == _rollouts(tmp_path / "whole" / "rollouts.mcap")
     assert max(rollouts.values()) == 1
