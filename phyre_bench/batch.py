@@ -8,6 +8,7 @@ from collections.abc import Collection
 import numpy as np
 
 from .constants import DEFAULT_STRIDE, FEATURE_SIZE, INVALID, MAX_STEPS, SCENE_SIZE
+from .processes import die_with_parent
 from .render import check_resolution
 from .taskset import load_tasks
 from .world import simulate, simulate_batch
@@ -83,9 +84,12 @@ def simulate_many(task_id: str, actions: np.ndarray, n_frames: int = 0,
 def worker_signals() -> None:
     """A pool worker's signals: Ctrl-C reaches the whole process group, and the parent decides when
     its workers stop; the pool's SIGTERM ends a worker at once and without a traceback, also where
-    the worker was forked from a command that turns SIGTERM into KeyboardInterrupt."""
+    the worker was forked from a command that turns SIGTERM into KeyboardInterrupt. A worker also
+    dies with its parent, however that ends: once, a sim node that exited on SIGINT left one
+    worker behind, asleep for good on its task queue's lock."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     signal.signal(signal.SIGTERM, signal.SIG_DFL)
+    die_with_parent(mp.parent_process().pid)
 
 
 def make_pool(workers: int | None = None):

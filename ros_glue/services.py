@@ -7,7 +7,6 @@ import contextlib
 import ctypes
 import functools
 import os
-import signal
 import sys
 import threading
 import time
@@ -21,6 +20,7 @@ from rclpy.parameter import Parameter
 from rclpy.parameter_service import ParameterService
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
+from phyre_bench.processes import die_with_parent
 from phyre_msgs.srv import Load
 
 LAUNCHER_PID = "PHYRE_ROS_LAUNCHER_PID"  # set by `phyre-ros launch` for the nodes it starts
@@ -46,9 +46,6 @@ def confined_checkpoint(path: str, roots: str) -> None:
             raise ValueError(f"checkpoint {path!r} is not a file")
         if os.path.isfile(real) and os.path.getsize(real) > MAX_CHECKPOINT_BYTES:
             raise ValueError(f"checkpoint {path!r} is larger than any phyre-ros checkpoint")
-PR_SET_PDEATHSIG = 1  # linux/prctl.h
-
-
 def end_with_launcher() -> None:
     """A node that ``phyre-ros launch`` started dies when the launcher does, however that ends
     (kill -9 included): an orphaned graph would go on writing into the run's directory while the
@@ -57,9 +54,7 @@ def end_with_launcher() -> None:
     launcher = os.environ.get(LAUNCHER_PID)
     if not launcher:
         return
-    ctypes.CDLL(None, use_errno=True).prctl(PR_SET_PDEATHSIG, signal.SIGKILL)
-    if os.getppid() != int(launcher):  # the launcher died before the line above
-        os.kill(os.getpid(), signal.SIGKILL)
+    die_with_parent(int(launcher))
 
 
 # glibc's mallopt parameters; see keep_freed_memory.

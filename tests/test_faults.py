@@ -107,4 +107,49 @@ def test_a_busy_simulator_stops_within_a_second_of_a_signal(sig, workers):
             until(lambda: not any(os.path.exists(f"/proc/{p}") and _alive(p)
                                   for p in workers_before), 5, "its workers outlived it")
         finally:
-            os.killpg(sim.pid, signal.SIGKILL) if sim.poll() is None else None
+            _kill_group(sim.pid)
+
+
+def _kill_group(leader: int) -> None:
+    """Every process of the group ``leader`` started, itself included, even once it has ended."""
+    try:
+        os.killpg(leader, signal.SIGKILL)
+    except ProcessLookupError:
+        pass
+
+
+def test_pool_workers_die_with_their_parent_even_where_a_sibling_died_holding_the_queue():
+    """A simulation pool's workers end with the process that made it, even where nothing would
+    wake them. An idle pool's workers wait for tasks, one of them holding the task queue's lock:
+    killed, it leaves the lock taken and its siblings, the replacements the pool starts included,
+    asleep on it for good, where the end of the queue's pipe would have told them to stop."""
+    script = ("import sys; from phyre_bench.batch import make_pool; pool = make_pool(2); "
+              "print(*[p.pid for p in pool._pool], flush=True); sys.stdin.read()")
+    parent = subprocess.Popen([sys.executable, "-c", script], stdin=subprocess.PIPE,
+                              stdout=subprocess.PIPE, text=True, start_new_session=True)
+    try:
+        first = [int(pid) for pid in parent.stdout.readline().split()]
+        until(lambda: all(map(_waiting, first)), 30, "the pool's workers never started")
+        for pid in first:
+            os.kill(pid, signal.SIGKILL)
+
+        def replacements():
+            return [p for p in _children(parent.pid) if p not in first and _alive(p)
+                    and b"spawn_main" in open(f"/proc/{p}/cmdline", "rb").read()]
+        until(lambda: len(replacements()) == 2 and all(map(_waiting, replacements())), 30,
+              "the pool never replaced its workers")
+        workers = replacements()
+        parent.kill()
+        parent.wait(10)
+        until(lambda: not any(_alive(p) for p in workers), 10, "the workers outlived their parent")
+    finally:
+        _kill_group(parent.pid)
+
+
+def _waiting(worker: int) -> bool:
+    """Whether a pool worker is past its initializer (it ignores SIGINT from then on) and asleep,
+    as it is only once it waits for a task."""
+    with open(f"/proc/{worker}/status") as f:
+        fields = dict(line.split(":", 1) for line in f)
+    ignored = int(fields["SigIgn"].split()[0], 16)
+    return bool(ignored & (1 << (signal.SIGINT - 1))) and fields["State"].split()[0] == "S"
