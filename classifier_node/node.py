@@ -52,7 +52,7 @@ class ClassifierNode(Node):
         if k > self.get_parameter("max_batch").value:
             raise ValueError(f"batch of {k} is larger than max_batch")
         frames = convert.score_frames(request)
-        latents = convert.latents_from_msg(request.latents, request.latent_shape)
+        latents = convert.latents_of(request)
         actions = convert.actions_from_msg(request.actions) if len(request.actions) else None
         if actions is not None and len(actions) != k:
             raise ValueError(f"{len(actions)} actions for {k} rollouts")

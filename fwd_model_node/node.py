@@ -84,7 +84,7 @@ class ForwardModelNode(Node):
         response.success = True
         response.model, response.model_version = model.name, model.version
         response.predicted = convert.frames_to_msg(result.frames)
-        response.latents, response.latent_shape = convert.latents_to_msg(result.latents)
+        convert.set_latents(response, result.latents, request.latents_shm_prefix)
         return response
 
 

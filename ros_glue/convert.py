@@ -15,6 +15,8 @@ from phyre_bench.render import to_rgb
 from phyre_msgs.msg import Frames, ObjectStates
 from phyre_msgs.srv import Score
 
+from . import latent_blocks
+
 FRAME_ENCODINGS = ("zstd", "raw", "")
 # The most a Frames message may hold, decompressed: a batch of 100 rollouts of 17 frames (a whole
 # run) at 256 px is 111 MB. A few kB of zstd can claim gigabytes (4,000 white frames are 8 kB),
@@ -217,6 +219,27 @@ def latents_from_msg(values, shape) -> np.ndarray | None:
     return flat.reshape(tuple(shape))
 
 
+def set_latents(msg, latents: np.ndarray | None, shm_prefix: str = "") -> None:
+    """Put a batch's latents in ``msg`` (a Rollout response): in a shared-memory block where the
+    search that asked lives on this host (``shm_prefix``, the request's ``latents_shm_prefix``;
+    ``latent_blocks``), in the message otherwise."""
+    block = latent_blocks.write_block(shm_prefix, latents) if shm_prefix and latents is not None \
+        else None
+    if block is None:
+        msg.latents, msg.latent_shape = latents_to_msg(latents)
+        msg.latents_shm = ""
+    else:
+        msg.latents, msg.latent_shape, msg.latents_shm = array("f"), list(latents.shape), block
+
+
+def latents_of(msg) -> np.ndarray | None:
+    """The latents a Rollout response or Score request carries, in its values or its block
+    (``latent_blocks.BlockError`` where the block is not here)."""
+    if msg.latents_shm:
+        return latent_blocks.read_block(msg.latents_shm, msg.latent_shape)
+    return latents_from_msg(msg.latents, msg.latent_shape)
+
+
 def rollout_frames_to_msg(context: np.ndarray, predicted: np.ndarray | None,
                           encoding: str = "zstd") -> Frames:
     """K×τ×H×W context frames and K×τ′×H×W predicted ones → Frames of the K×(τ+τ′), each
@@ -258,8 +281,9 @@ def score_request(context: np.ndarray | Frames, predicted: np.ndarray | Frames |
     Frames and latents that came in a message may be passed on as they came, which spares
     decoding and encoding them again: ``context`` or ``predicted`` as the ``Frames`` message that
     carried them (predicted frames then travel in the request's own field), ``latents`` as a
-    ``Rollout`` response's (values, shape)."""
-    values, shape = latents if isinstance(latents, tuple) else latents_to_msg(latents)
+    ``Rollout`` response's (values, shape, block name)."""
+    values, shape, block = latents if isinstance(latents, tuple) else \
+        (*latents_to_msg(latents), "")
     if isinstance(context, Frames) or isinstance(predicted, Frames):
         frames = context if isinstance(context, Frames) else frames_to_msg(context)
         passed = predicted if isinstance(predicted, Frames) else \
@@ -267,7 +291,7 @@ def score_request(context: np.ndarray | Frames, predicted: np.ndarray | Frames |
     else:
         frames, passed = rollout_frames_to_msg(context, predicted), Frames()
     return Score.Request(rollouts=len(actions), frames=frames, predicted=passed, latents=values,
-                         latent_shape=shape, actions=actions_to_msg(actions),
+                         latent_shape=shape, latents_shm=block, actions=actions_to_msg(actions),
                          prefixes=list(prefixes))
 
 

@@ -56,7 +56,8 @@ from phyre_bench.render import rollout_png
 from phyre_msgs.action import Evaluate
 from phyre_msgs.msg import RolloutRecord
 from phyre_msgs.srv import Rollout, Score, Simulate
-from ros_glue import convert
+from ros_glue import convert, latent_blocks
+from ros_glue.latent_blocks import SearchBlocks
 from ros_glue.services import ServiceTiming, call, open_client, run_node
 
 from .overlap import end_turn, wait_turn
@@ -106,6 +107,7 @@ class GraphPipeline:
         self._clients_lock = threading.Lock()
         self.classifier_name = ""  # as the classifier node reports it
         self._timings: dict[str, ServiceTiming] = {}  # per service: how long its answers take
+        self.latent_blocks = 0  # batches whose latents came in shared memory (latent_blocks.py)
 
     def _call(self, srv_type, role: str, service: str, request, served: dict | None = None):
         """Send ``request`` to ``/NODE/service``, NODE the search's parameter ``role`` (as it is
@@ -177,17 +179,21 @@ class GraphPipeline:
                               only_frames_for=frames_for is not None,
                               frames_for=[] if frames_for is None else np.asarray(frames_for).tolist(),
                               states=(wire or {}).get("states", []) if states is None
-                              else [convert.states_to_msg(s) for s in states])
+                              else [convert.states_to_msg(s) for s in states],
+                              latents_shm_prefix=self.node.blocks.prefix)
         res = self._call(Rollout, "forward_model", "rollout", req, served)
         rows = len(actions) if frames_for is None else len(frames_for)
         if wire is not None:
             wire.pop("predicted", None)  # a batch's second rollout replaces its first
+            _remove_block(wire.pop("latents", None))
             if frames_for is None:  # every rollout's frames: the classifier may read them
                 wire["predicted"] = res.predicted
-            wire["latents"] = (res.latents, res.latent_shape)
+            wire["latents"] = (res.latents, res.latent_shape, res.latents_shm)
+        if res.latents_shm:
+            with self._clients_lock:
+                self.latent_blocks += 1
         predicted = convert.frames_from_msg(res.predicted, (rows, tau_prime)) if decode else None
-        return predicted, convert.latents_from_msg(res.latents, res.latent_shape), res.model, \
-            res.model_version
+        return predicted, convert.latents_of(res), res.model, res.model_version
 
     def score(self, context, predicted, latents, actions, lengths, served=None, wire=None):
         wire = wire or {}
@@ -195,9 +201,26 @@ class GraphPipeline:
         request = convert.score_request(wire.get("context", context),
                                         wire.get("predicted", predicted),
                                         wire.get("latents", latents), actions, lengths)
-        res = self._call(Score, "classifier", "score", request, served)
+        try:
+            try:
+                res = self._call(Score, "classifier", "score", request, served)
+            except RuntimeError as err:
+                if not request.latents_shm or latent_blocks.NOT_HERE not in str(err):
+                    raise
+                # a classifier on another host: this batch's latents go in the message
+                request.latents, request.latent_shape = convert.latents_to_msg(latents)
+                request.latents_shm = ""
+                res = self._call(Score, "classifier", "score", request, served)
+        finally:  # the batch's last use of its block, whatever the outcome
+            _remove_block(wire.get("latents"))
         self.classifier_name = res.classifier
         return np.array(res.scores, np.float32).reshape(len(lengths), len(actions))
+
+
+def _remove_block(latents_on_wire) -> None:
+    """Remove the shared-memory block of a batch's (values, shape, block) latents, if any."""
+    if latents_on_wire is not None:
+        latent_blocks.remove_block(latents_on_wire[2])
 
 
 def task_of(type_name: str, cdr: bytes) -> str:
@@ -260,6 +283,7 @@ class SearchNode(Node):
             self.live = LiveView(port)
             self.get_logger().info(f"live view on ws://127.0.0.1:{self.live.port} (Foxglove)")
         self._busy = threading.Lock()
+        self.blocks = SearchBlocks()  # shared-memory latents from forward models on this host
         self.server = ActionServer(self, Evaluate, "~/evaluate", self.execute,
                                    goal_callback=self.on_goal,
                                    cancel_callback=lambda _: CancelResponse.ACCEPT,
@@ -324,6 +348,7 @@ class SearchNode(Node):
                 result.success, result.message = False, message
                 return result
         finally:
+            self.blocks.remove_all()  # those of batches a failed evaluation left under way
             self._busy.release()
         if result.success:
             goal_handle.succeed()
@@ -419,6 +444,8 @@ class SearchNode(Node):
             progress_log.close()
             for recorder in recorders.values():
                 recorder.close()
+        for report in reports.values():
+            report["latent_batches_in_shared_memory"] = pipeline.latent_blocks
         last = reports[tau_primes[-1]]
         # A cancelled run's report is partial.json, not report.json: a report.json marks an
         # evaluation finished, and the same goal again then starts over instead of resuming.
@@ -437,6 +464,10 @@ class SearchNode(Node):
         result.auccess, result.optimal_auccess = last["auccess"], last["optimal_auccess"]
         result.rand_auccess = last["rand_auccess"]
         return result
+
+    def destroy_node(self):
+        self.blocks.close()
+        super().destroy_node()
 
 
 def main(args=None):

@@ -3,6 +3,7 @@
 One graph (sim, fwd, classifier, search) serves all tests of this module; each test cleans up what it
 starts. Synchronisation is by service/action responses and feedback, never by sleeping.
 """
+import collections
 import json
 import os
 import sys
@@ -398,6 +399,12 @@ def test_learned_checkpoints_serve_the_graph_like_in_process(graph, tmp_path, jo
         assert len(scores[tau_prime]) == len(records) and len(set(scores[tau_prime].values())) > 1
     assert result.auccess == pytest.approx(report["auccess"], abs=1e-12)
     assert scores[1] != scores[4]  # each τ′ is scored on its own prefix
+    # Every batch's latents went in shared memory (one host), and no block outlived its batch.
+    per_task = collections.Counter(r.task_id for r in records)
+    assert report["latent_batches_in_shared_memory"] == sum(-(-n // 8) for n in per_task.values())
+    from ros_glue.latent_blocks import PROBE, SHM
+    assert [p.name for p in SHM.glob("phyre_ros_latents_*")
+            if not p.name.endswith(PROBE)] == []
     assert {convert.frames_from_msg(r.context).shape[-1] for r in records} == {32}
     from phyre_ros.offline import fpa_table  # compares the 32-px predictions with 256-px truth
     assert fpa_table(tmp_path / "learned" / "tau_prime_4" / "rollouts.mcap")["rollouts"] == 2 * 4

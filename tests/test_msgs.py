@@ -154,8 +154,8 @@ def test_frames_passed_on_in_their_messages_score_as_one_stream():
     assert alone.frames is context_msg and np.array_equal(convert.score_frames(alone), context)
     latents = rng.random((5, 2, 3), dtype=np.float32)
     values, shape = convert.latents_to_msg(latents)
-    request = convert.score_request(context_msg, None, (values, shape), actions)
-    assert np.array_equal(convert.latents_from_msg(request.latents, request.latent_shape), latents)
+    request = convert.score_request(context_msg, None, (values, shape, ""), actions)
+    assert np.array_equal(convert.latents_of(request), latents) and not request.latents_shm
     with pytest.raises(ValueError, match="do not split into 4 rollouts"):
         convert.score_frames(convert.score_request(context_msg, predicted_msg, None, actions[:4]))
     small = convert.score_request(context_msg, convert.frames_to_msg(predicted[..., :8]), None,
