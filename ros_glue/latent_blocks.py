@@ -23,6 +23,7 @@ import itertools
 import os
 import re
 import secrets
+import stat
 from pathlib import Path
 
 import numpy as np
@@ -75,9 +76,12 @@ def read_block(name: str, shape) -> np.ndarray:
     shape = tuple(int(n) for n in shape)
     expected = 4 * int(np.prod(shape, dtype=np.int64))
     try:
-        size = path.stat().st_size
+        info = path.lstat()
     except FileNotFoundError:
         raise BlockError(f"{NOT_HERE}: {name}") from None
+    if not stat.S_ISREG(info.st_mode):  # a link planted under a block's name, say
+        raise BlockError(f"latents block {name} is not a plain file")
+    size = info.st_size
     if size != expected:
         raise BlockError(f"latents block {name} holds {size} bytes, not the {expected} of shape "
                          f"{shape}")

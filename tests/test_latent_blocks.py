@@ -71,6 +71,11 @@ def test_a_request_names_only_blocks_and_their_size_must_fit_the_shape(blocks):
     request.latents_shm, request.latent_shape = response.latents_shm, [2, 4]
     with pytest.raises(BlockError, match="holds 24 bytes, not the 32"):
         convert.latents_of(request)
+    planted = SHM / f"{blocks.prefix}1_1"
+    planted.symlink_to("/etc/hostname")
+    request.latents_shm, request.latent_shape = planted.name, [1]
+    with pytest.raises(BlockError, match="not a plain file"):
+        convert.latents_of(request)
     blocks.remove_all()
     assert _ours(blocks) == [blocks.prefix + latent_blocks.PROBE]
 
