@@ -22,6 +22,7 @@ from pathlib import Path
 
 import yaml
 
+from ros_glue import latent_blocks
 from ros_glue.services import LAUNCHER_PID, MALLOC_ENVIRONMENT
 
 DDS_PROFILES = "FASTRTPS_DEFAULT_PROFILES_FILE"
@@ -220,6 +221,7 @@ class Launcher:
         for proc in procs:
             _escalate(proc, timeout)
         remove_stale_shm_segments()
+        latent_blocks.remove_orphans()  # those of a search that was killed
 
 
 def _process_stats() -> dict[int, tuple[int, float]]:

@@ -10,9 +10,10 @@ Only a search that lives on the forward model's host can own a block, so the sea
 keeps a probe file under its own prefix for as long as it runs and names the prefix in its Rollout
 requests. A forward model that finds the probe writes the batch's latents into a new block under
 that prefix and names it in its answer; elsewhere (another host, no /dev/shm, a full one) it sends
-them in the message as before. The search passes the name on to the classifier, and removes the
-block when the batch's score call has ended, whatever its outcome; every block left under its prefix
-at the end of an evaluation, and every block of a search that no longer runs, is removed too. A
+them in the message as before. The search passes the name on to the classifier, and releases the
+block once the batch is scored and recorded, for the forward model to write its next batch over;
+every file left under its prefix at the end of an evaluation, and every file of a search that no
+longer runs, is removed. A
 classifier that cannot find a block (it runs on another host) says so, and the search sends that
 batch's latents in the message instead.
 """
@@ -33,6 +34,7 @@ _PREFIX = "phyre_ros_latents_"
 PREFIX_PATTERN = re.compile(rf"{_PREFIX}(\d+)_[0-9a-f]{{8}}_")
 BLOCK_PATTERN = re.compile(rf"{PREFIX_PATTERN.pattern}\d+_\d+")
 PROBE = "probe"
+FREE = "free"  # a released block's name: PREFIX + FREE + the writer's pid + _ + a number
 NOT_HERE = "latents block not on this host"  # a classifier's answer where it finds no block
 _numbers = itertools.count()
 
@@ -48,19 +50,31 @@ def _check_name(name: str) -> Path:
 
 
 def write_block(prefix: str, latents: np.ndarray) -> str | None:
-    """Write ``latents`` into a new block under the prefix of a search on this host; → its name,
-    or None where the latents must go in the message (no such search here, or no room)."""
+    """Write ``latents`` into a block under the prefix of a search on this host, one this process
+    wrote before and the search has released if there is one (``release_block``), a new one
+    otherwise; → its name, or None where the latents must go in the message (no such search here,
+    or no room). Writing over a released block's pages costs a third of making new ones (21 MB:
+    3.3 against 9 ms), which the forward model would pay every batch."""
     if not PREFIX_PATTERN.fullmatch(prefix) or not (SHM / (prefix + PROBE)).exists():
         return None
     name = f"{prefix}{os.getpid()}_{next(_numbers)}"
     data = memoryview(np.ascontiguousarray(latents, dtype=np.float32)).cast("B")
+    flags = os.O_WRONLY | os.O_CREAT | os.O_EXCL
+    for released in SHM.glob(f"{prefix}{FREE}{os.getpid()}_*"):
+        try:
+            os.rename(released, SHM / name)  # atomic: another thread of this node may want it
+        except FileNotFoundError:
+            continue
+        flags = os.O_WRONLY
+        break
     try:
-        fd = os.open(SHM / name, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o600)
+        fd = os.open(SHM / name, flags, 0o600)
     except OSError:
         return None
     try:
         with os.fdopen(fd, "wb") as f:
             f.write(data)
+            f.truncate(len(data))  # a reused block may have been larger
     except OSError as err:
         (SHM / name).unlink(missing_ok=True)
         if err.errno in (errno.ENOSPC, errno.ENOMEM, errno.EFBIG):
@@ -93,9 +107,17 @@ def read_block(name: str, shape) -> np.ndarray:
     return np.memmap(path, np.float32, "c", shape=shape)
 
 
-def remove_block(name: str) -> None:
+def release_block(name: str) -> None:
+    """Hand a block back to the forward model that wrote it, for its next batch: the search
+    calls this once nothing reads the block any more (its batch is scored and recorded). A
+    mapping of the block would see the next batch's values."""
     if name:
-        _check_name(name).unlink(missing_ok=True)
+        path = _check_name(name)
+        cut = PREFIX_PATTERN.match(name).end()
+        try:
+            os.rename(path, SHM / f"{name[:cut]}{FREE}{name[cut:]}")
+        except FileNotFoundError:
+            pass
 
 
 def _running(pid: int) -> bool:

@@ -185,7 +185,7 @@ class GraphPipeline:
         rows = len(actions) if frames_for is None else len(frames_for)
         if wire is not None:
             wire.pop("predicted", None)  # a batch's second rollout replaces its first
-            _remove_block(wire.pop("latents", None))
+            _release_block(wire.pop("latents", None))
             if frames_for is None:  # every rollout's frames: the classifier may read them
                 wire["predicted"] = res.predicted
             wire["latents"] = (res.latents, res.latent_shape, res.latents_shm)
@@ -202,25 +202,26 @@ class GraphPipeline:
                                         wire.get("predicted", predicted),
                                         wire.get("latents", latents), actions, lengths)
         try:
-            try:
-                res = self._call(Score, "classifier", "score", request, served)
-            except RuntimeError as err:
-                if not request.latents_shm or latent_blocks.NOT_HERE not in str(err):
-                    raise
-                # a classifier on another host: this batch's latents go in the message
-                request.latents, request.latent_shape = convert.latents_to_msg(latents)
-                request.latents_shm = ""
-                res = self._call(Score, "classifier", "score", request, served)
-        finally:  # the batch's last use of its block, whatever the outcome
-            _remove_block(wire.get("latents"))
+            res = self._call(Score, "classifier", "score", request, served)
+        except RuntimeError as err:
+            if not request.latents_shm or latent_blocks.NOT_HERE not in str(err):
+                raise
+            # a classifier on another host: this batch's latents go in the message
+            request.latents, request.latent_shape = convert.latents_to_msg(latents)
+            request.latents_shm = ""
+            res = self._call(Score, "classifier", "score", request, served)
         self.classifier_name = res.classifier
         return np.array(res.scores, np.float32).reshape(len(lengths), len(actions))
 
+    def release(self, wire: dict) -> None:
+        """A batch is scored and recorded: nothing reads its latents' block any more."""
+        _release_block(wire.get("latents"))
 
-def _remove_block(latents_on_wire) -> None:
-    """Remove the shared-memory block of a batch's (values, shape, block) latents, if any."""
+
+def _release_block(latents_on_wire) -> None:
+    """Release the shared-memory block of a batch's (values, shape, block) latents, if any."""
     if latents_on_wire is not None:
-        latent_blocks.remove_block(latents_on_wire[2])
+        latent_blocks.release_block(latents_on_wire[2])
 
 
 def task_of(type_name: str, cdr: bytes) -> str:

@@ -118,7 +118,8 @@ class Pipeline(Protocol):
     ``passes_messages`` each call of the batch gets the same ``wire`` dict to keep them in, and
     ``rollout`` gets ``decode``, false where the search reads none of the predicted frames (it
     then returns None for them, and ``score`` finds them in ``wire``); its ``simulate`` may
-    likewise return None for the states it keeps there for ``rollout``."""
+    likewise return None for the states it keeps there for ``rollout``. Its ``release(wire)``, if
+    it has one, is called once a batch is scored and recorded, before the batch's arrays go."""
 
     def simulate(self, task_id: str, actions: np.ndarray, frames: int,
                  resolution: int = SCENE_SIZE, to_end: bool = False, states: bool = False
@@ -409,6 +410,7 @@ def run_sweep(config: SearchConfig, cache, pipeline: Pipeline, tau_primes: tuple
             statuses[task_id][valid] = pipeline.simulate(
                 task_id, actions[task_id][valid], 0, to_end=True)[0]
     ranking = _Ranking(config, pipeline, actions, tau_primes, record is not None)
+    release_wire = getattr(pipeline, "release", None) if ranking.passes_messages else None
     scores = {task_id: done.get(task_id) or {t: np.full(len(actions[task_id]), -np.inf)
                                              for t in tau_primes} for task_id in tasks}
     ranked = {tau_prime: {} for tau_prime in tau_primes}
@@ -444,6 +446,8 @@ def run_sweep(config: SearchConfig, cache, pipeline: Pipeline, tau_primes: tuple
                 for tau_prime, rollout in ranking.rollouts(b, statuses[b.task_id]):
                     record(tau_prime, rollout)
             left[b.task_id] -= 1
+            if release_wire is not None:
+                release_wire(b.wire)
             b.release()
             if last_round:
                 finish_ready_tasks(left)

@@ -42,10 +42,19 @@ def test_latents_go_in_a_block_for_a_search_on_this_host_and_read_back_the_same(
                                      response.latents_shm), np.zeros((7, 3), np.float32))
     assert request.latents_shm == response.latents_shm
     assert np.array_equal(convert.latents_of(request), latents)
-    latent_blocks.remove_block(response.latents_shm)
-    assert _ours(blocks) == [blocks.prefix + latent_blocks.PROBE]
+    latent_blocks.release_block(response.latents_shm)
     with pytest.raises(BlockError, match=latent_blocks.NOT_HERE):
-        convert.latents_of(request)
+        convert.latents_of(request)  # released: no request names it any more
+    assert len(_ours(blocks)) == 2  # the probe and the released block
+    # The forward model's next batch goes over the released block's pages, a smaller one too.
+    smaller = latents[:3, :2] * 2
+    again = Rollout.Response()
+    convert.set_latents(again, smaller, blocks.prefix)
+    assert again.latents_shm != response.latents_shm and len(_ours(blocks)) == 2
+    assert np.array_equal(convert.latents_of(again), smaller)
+    assert (SHM / again.latents_shm).stat().st_size == smaller.nbytes
+    blocks.remove_all()
+    assert _ours(blocks) == [blocks.prefix + latent_blocks.PROBE]
 
 
 def test_latents_stay_in_the_message_without_a_search_here(blocks):
@@ -122,7 +131,8 @@ def test_a_killed_searchs_blocks_are_removed_by_the_next_search():
 
 def test_a_classifier_on_another_host_gets_the_latents_in_the_message(blocks):
     """The search sends a batch's block name to the classifier; one that cannot find the block
-    says so, and the search sends the same latents again in the message, then removes the block."""
+    says so, and the search sends the same latents again in the message; the block is released
+    once the batch is recorded."""
     from search_node.node import GraphPipeline
 
     class Node:
@@ -147,4 +157,6 @@ def test_a_classifier_on_another_host_gets_the_latents_in_the_message(blocks):
     assert scores.tolist() == [[0.5, 0.25, 0.125]]
     assert sent[0][0] == response.latents_shm and not len(sent[0][1])
     assert sent[1][0] == "" and np.array_equal(sent[1][1], latents.ravel())
-    assert _ours(blocks) == [blocks.prefix + latent_blocks.PROBE]
+    assert (SHM / response.latents_shm).exists()  # until the batch is recorded too
+    pipeline.release(wire)
+    assert not (SHM / response.latents_shm).exists() and len(_ours(blocks)) == 2
