@@ -53,8 +53,8 @@ def write_block(prefix: str, latents: np.ndarray) -> str | None:
     """Write ``latents`` into a block under the prefix of a search on this host, one this process
     wrote before and the search has released if there is one (``release_block``), a new one
     otherwise; → its name, or None where the latents must go in the message (no such search here,
-    or no room). Writing over a released block's pages costs a third of making new ones (21 MB:
-    3.3 against 9 ms), which the forward model would pay every batch."""
+    or no room). Writing over a released block's pages costs less than half of making new ones
+    (21 MB: 3.2 to 4.4 against 8.9 to 9.2 ms), which the forward model would pay every batch."""
     if not PREFIX_PATTERN.fullmatch(prefix) or not (SHM / (prefix + PROBE)).exists():
         return None
     name = f"{prefix}{os.getpid()}_{next(_numbers)}"
