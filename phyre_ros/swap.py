@@ -4,10 +4,10 @@ which also sets the node's parameters to what now serves."""
 from __future__ import annotations
 
 import json
-import os
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from phyre_bench.processes import running
 from phyre_models import ModelSpec
 from phyre_msgs.srv import Load
 from ros_glue.services import call, open_client
@@ -50,7 +50,7 @@ def find_target(out_or_domain: str) -> SwapTarget:
                                 f"ROS domain id")
     description = json.loads(path.read_text())
     pid = description["launcher_pid"]
-    if not _running(pid):
+    if not running(pid):
         raise RuntimeError(f"the graph of {out_or_domain} has ended (its launcher, pid {pid}, is "
                            f"gone)")
     search = next((n for n in description["nodes"] if n["kind"] == "search"), {})
@@ -58,16 +58,6 @@ def find_target(out_or_domain: str) -> SwapTarget:
              for role, default in DEFAULT_NODES.items()}
     return SwapTarget(description["domain_id"], nodes, path,
                       description.get("network", "local"))
-
-
-def _running(pid: int) -> bool:
-    try:
-        os.kill(pid, 0)
-    except ProcessLookupError:
-        return False
-    except PermissionError:  # another user's process: it runs
-        return True
-    return True
 
 
 def swap_models(target: SwapTarget, changes: dict[str, ModelSpec], wait: float = 5.0,

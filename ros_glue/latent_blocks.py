@@ -29,6 +29,8 @@ from pathlib import Path
 
 import numpy as np
 
+from phyre_bench.processes import running
+
 SHM = Path("/dev/shm")
 _PREFIX = "phyre_ros_latents_"
 PREFIX_PATTERN = re.compile(rf"{_PREFIX}(\d+)_[0-9a-f]{{8}}_")
@@ -120,16 +122,6 @@ def release_block(name: str) -> None:
             pass
 
 
-def _running(pid: int) -> bool:
-    try:
-        os.kill(pid, 0)
-    except ProcessLookupError:
-        return False
-    except PermissionError:
-        return True
-    return True
-
-
 class SearchBlocks:
     """The blocks of one search process: its prefix, the probe that shows it runs on this host,
     and their removal. Makes no file where /dev/shm is missing (``prefix`` is then "")."""
@@ -165,7 +157,7 @@ def remove_orphans() -> list[str]:
     removed = []
     for path in SHM.glob(_PREFIX + "*"):
         match = PREFIX_PATTERN.match(path.name)
-        if match and not _running(int(match.group(1))):
+        if match and not running(int(match.group(1))):
             path.unlink(missing_ok=True)
             removed.append(path.name)
     return removed

@@ -108,6 +108,7 @@ class GraphPipeline:
         self.classifier_name = ""  # as the classifier node reports it
         self._timings: dict[str, ServiceTiming] = {}  # per service: how long its answers take
         self.latent_blocks = 0  # batches whose latents came in shared memory (latent_blocks.py)
+        self._latent_blocks_lock = threading.Lock()  # the stage threads count them
 
     def _call(self, srv_type, role: str, service: str, request, served: dict | None = None):
         """Send ``request`` to ``/NODE/service``, NODE the search's parameter ``role`` (as it is
@@ -190,7 +191,7 @@ class GraphPipeline:
                 wire["predicted"] = res.predicted
             wire["latents"] = (res.latents, res.latent_shape, res.latents_shm)
         if res.latents_shm:
-            with self._clients_lock:
+            with self._latent_blocks_lock:
                 self.latent_blocks += 1
         predicted = convert.frames_from_msg(res.predicted, (rows, tau_prime)) if decode else None
         return predicted, convert.latents_of(res), res.model, res.model_version
