@@ -19,8 +19,12 @@ templates spread over the 25) and the cache's first K actions:
 It prints, per agent, the projected wall time of one full fold at the paper's protocol: every
 valid action among the cache's first 1,000 on fold 0's 500 test tasks, at the graph's rate. The
 machine is shared and noisy: read the ratios. ``--repeats N`` runs each agent N times in-process
-and N times through the graph, one after the other in turn, and takes each side's median rate
-(every rate is kept in the results). Writes bench/results/rank_speed.json.
+and N times through the graph in pairs, in-process first in even pairs and graph first in odd
+ones (so a machine that speeds up or slows down over the run favours neither side), and gives
+each side's median rate and the median of the pairs' ratios (every rate is kept in the results).
+In-process, every thread computes on ``--threads`` threads, as every node does: the run starts
+again with the nodes' compute environment (``ros_glue.services.compute_environment``). Writes
+bench/results/rank_speed.json.
 """
 from __future__ import annotations
 
@@ -49,7 +53,7 @@ from phyre_learning.devices import matmul_gflops
 from phyre_models import ModelSpec
 from phyre_models.registry import context_resolution, scores_predicted_frames
 from phyre_ros.graph import DEFAULT_CONFIG, LaunchConfig, run_launch
-from ros_glue.services import MALLOC_ENVIRONMENT
+from ros_glue.services import compute_environment
 from search_node.node import record_cdr
 from search_node.pipeline import InProcessPipeline
 from search_node.recording import RECORD_TYPE, ROLLOUT_TOPIC, McapRecorder
@@ -192,7 +196,7 @@ def main():
     ap.add_argument("--threads", type=int, default=1,
                     help="torch threads in-process (the graph's nodes run with one each)")
     ap.add_argument("--repeats", type=int, default=1,
-                    help="in-process and graph runs per agent, in turn; each side's median counts")
+                    help="pairs of in-process and graph runs per agent (ratio: the pairs' median)")
     ap.add_argument("--out", default="bench/results/rank_speed.json")
     args = ap.parse_args()
     if args.repeats < 1:
@@ -201,10 +205,12 @@ def main():
     unknown = [n for n in names if n not in AGENTS]
     if unknown:
         ap.error(f"unknown agents {unknown}; known: {', '.join(AGENTS)}")
-    if any(os.environ.get(k) != v for k, v in MALLOC_ENVIRONMENT.items()):
-        # Start again with the heap settings every node starts with (glibc reads them before any
-        # thread exists), so in-process and graph allocate alike.
-        os.execve(sys.executable, [sys.executable, *sys.argv], {**os.environ, **MALLOC_ENVIRONMENT})
+    environment = compute_environment(args.threads)
+    if any(os.environ.get(k) != v for k, v in environment.items()):
+        # Start again with the heap settings and threads every node starts with (glibc reads the
+        # first before any thread exists; OpenMP gives a thread started later its default of one
+        # thread per core, not torch.set_num_threads'), so in-process and graph compute alike.
+        os.execve(sys.executable, [sys.executable, *sys.argv], {**os.environ, **environment})
     os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
     torch.set_num_threads(args.threads)
     cache = ActionCache.load(SHIPPED_CACHE)
@@ -212,6 +218,7 @@ def main():
     full = full_fold_actions(cache)
     results = {"command": "python " + " ".join(sys.argv), "git_revision": git_revision(),
                "cpu_count": os.cpu_count(), "torch_threads": torch.get_num_threads(),
+               "compute_environment": environment,
                "tasks": tasks, "k": args.k, "full_fold_actions": full,
                "matmul_gflops_before": matmul_gflops(), "agents": {}}
     pool = make_pool()
@@ -223,6 +230,10 @@ def main():
             row = {"agent": asdict(agent), "predicted_frames": config.predicted_frames}
             runs = {"in_process": [], "graph": []}
             for repeat in range(args.repeats):
+                graph_first = repeat % 2 == 1 and not args.no_graph
+                if graph_first:
+                    runs["graph"].append(through_graph(agent, config, tasks,
+                                                       work / f"{name}_{repeat}"))
                 run, pipeline = in_process(agent, config, cache, tasks, pool,
                                            work / f"{name}_{repeat}.mcap")
                 runs["in_process"].append(run)
@@ -230,19 +241,24 @@ def main():
                     row["model_alone"] = model_alone(pipeline, config, cache, tasks[0],
                                                      config.batch)
                 del pipeline
-                if not args.no_graph:
+                if not args.no_graph and not graph_first:
                     runs["graph"].append(through_graph(agent, config, tasks,
                                                        work / f"{name}_{repeat}"))
-                    if runs["graph"][-1]["auccess"] != run["auccess"]:
-                        raise SystemExit(f"{name}: graph and in-process AUCCESS differ")
+                if not args.no_graph and runs["graph"][-1]["auccess"] != run["auccess"]:
+                    raise SystemExit(f"{name}: graph and in-process AUCCESS differ")
             for side, side_runs in runs.items():
                 if side_runs:  # the run of the median rate (the lower middle one of an even count)
                     row[side] = sorted(side_runs, key=lambda r: r["actions_per_s"])[
                         (len(side_runs) - 1) // 2]
                     row[f"{side}_actions_per_s_runs"] = [r["actions_per_s"] for r in side_runs]
             if not args.no_graph:
-                row["graph_over_in_process_time"] = (row["in_process"]["actions_per_s"]
-                                                     / row["graph"]["actions_per_s"])
+                # Each pair's runs are next to each other in time: their ratio sees the least drift.
+                pairs = [i["actions_per_s"] / g["actions_per_s"]
+                         for i, g in zip(runs["in_process"], runs["graph"])]
+                row["graph_over_in_process_time_pairs"] = pairs
+                row["graph_over_in_process_time"] = float(np.median(pairs))
+                row["graph_over_in_process_time_of_medians"] = (
+                    row["in_process"]["actions_per_s"] / row["graph"]["actions_per_s"])
             rate = row.get("graph", row["in_process"])["actions_per_s"]
             row["projected_full_fold_min"] = full / rate / 60
             results["agents"][name] = row

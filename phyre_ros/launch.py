@@ -23,7 +23,7 @@ from pathlib import Path
 import yaml
 
 from ros_glue import latent_blocks
-from ros_glue.services import LAUNCHER_PID, MALLOC_ENVIRONMENT
+from ros_glue.services import LAUNCHER_PID, compute_environment
 
 DDS_PROFILES = "FASTRTPS_DEFAULT_PROFILES_FILE"
 CONFIGS = Path(__file__).resolve().parent.parent / "configs"
@@ -68,8 +68,7 @@ class NodeSpec:
     def environment(self, base: dict) -> dict:
         """The node's environment: ``base``, its thread count, and glibc's heap settings from the
         process's start (``ros_glue.services.keep_freed_memory`` says why)."""
-        return dict(base, **MALLOC_ENVIRONMENT, OMP_NUM_THREADS=str(self.threads),
-                    MKL_NUM_THREADS=str(self.threads))
+        return {**base, **compute_environment(self.threads)}
 
     def command(self) -> list[str]:
         cmd = [sys.executable, "-m", MODULES[self.kind], "--ros-args", "-r", f"__node:={self.name}"]

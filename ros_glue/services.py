@@ -66,6 +66,15 @@ MALLOC_ENVIRONMENT = {"MALLOC_ARENA_MAX": "1",
                       "MALLOC_TRIM_THRESHOLD_": str(2 * KEPT_ALLOCATION_BYTES)}
 
 
+def compute_environment(threads: int) -> dict[str, str]:
+    """What a process that computes starts with: ``threads`` OpenMP (and MKL) threads in every
+    thread of it, and ``MALLOC_ENVIRONMENT``. Only the environment reaches every thread:
+    ``torch.set_num_threads`` holds for the thread that calls it, while a thread started later
+    (a node's executor thread, a search stage's) runs its operators on OpenMP's default, one thread
+    per core."""
+    return {**MALLOC_ENVIRONMENT, "OMP_NUM_THREADS": str(threads), "MKL_NUM_THREADS": str(threads)}
+
+
 def keep_freed_memory() -> bool:
     """Serve a node's large arrays from memory it freed before, not fresh pages. glibc gives
     blocks over 32 MB their own mapping and returns it on free, so every batch of 50 oracle
