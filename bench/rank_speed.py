@@ -41,7 +41,7 @@ import numpy as np
 import torch
 from torch.utils.flop_counter import FlopCounterMode
 
-from phyre_bench.batch import make_pool
+from phyre_bench.batch import make_pool, simulate_many
 from phyre_bench.cache import SHIPPED_CACHE, ActionCache
 from phyre_bench.constants import INVALID, TASK_SET
 from phyre_bench.figures import cut
@@ -222,6 +222,9 @@ def main():
                "tasks": tasks, "k": args.k, "full_fold_actions": full,
                "matmul_gflops_before": matmul_gflops(), "agents": {}}
     pool = make_pool()
+    # The workers start (imports, the task set) before the first timed run, as the simulator
+    # node's do while the graph starts, which its rate excludes.
+    simulate_many(tasks[0], cache.actions[:4 * (os.cpu_count() or 1)], pool=pool)
     work = Path(tempfile.mkdtemp(prefix="rank_speed_"))
     try:
         for name in names:
@@ -272,15 +275,16 @@ def main():
         alone = row["model_alone"]
         alone["fraction_of_matmul"] = alone["gflops_per_s"] / peak if alone["flops_per_action"] \
             else None
-    print(f"\nsame-run matmul: {peak:.1f} GFLOP/s (before {results['matmul_gflops_before']:.1f}, "
-          f"after {results['matmul_gflops_after']:.1f}); full fold: {full} actions")
+    print(f"\nsame-run matmul: {cut(peak, 1)} GFLOP/s (before "
+          f"{cut(results['matmul_gflops_before'], 1)}, after {cut(results['matmul_gflops_after'], 1)});"
+          f" full fold: {full} actions")
     print(table(results))
     print("\nCPU time of each node during the graph's evaluation over its wall time (2 cores = 2.00):")
     for name, row in results["agents"].items():
         if "graph" in row:
             busy = row["graph"]["node_busy"]
-            print(f"  {name}: " + ", ".join(f"{n} {b:.2f}" for n, b in sorted(busy.items()))
-                  + f"; all nodes {sum(busy.values()):.2f}")
+            print(f"  {name}: " + ", ".join(f"{n} {cut(b, 2)}" for n, b in sorted(busy.items()))
+                  + f"; all nodes {cut(sum(busy.values()), 2)}")
     out = Path(args.out)
     out.parent.mkdir(parents=True, exist_ok=True)
     out.write_text(json.dumps(results, indent=1))
@@ -289,11 +293,11 @@ def main():
 
 def summary_line(name: str, row: dict) -> str:
     graph = row.get("graph")
-    return (f"{name}: in-process {row['in_process']['actions_per_s']:.0f} actions/s"
-            + (f", graph {graph['actions_per_s']:.0f} actions/s" if graph else "")
-            + f", model alone {row['model_alone']['actions_per_s']:.0f} actions/s at "
-              f"{row['model_alone']['gflops_per_s']:.1f} GFLOP/s; full fold "
-              f"{row['projected_full_fold_min']:.1f} min")
+    return (f"{name}: in-process {cut(row['in_process']['actions_per_s'])} actions/s"
+            + (f", graph {cut(graph['actions_per_s'])} actions/s" if graph else "")
+            + f", model alone {cut(row['model_alone']['actions_per_s'])} actions/s at "
+              f"{cut(row['model_alone']['gflops_per_s'], 1)} GFLOP/s; full fold "
+              f"{cut(row['projected_full_fold_min'], 1)} min")
 
 
 if __name__ == "__main__":
