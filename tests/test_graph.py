@@ -6,6 +6,7 @@ starts. Synchronisation is by service/action responses and feedback, never by sl
 import collections
 import json
 import os
+import signal
 import sys
 import threading
 
@@ -240,18 +241,29 @@ def test_live_swap_of_forward_model_loses_and_duplicates_nothing(graph, tmp_path
     graph.add_node(NodeSpec("fwd_b", "fwd", {"model": "static"}))
     graph.set_parameter("search", "forward_model", "fwd")  # discovery now, not mid-run
     swapped = threading.Event()
+    first = graph.launcher.procs["fwd"].pid
+
+    def swap():
+        try:
+            graph.set_parameter("search", "forward_model", "fwd_b")
+        finally:
+            os.kill(first, signal.SIGCONT)
 
     def on_feedback(fb):
         if fb.tasks_done == 1 and not swapped.is_set():
+            # The first model holds the batches it has until the swap has landed, so later
+            # batches are left for the second however fast the search runs on (a swap that landed
+            # after the last batch once failed this test).
+            os.kill(first, signal.SIGSTOP)
             swapped.set()
-            threading.Thread(target=graph.set_parameter,
-                             args=("search", "forward_model", "fwd_b")).start()
+            threading.Thread(target=swap).start()
 
     from ros_glue.services import wait_for
     try:
         handle = graph.send_goal(_goal(graph, tmp_path / "swap"), on_feedback)
         result = wait_for(handle.get_result_async(), 600).result
     finally:
+        os.kill(first, signal.SIGCONT)
         graph.set_parameter("search", "forward_model", "fwd")
         graph.launcher.stop("fwd_b")
     assert result.success and swapped.is_set()
@@ -267,8 +279,6 @@ def test_live_swap_of_forward_model_loses_and_duplicates_nothing(graph, tmp_path
 
 
 def test_launcher_restarts_a_crashed_node(graph):
-    import signal
-
     from phyre_msgs.srv import Score
     old = graph.launcher.procs["classifier"]
     old.send_signal(signal.SIGKILL)
