@@ -39,7 +39,8 @@ def _threads(environment: dict) -> tuple[int, int]:
 @pytest.mark.skipif(not LIBGOMP.exists(), reason="this torch does not use GNU OpenMP")
 def test_every_thread_of_a_compute_process_computes_on_one_thread():
     bare = {k: v for k, v in os.environ.items() if k not in ("OMP_NUM_THREADS", "MKL_NUM_THREADS")}
-    if (os.cpu_count() or 1) > 1:  # what the environment is for: set_num_threads stays in its thread
-        assert _threads(bare) == (1, os.cpu_count())
+    cores = len(os.sched_getaffinity(0))  # OpenMP's default: the cores this process may use
+    if cores > 1:  # what the environment is for: set_num_threads stays in its thread
+        assert _threads(bare) == (1, cores)
     assert _threads({**bare, **compute_environment(1)}) == (1, 1)
     assert _threads({**bare, **compute_environment(2)}) == (1, 2)
