@@ -8,14 +8,14 @@ graph a sixth of its throughput on 2 cores. As a block they are written once and
 
 Only a search that lives on the forward model's host can own a block, so the search proves it: it
 keeps a probe file under its own prefix for as long as it runs and names the prefix in its Rollout
-requests. A forward model that finds the probe writes the batch's latents into a new block under
-that prefix and names it in its answer; elsewhere (another host, no /dev/shm, a full one) it sends
-them in the message as before. The search passes the name on to the classifier, and releases the
-block once the batch is scored and recorded, for the forward model to write its next batch over;
-every file left under its prefix at the end of an evaluation, and every file of a search that no
-longer runs, is removed. A
-classifier that cannot find a block (it runs on another host) says so, and the search sends that
-batch's latents in the message instead.
+requests. A forward model that finds the probe writes the batch's latents into a block under that
+prefix (one the search released, or a new one) and names it in its answer; elsewhere (another
+host, no /dev/shm, a full one) it sends them in the message as before. The search passes the name
+on to the classifier, and releases the block once the batch is scored and recorded, for the
+forward model to write its next batch over; every file left under its prefix at the end of an
+evaluation, and every file of a search that no longer runs, is removed. A classifier that cannot
+find a block (it runs on another host) says so, and the search sends that batch's latents in the
+message instead.
 """
 from __future__ import annotations
 

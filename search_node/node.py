@@ -107,8 +107,8 @@ class GraphPipeline:
         self._clients_lock = threading.Lock()
         self.classifier_name = ""  # as the classifier node reports it
         self._timings: dict[str, ServiceTiming] = {}  # per service: how long its answers take
-        self.latent_blocks = 0  # batches whose latents came in shared memory (latent_blocks.py)
-        self._latent_blocks_lock = threading.Lock()  # the stage threads count them
+        self.batches_in_shared_memory = 0  # whose latents came in a block (latent_blocks.py)
+        self._batches_in_shared_memory_lock = threading.Lock()  # the stage threads count them
 
     def _call(self, srv_type, role: str, service: str, request, served: dict | None = None):
         """Send ``request`` to ``/NODE/service``, NODE the search's parameter ``role`` (as it is
@@ -191,8 +191,8 @@ class GraphPipeline:
                 wire["predicted"] = res.predicted
             wire["latents"] = (res.latents, res.latent_shape, res.latents_shm)
         if res.latents_shm:
-            with self._latent_blocks_lock:
-                self.latent_blocks += 1
+            with self._batches_in_shared_memory_lock:
+                self.batches_in_shared_memory += 1
         predicted = convert.frames_from_msg(res.predicted, (rows, tau_prime)) if decode else None
         return predicted, convert.latents_of(res), res.model, res.model_version
 
@@ -447,7 +447,7 @@ class SearchNode(Node):
             for recorder in recorders.values():
                 recorder.close()
         for report in reports.values():
-            report["latent_batches_in_shared_memory"] = pipeline.latent_blocks
+            report["latent_batches_in_shared_memory"] = pipeline.batches_in_shared_memory
         last = reports[tau_primes[-1]]
         # A cancelled run's report is partial.json, not report.json: a report.json marks an
         # evaluation finished, and the same goal again then starts over instead of resuming.
