@@ -235,6 +235,7 @@ def set_latents(msg, latents: np.ndarray | None, shm_prefix: str = "") -> None:
 def latents_of(msg) -> np.ndarray | None:
     """The latents a Rollout response or Score request carries, in its values or its block
     (``latent_blocks.BlockError`` where the block is not here)."""
+    latent_blocks.forget_removed()  # blocks of an evaluation that ended are unmapped here
     if msg.latents_shm:
         return latent_blocks.read_block(msg.latents_shm, msg.latent_shape)
     return latents_from_msg(msg.latents, msg.latent_shape)

@@ -16,15 +16,24 @@ forward model to write its next batch over; every file left under its prefix at 
 evaluation, and every file of a search that no longer runs, is removed. A classifier that cannot
 find a block (it runs on another host) says so, and the search sends that batch's latents in the
 message instead.
+
+Each process keeps its mappings of the blocks it wrote or read (``_Mappings``): the forward model
+writes its next batch over a released block's pages, and the classifier reads them, through the
+same mappings as the batch before, so neither maps and faults in 21 MB afresh every batch. As
+in-process, where the classifier and the log share the forward model's one array, whoever reads a
+block must not write into it.
 """
 from __future__ import annotations
 
+import collections
 import errno
 import itertools
+import mmap
 import os
 import re
 import secrets
 import stat
+import threading
 from pathlib import Path
 
 import numpy as np
@@ -51,62 +60,118 @@ def _check_name(name: str) -> Path:
     return SHM / name
 
 
+class _Mappings:
+    """The blocks this process has mapped, by file, kept for its next batches: a block the search
+    released comes back to the forward model under a new name, but it is the same file. Reading a
+    fresh mapping of 21 MB took 2.2 ms where the same mapping read again took 0.8, and writing the
+    file 2.5 ms where copying into its mapping took 0.6 (ad hoc, best of 15). A block that is gone
+    (an evaluation's end removes them) is unmapped at this process's next request, so its pages
+    are not held past that; at most ``LIMIT`` mappings are kept, the least recently used go."""
+
+    LIMIT = 8
+
+    def __init__(self):
+        self._kept: collections.OrderedDict = collections.OrderedDict()  # (dev, ino) → (fd, mmap)
+        self._lock = threading.Lock()  # a node serves two batches at once
+
+    def array(self, fd: int, size: int) -> np.ndarray:
+        """The ``size`` bytes of open block ``fd`` as a flat, writable float32 array, shared with
+        every other mapping of the file."""
+        info = os.fstat(fd)
+        key = (info.st_dev, info.st_ino)
+        with self._lock:
+            kept = self._kept.pop(key, None)
+            if kept is not None and len(kept[1]) != size:
+                os.close(kept[0])  # resized: its mapping goes once no array uses it
+                kept = None
+            if kept is None:
+                kept = (os.dup(fd), mmap.mmap(fd, size))
+            self._kept[key] = kept
+            while len(self._kept) > self.LIMIT:
+                os.close(self._kept.popitem(last=False)[1][0])
+        return np.frombuffer(kept[1], np.float32)
+
+    def forget_removed(self) -> None:
+        """Unmap the blocks that are gone (no name links to them any more)."""
+        with self._lock:
+            for key, (fd, _) in list(self._kept.items()):
+                if os.fstat(fd).st_nlink == 0:
+                    os.close(fd)
+                    del self._kept[key]
+
+
+_mappings = _Mappings()
+forget_removed = _mappings.forget_removed  # every request calls it (convert), with a block or not
+
+
 def write_block(prefix: str, latents: np.ndarray) -> str | None:
     """Write ``latents`` into a block under the prefix of a search on this host, one this process
     wrote before and the search has released if there is one (``release_block``), a new one
     otherwise; → its name, or None where the latents must go in the message (no such search here,
-    or no room). Writing over a released block's pages costs less than half of making new ones
-    (21 MB: 3.2 to 4.4 against 8.9 to 9.2 ms), which the forward model would pay every batch."""
+    or no room). Writing over a released block's pages costs less than half of making new ones,
+    which the forward model would pay every batch."""
     if not PREFIX_PATTERN.fullmatch(prefix) or not (SHM / (prefix + PROBE)).exists():
         return None
+    forget_removed()  # before a new block takes room: /dev/shm may hold only a few
     name = f"{prefix}{os.getpid()}_{next(_numbers)}"
-    data = memoryview(np.ascontiguousarray(latents, dtype=np.float32)).cast("B")
-    flags = os.O_WRONLY | os.O_CREAT | os.O_EXCL
+    data = np.ascontiguousarray(latents, dtype=np.float32).reshape(-1)
+    flags = os.O_RDWR | os.O_CREAT | os.O_EXCL
     for released in SHM.glob(f"{prefix}{FREE}{os.getpid()}_*"):
         try:
             os.rename(released, SHM / name)  # atomic: another thread of this node may want it
         except FileNotFoundError:
             continue
-        flags = os.O_WRONLY
+        flags = os.O_RDWR
         break
     try:
-        fd = os.open(SHM / name, flags, 0o600)
+        fd = os.open(SHM / name, flags | os.O_NOFOLLOW, 0o600)
     except OSError:
         return None
     try:
-        with os.fdopen(fd, "wb") as f:
-            f.write(data)
-            f.truncate(len(data))  # a reused block may have been larger
+        if os.fstat(fd).st_size != data.nbytes:  # new, or a reused block of another size
+            os.ftruncate(fd, data.nbytes)
+            if data.nbytes:
+                # Pages taken now: a full /dev/shm says ENOSPC here, where a mapping's first
+                # write to a page it has no room for would kill the node (SIGBUS).
+                os.posix_fallocate(fd, 0, data.nbytes)
+        if data.nbytes:
+            _mappings.array(fd, data.nbytes)[:] = data
     except OSError as err:
         (SHM / name).unlink(missing_ok=True)
         if err.errno in (errno.ENOSPC, errno.ENOMEM, errno.EFBIG):
             return None  # /dev/shm is full (a container's is 64 MB): the message carries them
         raise
+    finally:
+        os.close(fd)
     return name
 
 
 def read_block(name: str, shape) -> np.ndarray:
-    """The float32 latents of block ``name`` with ``shape``; BlockError with the reason where the
-    name is not a block's, the block is not here or its size is not the shape's."""
+    """The float32 latents of block ``name`` with ``shape``, mapped, not read: what is never
+    looked at (the search records latents only on request) is never copied. BlockError with the
+    reason where the name is not a block's, the block is not here or its size is not the
+    shape's."""
     path = _check_name(name)
     shape = tuple(int(n) for n in shape)
     expected = 4 * int(np.prod(shape, dtype=np.int64))
     try:
-        info = path.lstat()
+        fd = os.open(path, os.O_RDWR | os.O_NOFOLLOW | os.O_NONBLOCK)
     except FileNotFoundError:
         raise BlockError(f"{NOT_HERE}: {name}") from None
-    if not stat.S_ISREG(info.st_mode):  # a link planted under a block's name, say
-        raise BlockError(f"latents block {name} is not a plain file")
-    size = info.st_size
-    if size != expected:
-        raise BlockError(f"latents block {name} holds {size} bytes, not the {expected} of shape "
-                         f"{shape}")
-    if not expected:
-        return np.zeros(shape, np.float32)
-    # Mapped, not read: what is never looked at (the search records latents only on request) is
-    # never copied; copy-on-write, so torch takes it as a writable array. A mapping outlives the
-    # block's removal.
-    return np.memmap(path, np.float32, "c", shape=shape)
+    except OSError as err:  # ELOOP: a link planted under a block's name, say
+        raise BlockError(f"latents block {name} is not a plain file ({err.strerror})") from None
+    try:
+        info = os.fstat(fd)
+        if not stat.S_ISREG(info.st_mode):
+            raise BlockError(f"latents block {name} is not a plain file")
+        if info.st_size != expected:
+            raise BlockError(f"latents block {name} holds {info.st_size} bytes, not the "
+                             f"{expected} of shape {shape}")
+        if not expected:
+            return np.zeros(shape, np.float32)
+        return _mappings.array(fd, expected).reshape(shape)
+    finally:
+        os.close(fd)
 
 
 def release_block(name: str) -> None:
@@ -144,6 +209,7 @@ class SearchBlocks:
             for path in SHM.glob(self.prefix + "*"):
                 if path.name != self.prefix + PROBE:
                     path.unlink(missing_ok=True)
+            forget_removed()
 
     def close(self) -> None:
         if self.prefix:

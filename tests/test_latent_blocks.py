@@ -34,9 +34,7 @@ def test_latents_go_in_a_block_for_a_search_on_this_host_and_read_back_the_same(
     assert response.latents_shm.startswith(blocks.prefix) and not len(response.latents)
     assert list(response.latent_shape) == list(latents.shape)
     back = convert.latents_of(response)
-    assert back.dtype == np.float32 and np.array_equal(back, latents)
-    back += 1  # copy-on-write: torch may take it as a writable array, the block stays as it was
-    assert np.array_equal(convert.latents_of(response), latents)
+    assert back.dtype == np.float32 and back.flags.writeable and np.array_equal(back, latents)
     request = convert.score_request(np.zeros((7, 1, 8, 8), np.uint8), None,
                                     (response.latents, response.latent_shape,
                                      response.latents_shm), np.zeros((7, 3), np.float32))
@@ -55,6 +53,32 @@ def test_latents_go_in_a_block_for_a_search_on_this_host_and_read_back_the_same(
     assert (SHM / again.latents_shm).stat().st_size == smaller.nbytes
     blocks.remove_all()
     assert _ours(blocks) == [blocks.prefix + latent_blocks.PROBE]
+
+
+def _mapped_files(blocks) -> list[str]:
+    with open("/proc/self/maps") as maps:
+        return [line.split()[-2 if line.rstrip().endswith("(deleted)") else -1]
+                for line in maps if blocks.prefix in line]
+
+
+def test_a_block_written_over_is_read_through_the_same_mapping_and_gone_ones_are_unmapped(blocks):
+    """Each batch over a released block reaches the classifier at the pages of the batch before,
+    with that batch's values; a block removed is no longer mapped after the next request."""
+    rng = np.random.default_rng(2)
+    first, second = (rng.random((5, 2, 3), dtype=np.float32) for _ in range(2))
+    response = Rollout.Response()
+    convert.set_latents(response, first, blocks.prefix)
+    seen_first = convert.latents_of(response)
+    assert np.array_equal(seen_first, first)
+    latent_blocks.release_block(response.latents_shm)
+    convert.set_latents(response, second, blocks.prefix)
+    seen_second = convert.latents_of(response)
+    assert np.array_equal(seen_second, second) and np.shares_memory(seen_first, seen_second)
+    assert len(_mapped_files(blocks)) == 1  # one file, mapped once for writing and reading
+    blocks.remove_all()
+    convert.latents_of(Rollout.Response())  # any next request, a block's or not
+    del seen_first, seen_second  # the last arrays on the old mapping
+    assert not _mapped_files(blocks)
 
 
 def test_latents_stay_in_the_message_without_a_search_here(blocks):
@@ -91,21 +115,10 @@ def test_a_request_names_only_blocks_and_their_size_must_fit_the_shape(blocks):
 
 def test_a_full_shared_memory_sends_the_latents_in_the_message(blocks, monkeypatch):
     import errno
-    real_fdopen = os.fdopen
 
-    class Full:
-        def __init__(self, fd, mode):
-            self.file = real_fdopen(fd, mode)
-
-        def __enter__(self):
-            return self
-
-        def __exit__(self, *exc):
-            self.file.close()
-
-        def write(self, data):
-            raise OSError(errno.ENOSPC, "No space left on device")
-    monkeypatch.setattr(latent_blocks.os, "fdopen", Full)
+    def full(fd, offset, length):
+        raise OSError(errno.ENOSPC, "No space left on device")
+    monkeypatch.setattr(latent_blocks.os, "posix_fallocate", full)
     response = Rollout.Response()
     convert.set_latents(response, np.ones((2, 3), np.float32), blocks.prefix)
     assert response.latents_shm == "" and len(response.latents) == 6
