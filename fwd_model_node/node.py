@@ -66,7 +66,7 @@ class ForwardModelNode(Node):
         if len(request.states) not in (0, len(actions)):
             raise ValueError(f"{len(request.states)} object-state entries for {len(actions)} "
                              f"actions")
-        # Every request carries them, for any model swapped in; only an object model reads them.
+        # Only an object model reads them; the search sends them while its answers say it does.
         states = np.stack([convert.states_from_msg(s) for s in request.states]) \
             if len(request.states) and getattr(model, "reads_states", False) else None
         return RolloutBatch(task, actions, context, request.tau_prime, frames_for, states)
@@ -74,6 +74,7 @@ class ForwardModelNode(Node):
     def on_rollout(self, request, response):
         try:
             with self.model.use() as model:
+                response.reads_states = bool(getattr(model, "reads_states", False))
                 result = model.rollout(self._batch(request, model))
         except (ValueError, KeyError, RuntimeError) as err:  # RuntimeError: torch refused the input
             response.success, response.message = False, str(err)

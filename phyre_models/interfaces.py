@@ -103,6 +103,10 @@ class ForwardModel(Protocol):
 # size its two models work at (``registry.context_resolution``).
 FOLLOWS_INPUT, AT_DATA_RESOLUTION = None, "data"
 
+# What an object model says to a batch without the object states it rolls out from
+NO_STATES = "an object model rolls out from the context's object states, and the request " \
+    "carries none"
+
 # What a classifier scores: "frames" (context + predicted), "latents" (the forward model's, when it
 # gives them; the frames otherwise) or "first_frame" (the first context frame and the action).
 READS = ("frames", "latents", "first_frame")

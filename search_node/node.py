@@ -53,6 +53,7 @@ from phyre_bench.batch import context_states
 from phyre_bench.cache import SHIPPED_CACHE, ActionCache
 from phyre_bench.constants import SCENE_SIZE
 from phyre_bench.render import rollout_png
+from phyre_models.interfaces import NO_STATES
 from phyre_msgs.action import Evaluate
 from phyre_msgs.msg import RolloutRecord
 from phyre_msgs.srv import Rollout, Score, Simulate
@@ -82,9 +83,12 @@ REPLICA_DISCOVERY_S = 0.5  # how often the search looks for replicas that joined
 class GraphPipeline:
     """The search pipeline over ROS services; one client per (service, node name).
 
-    Every Rollout request carries the context's object states as well as its frames (the
-    simulator gives both in one call), so any forward model, an object model swapped in mid-run
-    too, has what it reads in the message.
+    A Rollout request carries the context's object states (the simulator gives them with the
+    frames, in the same call) while the forward model's answers say it reads them, and from the
+    first batch on until an answer says it reads none; simulating them costs the simulator up to
+    a third more for a model that reads none. An object model swapped in mid-run refuses a batch
+    simulated without them (``NO_STATES``): its states are simulated then, the batch sent again,
+    and later batches carry them.
 
     It ``passes_messages``: a batch's context frames go on to the forward model and the
     classifier in the message the simulator sent them in, and the forward model's predicted
@@ -92,7 +96,6 @@ class GraphPipeline:
     50 oracle rollouts is 42 MB of frames). The search decodes the predicted frames only where it
     records them (``decode``)."""
 
-    reads_states = True
     names_servers = True
     passes_messages = True
 
@@ -108,7 +111,9 @@ class GraphPipeline:
         self.classifier_name = ""  # as the classifier node reports it
         self._timings: dict[str, ServiceTiming] = {}  # per service: how long its answers take
         self.batches_in_shared_memory = 0  # whose latents came in a block (latent_blocks.py)
-        self._batches_in_shared_memory_lock = threading.Lock()  # the stage threads count them
+        self.reads_states = True  # as the forward model's last answer said (any model may serve)
+        self.batches_with_object_states = 0  # whose Rollout request carried them
+        self._counts_lock = threading.Lock()  # the stage threads count batches
 
     def _call(self, srv_type, role: str, service: str, request, served: dict | None = None):
         """Send ``request`` to ``/NODE/service``, NODE the search's parameter ``role`` (as it is
@@ -182,7 +187,18 @@ class GraphPipeline:
                               states=(wire or {}).get("states", []) if states is None
                               else [convert.states_to_msg(s) for s in states],
                               latents_shm_prefix=self.node.blocks.prefix)
-        res = self._call(Rollout, "forward_model", "rollout", req, served)
+        try:
+            res = self._call(Rollout, "forward_model", "rollout", req, served)
+        except RuntimeError as err:
+            if len(req.states) or NO_STATES not in str(err):
+                raise
+            self.reads_states = True  # an object model was swapped in: later batches carry them
+            req.states = self._context_states(task_id, actions, context)
+            res = self._call(Rollout, "forward_model", "rollout", req, served)
+        self.reads_states = res.reads_states
+        if len(req.states):
+            with self._counts_lock:
+                self.batches_with_object_states += 1
         rows = len(actions) if frames_for is None else len(frames_for)
         if wire is not None:
             wire.pop("predicted", None)  # a batch's second rollout replaces its first
@@ -191,10 +207,17 @@ class GraphPipeline:
                 wire["predicted"] = res.predicted
             wire["latents"] = (res.latents, res.latent_shape, res.latents_shm)
         if res.latents_shm:
-            with self._batches_in_shared_memory_lock:
+            with self._counts_lock:
                 self.batches_in_shared_memory += 1
         predicted = convert.frames_from_msg(res.predicted, (rows, tau_prime)) if decode else None
         return predicted, convert.latents_of(res), res.model, res.model_version
+
+    def _context_states(self, task_id, actions, context) -> list:
+        """The object states of a batch simulated without them, as a Rollout request holds them."""
+        wire = {}
+        _, _, states = self.simulate(task_id, actions, context.shape[1], context.shape[-1],
+                                     states=True, wire=wire)
+        return wire["states"] if states is None else [convert.states_to_msg(s) for s in states]
 
     def score(self, context, predicted, latents, actions, lengths, served=None, wire=None):
         wire = wire or {}
@@ -448,6 +471,7 @@ class SearchNode(Node):
                 recorder.close()
         for report in reports.values():
             report["latent_batches_in_shared_memory"] = pipeline.batches_in_shared_memory
+            report["batches_with_object_states"] = pipeline.batches_with_object_states
         last = reports[tau_primes[-1]]
         # A cancelled run's report is partial.json, not report.json: a report.json marks an
         # evaluation finished, and the same goal again then starts over instead of resuming.

@@ -107,7 +107,9 @@ class Rollout:
 class Pipeline(Protocol):
     """A pipeline whose forward model rolls out from object states (IN, Tx) says so with a true
     ``reads_states`` attribute; the search then asks ``simulate`` for the context's states and
-    hands them to ``rollout``. A pipeline without the attribute is never asked for states.
+    hands them to ``rollout``. It reads the attribute for every batch, as it sends the batch to
+    ``simulate``: in the graph, the model that serves may change. A pipeline without the
+    attribute is never asked for states.
 
     A pipeline whose calls may be served by one of several nodes says so with a true
     ``names_servers``: each call then gets a ``served`` dict, where it puts the node that served
@@ -189,7 +191,7 @@ class _Batch:
     sampled: np.ndarray  # positions in the batch whose ground truth is recorded (for FPA)
     statuses: np.ndarray | None = None  # B, from the simulator (sampled actions only)
     context: np.ndarray | None = None  # B×τ×H×W
-    states: np.ndarray | None = None  # B×τ×N×14, the context's object states (reads_states only)
+    states: np.ndarray | None = None  # B×τ×N×14, the context's object states (for reads_states)
     truth: np.ndarray | None = None  # len(sampled)×τ′×256×256
     predicted: np.ndarray | None = None  # B×τ′×H×W, or len(sampled)×… (frames_for = sampled)
     frames_for: np.ndarray | None = None
@@ -218,8 +220,6 @@ class _Ranking:
         self.tau_primes, self.horizon = tau_primes, tau_primes[-1]
         self.recording = recording
         self.to_end = config.actions != "cache"  # no cached statuses
-        # the forward model rolls out from the context's object states: simulate passes them on
-        self.reads_states = bool(getattr(pipeline, "reads_states", False))
         self.names_servers = bool(getattr(pipeline, "names_servers", False))
         self.passes_messages = bool(getattr(pipeline, "passes_messages", False))
 
@@ -245,13 +245,15 @@ class _Ranking:
 
     def simulate(self, b: _Batch) -> _Batch:
         t0 = time.perf_counter()
+        # the forward model rolls out from the context's object states: simulate passes them on
+        reads_states = bool(getattr(self.pipeline, "reads_states", False))
         out = self.pipeline.simulate(b.task_id, self.actions[b.task_id][b.index], self.config.tau,
                                      self.config.context_resolution, self.to_end,
-                                     **({"states": True} if self.reads_states else {}),
+                                     **({"states": True} if reads_states else {}),
                                      **self._served(b), **self._wire(b))
         statuses, b.context = out[:2]
-        if self.reads_states:
-            b.states = out[2]
+        if reads_states:
+            b.states = out[2]  # None where the pipeline keeps them in the wire
         if self.to_end:
             b.statuses = statuses
         b.timings_ms["simulate"] = 1e3 * (time.perf_counter() - t0) / len(b.index)
@@ -268,7 +270,7 @@ class _Ranking:
         t0 = time.perf_counter()
         actions = self.actions[b.task_id][b.index]
         frames_for = b.sampled if self.config.predicted_frames == "sampled" else None
-        states = {"states": b.states} if self.reads_states else {}
+        states = {"states": b.states} if b.states is not None else {}
         wire = self._wire(b, decode=self._reads_predicted(b))
         b.predicted, b.latents, b.model, b.version = self.pipeline.rollout(
             b.task_id, actions, b.context, self.horizon, frames_for, **states, **self._served(b),

@@ -68,10 +68,14 @@ def _records(path):
     return list(read_records(path))
 
 
-def _expected_rollouts(graph, task_ids):
+def _valid_counts(graph, task_ids) -> list[int]:
     from phyre_bench.cache import ActionCache
     cache = ActionCache.load(graph.cache_path)
-    return sum(int((cache.statuses_for(t)[:K] != 0).sum()) for t in task_ids)
+    return [int((cache.statuses_for(t)[:K] != 0).sum()) for t in task_ids]
+
+
+def _expected_rollouts(graph, task_ids):
+    return sum(_valid_counts(graph, task_ids))
 
 
 def test_evaluation_end_to_end_records_every_rollout(graph, tmp_path):
@@ -89,6 +93,10 @@ def test_evaluation_end_to_end_records_every_rollout(graph, tmp_path):
     tasks = sorted(report["attempts"])
     assert len(records) == _expected_rollouts(graph, tasks)
     assert {r.model for r in records} == {"oracle"}
+    # The oracle reads no object states: only the batches simulated before its first answer
+    # (at most the 6 under way at once) carry them.
+    batches = sum(-(-int(n) // 8) for n in _valid_counts(graph, tasks))
+    assert batches > 6 and report["batches_with_object_states"] <= 6
     # An independent reader decodes the file with the schemas it carries (no ROS types needed).
     from mcap.reader import make_reader
     from mcap_ros2.decoder import DecoderFactory
@@ -237,45 +245,70 @@ def test_services_refuse_malformed_requests_and_keep_serving(graph):
     assert not res.success and "prefixes" in res.message
 
 
-def test_live_swap_of_forward_model_loses_and_duplicates_nothing(graph, tmp_path):
-    graph.add_node(NodeSpec("fwd_b", "fwd", {"model": "static"}))
+def _evaluate_swapping_after_task_1(graph, goal, second: str):
+    """Evaluate ``goal`` with the search's forward model switched from fwd to node ``second`` at
+    task 1's feedback → the result. The first model holds the batches it has until the swap has
+    landed, so later batches are left for the second however fast the search runs on (a swap that
+    landed after the last batch once failed the live-swap test)."""
     graph.set_parameter("search", "forward_model", "fwd")  # discovery now, not mid-run
     swapped = threading.Event()
     first = graph.launcher.procs["fwd"].pid
 
     def swap():
         try:
-            graph.set_parameter("search", "forward_model", "fwd_b")
+            graph.set_parameter("search", "forward_model", second)
         finally:
             os.kill(first, signal.SIGCONT)
 
     def on_feedback(fb):
         if fb.tasks_done == 1 and not swapped.is_set():
-            # The first model holds the batches it has until the swap has landed, so later
-            # batches are left for the second however fast the search runs on (a swap that landed
-            # after the last batch once failed this test).
             os.kill(first, signal.SIGSTOP)
             swapped.set()
             threading.Thread(target=swap).start()
 
     from ros_glue.services import wait_for
     try:
-        handle = graph.send_goal(_goal(graph, tmp_path / "swap"), on_feedback)
+        handle = graph.send_goal(goal, on_feedback)
         result = wait_for(handle.get_result_async(), 600).result
     finally:
         os.kill(first, signal.SIGCONT)
         graph.set_parameter("search", "forward_model", "fwd")
-        graph.launcher.stop("fwd_b")
-    assert result.success and swapped.is_set()
-    report = json.loads((tmp_path / "swap" / "report.json").read_text())
-    records = _records(tmp_path / "swap" / "rollouts.mcap")
+        graph.launcher.stop(second)
+    assert swapped.is_set()
+    return result
+
+
+def _check_one_switch(graph, out_dir, first: str, second: str) -> None:
+    """Every rollout is in the log once, and the log's model changes once, between batches."""
+    report = json.loads((out_dir / "report.json").read_text())
+    records = _records(out_dir / "rollouts.mcap")
     keys = [(r.task_id, tuple(np.round(r.action, 6))) for r in records]
     assert len(keys) == len(set(keys)) == _expected_rollouts(graph, sorted(report["attempts"]))
     models = [r.model for r in records]
-    assert models[0] == "oracle" and models[-1] == "static"
-    # Every batch went whole to one model: the switch happens once, between batches.
+    assert models[0] == first and models[-1] == second
     switches = sum(1 for a, b in zip(models, models[1:]) if a != b)
     assert switches == 1
+
+
+def test_live_swap_of_forward_model_loses_and_duplicates_nothing(graph, tmp_path):
+    graph.add_node(NodeSpec("fwd_b", "fwd", {"model": "static"}))
+    result = _evaluate_swapping_after_task_1(graph, _goal(graph, tmp_path / "swap"), "fwd_b")
+    assert result.success, result.message
+    _check_one_switch(graph, tmp_path / "swap", "oracle", "static")
+
+
+def test_an_object_model_swapped_in_mid_run_gets_the_object_states(graph, tmp_path):
+    """The oracle reads no object states, so the batches after its first answer are simulated
+    without them; IN, swapped in mid-run, refuses such a batch, and the search gets the batch's
+    states simulated, sends it again and sends states with the batches after it."""
+    from phyre_msgs.action import Evaluate
+    graph.add_node(NodeSpec("fwd_in", "fwd", {"model": "in",
+                                              "checkpoint": "checkpoints/in_within_f0.pt"}))
+    goal = Evaluate.Goal(setup="ball_within_template", fold=0, tasks=graph.task_ids, k=K, tau=3,
+                         tau_prime=3, out_dir=str(tmp_path / "to_in"))
+    result = _evaluate_swapping_after_task_1(graph, goal, "fwd_in")
+    assert result.success, result.message
+    _check_one_switch(graph, tmp_path / "to_in", "oracle", "in")
 
 
 def test_launcher_restarts_a_crashed_node(graph):

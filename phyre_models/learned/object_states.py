@@ -47,7 +47,7 @@ from phyre_learning.devices import model_input, to_numpy
 from phyre_learning.frames import HISTORY, history_and_future
 from phyre_learning.rollouts import roll
 
-from ..interfaces import RolloutResult
+from ..interfaces import NO_STATES, RolloutResult
 from .learner import Learner
 from .object_render import feature_objects, render_states
 
@@ -259,8 +259,7 @@ def add_state_noise(history: torch.Tensor, progress: float) -> torch.Tensor:
 def history_from_states(states: np.ndarray | None, context: str) -> np.ndarray:
     """A batch's K×τ×N×14 context states → the K×3×N×14 history a model reads."""
     if states is None:
-        raise ValueError("an object model rolls out from the context's object states, and the "
-                         "request carries none")
+        raise ValueError(NO_STATES)
     return state_history(torch.from_numpy(np.ascontiguousarray(states)), context).numpy()
 
 

@@ -13,7 +13,8 @@ It imports only rclpy, numpy and phyre_msgs, so it decodes and encodes the messa
                   context is refused with a one-line reason saying so (zstd is not in the standard
                   library of Python 3.11).
   states          K ObjectStates: tau x N x 14 float32 per action (x/256, y/256, angle/2pi,
-                  diameter/256, one-hot shape, one-hot colour), the red ball last.
+                  diameter/256, one-hot shape, one-hot colour), the red ball last; the search
+                  sends them while the answers say reads_states.
   predictions     Frames "raw": K (or len(frames_for)) x tau_prime x H x W, at the context's size.
 
 Service    ~/rollout (phyre_msgs/srv/Rollout)
@@ -147,6 +148,7 @@ class ConstantVelocityNode(Node):
             return response
         response.success = True
         response.model, response.model_version = MODEL, VERSION
+        response.reads_states = True  # else the search sends the next batches without them
         # no latents: response.latents and response.latent_shape stay empty
         return response
 
