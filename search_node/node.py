@@ -85,8 +85,8 @@ class GraphPipeline:
 
     A Rollout request carries the context's object states (the simulator gives them with the
     frames, in the same call) while the forward model's answers say it reads them, and from the
-    first batch on until an answer says it reads none; simulating them costs the simulator up to
-    a third more for a model that reads none. An object model swapped in mid-run refuses a batch
+    first batch on until an answer says it reads none: making them cost the simulator 22 to 58 %
+    more for the 1-frame contexts of 100 actions (README). An object model swapped in mid-run refuses a batch
     simulated without them (``NO_STATES``): its states are simulated then, the batch sent again,
     and later batches carry them.
 
