@@ -54,9 +54,9 @@ from phyre_models import ModelSpec
 from phyre_models.registry import context_resolution, scores_predicted_frames
 from phyre_ros.graph import DEFAULT_CONFIG, LaunchConfig, run_launch
 from ros_glue.services import compute_environment
-from search_node.node import record_cdr
+from search_node.node import record_cdr, record_rollout
 from search_node.pipeline import InProcessPipeline
-from search_node.recording import RECORD_TYPE, ROLLOUT_TOPIC, McapRecorder
+from search_node.recording import McapRecorder
 from search_node.search import SearchConfig, run_search, select_tasks
 
 SETUP, FOLD, FULL_K = "ball_within_template", 0, 1000
@@ -116,9 +116,9 @@ def in_process(agent: Agent, config: SearchConfig, cache, tasks, pool, log: Path
     pipeline = InProcessPipeline(agent.fwd, agent.classifier, pool=pool)
     recorder = McapRecorder(log)
 
-    def record(rollout):
-        recorder.write(ROLLOUT_TOPIC, RECORD_TYPE, record_cdr(rollout, config, pipeline.classifier.name),
-                       time.time_ns())
+    def record(rollout):  # with the pictures the search node's record_images (default) adds
+        record_rollout(recorder, rollout, record_cdr(rollout, config, pipeline.classifier.name),
+                       images=True)
     try:
         report = run_search(config, cache, pipeline, record=record, task_ids=tasks)
     finally:

@@ -257,6 +257,25 @@ def task_of(type_name: str, cdr: bytes) -> str:
     return deserialize_message(cdr, RolloutRecord).task_id
 
 
+def record_rollout(recorder, rollout, cdr: bytes, images: bool, live=None) -> None:
+    """Write a rollout's record (``cdr``) into the log and, where the record holds predicted
+    frames, its picture: beside it in the log (``images``, the search's ``record_images``) and on
+    the live view (``live``, a ``LiveView``)."""
+    stamp = time.time_ns()
+    recorder.write(ROLLOUT_TOPIC, RECORD_TYPE, cdr, stamp)
+    if rollout.predicted is None or not (images or live):
+        return
+    png, label = rollout_png(rollout.context, rollout.predicted, rollout.gt_frames), \
+        rollout_label(deserialize_message(cdr, RolloutRecord))
+    if images:
+        image, info = convert.rollout_view_msgs(
+            png, label, rollout.task_id, Time(sec=stamp // 10 ** 9, nanosec=stamp % 10 ** 9))
+        recorder.write(IMAGE_TOPIC, IMAGE_TYPE, serialize_message(image), stamp)
+        recorder.write(INFO_TOPIC, INFO_TYPE, serialize_message(info), stamp)
+    if live:
+        live.show(png, label, rollout.task_id, stamp)
+
+
 def record_cdr(rollout, config: SearchConfig, classifier: str) -> bytes:
     """The rollout's serialized RolloutRecord, as the log stores it."""
     return convert.rollout_record_cdr(
@@ -439,19 +458,7 @@ class SearchNode(Node):
         def record(tau_prime, rollout):
             cdr = record_cdr(rollout, replace(config, tau_prime=tau_prime),
                              pipeline.classifier_name)
-            stamp = time.time_ns()
-            recorders[tau_prime].write(ROLLOUT_TOPIC, RECORD_TYPE, cdr, stamp)
-            if rollout.predicted is None or not (images or self.live):
-                return
-            png, label = rollout_png(rollout.context, rollout.predicted, rollout.gt_frames), \
-                rollout_label(deserialize_message(cdr, RolloutRecord))
-            if images:
-                image, info = convert.rollout_view_msgs(
-                    png, label, rollout.task_id, Time(sec=stamp // 10 ** 9, nanosec=stamp % 10 ** 9))
-                recorders[tau_prime].write(IMAGE_TOPIC, IMAGE_TYPE, serialize_message(image), stamp)
-                recorders[tau_prime].write(INFO_TOPIC, INFO_TYPE, serialize_message(info), stamp)
-            if self.live:
-                self.live.show(png, label, rollout.task_id, stamp)
+            record_rollout(recorders[tau_prime], rollout, cdr, images, self.live)
 
         def progress(done, total, task_id):
             if goal_handle.is_cancel_requested:
