@@ -63,8 +63,9 @@ def _check_name(name: str) -> Path:
 class _Mappings:
     """The blocks this process has mapped, by file, kept for its next batches: a block the search
     released comes back to the forward model under a new name, but it is the same file. Reading a
-    fresh mapping of 21 MB took 2.2 ms where the same mapping read again took 0.8, and writing the
-    file 2.5 ms where copying into its mapping took 0.6 (ad hoc, best of 15). A block that is gone
+    fresh mapping of 21 MB took 2.2 to 5.5 ms where the same mapping read again took 0.8 to 2.0,
+    and writing the file 2.5 to 5.4 ms where copying into its mapping took 0.6 to 1.7 (ad hoc, the
+    best of 15 in each of three runs on this machine). A block that is gone
     (an evaluation's end removes them) is unmapped at this process's next request, so its pages
     are not held past that; at most ``LIMIT`` mappings are kept, the least recently used go."""
 
