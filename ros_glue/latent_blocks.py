@@ -82,8 +82,10 @@ class _Mappings:
         key = (info.st_dev, info.st_ino)
         with self._lock:
             kept = self._kept.pop(key, None)
-            if kept is not None and len(kept[1]) != size:
-                os.close(kept[0])  # resized: its mapping goes once no array uses it
+            # Resized, or a removed file whose inode number a new block got: its mapping goes
+            # once no array uses it.
+            if kept is not None and (len(kept[1]) != size or os.fstat(kept[0]).st_nlink == 0):
+                os.close(kept[0])
                 kept = None
             if kept is None:
                 kept = (os.dup(fd), mmap.mmap(fd, size))
