@@ -112,8 +112,9 @@ class GraphPipeline:
         self._timings: dict[str, ServiceTiming] = {}  # per service: how long its answers take
         self.batches_in_shared_memory = 0  # whose latents came in a block (latent_blocks.py)
         self.reads_states = True  # as the forward model's last answer said (any model may serve)
-        self.batches_with_object_states = 0  # whose Rollout request carried them
-        self._counts_lock = threading.Lock()  # the stage threads count batches
+        self.requests_with_object_states = 0  # Rollout requests that carried them (a batch of a
+        # model without latents whose first request asked for some frames sends a second)
+        self._counts_lock = threading.Lock()  # the stage threads count them
 
     def _call(self, srv_type, role: str, service: str, request, served: dict | None = None):
         """Send ``request`` to ``/NODE/service``, NODE the search's parameter ``role`` (as it is
@@ -198,7 +199,7 @@ class GraphPipeline:
         self.reads_states = res.reads_states
         if len(req.states):
             with self._counts_lock:
-                self.batches_with_object_states += 1
+                self.requests_with_object_states += 1
         rows = len(actions) if frames_for is None else len(frames_for)
         if wire is not None:
             wire.pop("predicted", None)  # a batch's second rollout replaces its first
@@ -478,7 +479,7 @@ class SearchNode(Node):
                 recorder.close()
         for report in reports.values():
             report["latent_batches_in_shared_memory"] = pipeline.batches_in_shared_memory
-            report["batches_with_object_states"] = pipeline.batches_with_object_states
+            report["requests_with_object_states"] = pipeline.requests_with_object_states
         last = reports[tau_primes[-1]]
         # A cancelled run's report is partial.json, not report.json: a report.json marks an
         # evaluation finished, and the same goal again then starts over instead of resuming.

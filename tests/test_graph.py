@@ -94,9 +94,10 @@ def test_evaluation_end_to_end_records_every_rollout(graph, tmp_path):
     assert len(records) == _expected_rollouts(graph, tasks)
     assert {r.model for r in records} == {"oracle"}
     # The oracle reads no object states: only the batches simulated before its first answer
-    # (at most the 6 under way at once) carry them.
+    # (at most the 6 under way at once, one request each: every rollout's frames are made) carry
+    # them.
     batches = sum(-(-int(n) // 8) for n in _valid_counts(graph, tasks))
-    assert batches > 6 and report["batches_with_object_states"] <= 6
+    assert batches > 6 and report["requests_with_object_states"] <= 6
     # An independent reader decodes the file with the schemas it carries (no ROS types needed).
     from mcap.reader import make_reader
     from mcap_ros2.decoder import DecoderFactory
