@@ -21,7 +21,8 @@ Each process keeps its mappings of the blocks it wrote or read (``_Mappings``): 
 writes its next batch over a released block's pages, and the classifier reads them, through the
 same mappings as the batch before, so neither maps and faults in 21 MB afresh every batch. As
 in-process, where the classifier and the log share the forward model's one array, whoever reads a
-block must not write into it.
+block must not write into it. A batch is a block's first bytes: a block is as large as the largest
+batch written into it.
 """
 from __future__ import annotations
 
@@ -92,7 +93,7 @@ class _Mappings:
             self._kept[key] = kept
             while len(self._kept) > self.LIMIT:
                 os.close(self._kept.popitem(last=False)[1][0])
-        return np.frombuffer(kept[1], np.float32)
+        return np.frombuffer(kept[1], np.float32, count=size // 4)  # a whole number of floats
 
     def forget_removed(self) -> None:
         """Unmap the blocks that are gone (no name links to them any more)."""
@@ -131,14 +132,19 @@ def write_block(prefix: str, latents: np.ndarray) -> str | None:
     except OSError:
         return None
     try:
-        if os.fstat(fd).st_size != data.nbytes:  # new, or a reused block of another size
+        size = os.fstat(fd).st_size
+        if size < data.nbytes:  # new, or a reused block too small for this batch
+            # A block grows but never shrinks: a task's last, smaller batch leaves it as large as
+            # the full batches, so the next one writes over pages this process has mapped, not
+            # over 5,100 new ones (21 MB). Resizing to each batch cost the forward model 219,000
+            # page faults in a 12-task Dec[Joint] evaluation, where this leaves 104,000 (ad hoc).
             os.ftruncate(fd, data.nbytes)
-            if data.nbytes:
-                # Pages taken now: a full /dev/shm says ENOSPC here, where a mapping's first
-                # write to a page it has no room for would kill the node (SIGBUS).
-                os.posix_fallocate(fd, 0, data.nbytes)
+            # Pages taken now: a full /dev/shm says ENOSPC here, where a mapping's first write
+            # to a page it has no room for would kill the node (SIGBUS).
+            os.posix_fallocate(fd, 0, data.nbytes)
+            size = data.nbytes
         if data.nbytes:
-            _mappings.array(fd, data.nbytes)[:] = data
+            _mappings.array(fd, size)[:data.size] = data
     except OSError as err:
         (SHM / name).unlink(missing_ok=True)
         if err.errno in (errno.ENOSPC, errno.ENOMEM, errno.EFBIG):
@@ -167,12 +173,13 @@ def read_block(name: str, shape) -> np.ndarray:
         info = os.fstat(fd)
         if not stat.S_ISREG(info.st_mode):
             raise BlockError(f"latents block {name} is not a plain file")
-        if info.st_size != expected:
-            raise BlockError(f"latents block {name} holds {info.st_size} bytes, not the "
+        if info.st_size < expected:
+            raise BlockError(f"latents block {name} holds {info.st_size} bytes, fewer than the "
                              f"{expected} of shape {shape}")
         if not expected:
             return np.zeros(shape, np.float32)
-        return _mappings.array(fd, expected).reshape(shape)
+        # The batch is the block's first bytes (a block is as large as its largest batch).
+        return _mappings.array(fd, info.st_size)[:expected // 4].reshape(shape)
     finally:
         os.close(fd)
 

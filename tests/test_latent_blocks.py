@@ -44,13 +44,19 @@ def test_latents_go_in_a_block_for_a_search_on_this_host_and_read_back_the_same(
     with pytest.raises(BlockError, match=latent_blocks.NOT_HERE):
         convert.latents_of(request)  # released: no request names it any more
     assert len(_ours(blocks)) == 2  # the probe and the released block
-    # The forward model's next batch goes over the released block's pages, a smaller one too.
+    # The forward model's next batch goes over the released block's pages, a smaller one too,
+    # which leaves the block as large as it was (the next full batch needs no new pages).
     smaller = latents[:3, :2] * 2
     again = Rollout.Response()
     convert.set_latents(again, smaller, blocks.prefix)
     assert again.latents_shm != response.latents_shm and len(_ours(blocks)) == 2
     assert np.array_equal(convert.latents_of(again), smaller)
-    assert (SHM / again.latents_shm).stat().st_size == smaller.nbytes
+    assert (SHM / again.latents_shm).stat().st_size == latents.nbytes
+    latent_blocks.release_block(again.latents_shm)
+    larger = np.concatenate([latents, latents])  # a larger batch grows the block
+    convert.set_latents(again, larger, blocks.prefix)
+    assert np.array_equal(convert.latents_of(again), larger) and len(_ours(blocks)) == 2
+    assert (SHM / again.latents_shm).stat().st_size == larger.nbytes
     blocks.remove_all()
     assert _ours(blocks) == [blocks.prefix + latent_blocks.PROBE]
 
@@ -65,19 +71,19 @@ def test_a_block_written_over_is_read_through_the_same_mapping_and_gone_ones_are
     """Each batch over a released block reaches the classifier at the pages of the batch before,
     with that batch's values; a block removed is no longer mapped after the next request."""
     rng = np.random.default_rng(2)
-    first, second = (rng.random((5, 2, 3), dtype=np.float32) for _ in range(2))
+    # A full batch, a task's last and smaller one, a full one again: all on the same pages.
+    batches = [rng.random((n, 2, 3), dtype=np.float32) for n in (5, 2, 5)]
     response = Rollout.Response()
-    convert.set_latents(response, first, blocks.prefix)
-    seen_first = convert.latents_of(response)
-    assert np.array_equal(seen_first, first)
-    latent_blocks.release_block(response.latents_shm)
-    convert.set_latents(response, second, blocks.prefix)
-    seen_second = convert.latents_of(response)
-    assert np.array_equal(seen_second, second) and np.shares_memory(seen_first, seen_second)
+    seen = []
+    for batch in batches:
+        convert.set_latents(response, batch, blocks.prefix)
+        seen.append(convert.latents_of(response))
+        assert np.array_equal(seen[-1], batch) and np.shares_memory(seen[0], seen[-1])
+        latent_blocks.release_block(response.latents_shm)
     assert len(_mapped_files(blocks)) == 1  # one file, mapped once for writing and reading
     blocks.remove_all()
     convert.latents_of(Rollout.Response())  # any next request, a block's or not
-    del seen_first, seen_second  # the last arrays on the old mapping
+    del seen  # the last arrays on the old mapping
     assert not _mapped_files(blocks)
 
 
@@ -102,7 +108,7 @@ def test_a_request_names_only_blocks_and_their_size_must_fit_the_shape(blocks):
     response = Rollout.Response()
     convert.set_latents(response, np.ones((2, 3), np.float32), blocks.prefix)
     request.latents_shm, request.latent_shape = response.latents_shm, [2, 4]
-    with pytest.raises(BlockError, match="holds 24 bytes, not the 32"):
+    with pytest.raises(BlockError, match="holds 24 bytes, fewer than the 32"):
         convert.latents_of(request)
     planted = SHM / f"{blocks.prefix}1_1"
     planted.symlink_to("/etc/hostname")
