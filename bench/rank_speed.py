@@ -8,7 +8,9 @@ For each agent, on the same test tasks of ball_within_template fold 0 (``--tasks
 templates spread over the 25) and the cache's first K actions:
 
 * **in-process**: ``run_search`` with the library pipeline and a pool of all cores for simulation,
-  recording every rollout to an MCAP log exactly as the search node does;
+  recording every rollout to an MCAP log exactly as the search node does. Each run is a process
+  of its own, as each graph run starts its nodes: a process that had ranked the same tasks before
+  would rank them with its heap grown and torch's kernels chosen for each batch's shape;
 * **graph**: ``phyre-ros launch`` on the same tasks (the rate excludes starting the graph, which
   the wall time includes); its AUCCESS must equal the in-process one. Each node's CPU time during
   the evaluation over its wall time shows where the graph's time goes (both cores busy = 2);
@@ -30,6 +32,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import multiprocessing
 import os
 import sys
 import tempfile
@@ -127,6 +130,40 @@ def in_process(agent: Agent, config: SearchConfig, cache, tasks, pool, log: Path
             "auccess": report["auccess"]}, pipeline
 
 
+def in_fresh_process(name: str, k: int, tasks: list[str], threads: int, log: Path) -> dict:
+    """``in_process`` for agent ``name`` in a new process, which loads the models and starts and
+    warms its simulation pool before the search (as the graph's nodes do before an evaluation)."""
+    context = multiprocessing.get_context("spawn")
+    receive, send = context.Pipe(duplex=False)
+    process = context.Process(target=_in_process_run, args=(name, k, tasks, threads, log, send))
+    process.start()
+    send.close()
+    try:
+        result = receive.recv()
+    except EOFError:
+        result = None
+    process.join()
+    if not isinstance(result, dict):
+        raise SystemExit(f"{name}: the in-process run failed (exit code {process.exitcode})"
+                         + (f": {result}" if result else ""))
+    return result
+
+
+def _in_process_run(name, k, tasks, threads, log, send) -> None:
+    torch.set_num_threads(threads)
+    agent, cache, pool = AGENTS[name], ActionCache.load(SHIPPED_CACHE), make_pool()
+    try:
+        # The workers start (imports, the task set) before the search, as the simulator node's
+        # do while the graph starts, which its rate excludes.
+        simulate_many(tasks[0], cache.actions[:4 * (os.cpu_count() or 1)], pool=pool)
+        send.send(in_process(agent, search_config(agent, k), cache, tasks, pool, log)[0])
+    except Exception as err:  # the parent reports it
+        send.send(f"{type(err).__name__}: {err}")
+        raise
+    finally:
+        pool.terminate()
+
+
 def through_graph(agent: Agent, config: SearchConfig, tasks, out: Path,
                   graph_config: Path = DEFAULT_CONFIG) -> dict:
     launch = LaunchConfig(out=out, setup=SETUP, fold=FOLD, task_ids=tuple(tasks), k=config.k,
@@ -221,29 +258,25 @@ def main():
                "compute_environment": environment,
                "tasks": tasks, "k": args.k, "full_fold_actions": full,
                "matmul_gflops_before": matmul_gflops(), "agents": {}}
-    pool = make_pool()
-    # The workers start (imports, the task set) before the first timed run, as the simulator
-    # node's do while the graph starts, which its rate excludes.
-    simulate_many(tasks[0], cache.actions[:4 * (os.cpu_count() or 1)], pool=pool)
+    pool = make_pool()  # the model-alone runs' context frames
     work = Path(tempfile.mkdtemp(prefix="rank_speed_"))
     try:
         for name in names:
             agent = AGENTS[name]
             config = search_config(agent, args.k)
-            row = {"agent": asdict(agent), "predicted_frames": config.predicted_frames}
+            row = {"agent": asdict(agent), "predicted_frames": config.predicted_frames,
+                   "model_alone": model_alone(InProcessPipeline(agent.fwd, agent.classifier,
+                                                                pool=pool),
+                                              config, cache, tasks[0], config.batch)}
             runs = {"in_process": [], "graph": []}
             for repeat in range(args.repeats):
                 graph_first = repeat % 2 == 1 and not args.no_graph
                 if graph_first:
                     runs["graph"].append(through_graph(agent, config, tasks,
                                                        work / f"{name}_{repeat}"))
-                run, pipeline = in_process(agent, config, cache, tasks, pool,
-                                           work / f"{name}_{repeat}.mcap")
+                run = in_fresh_process(name, args.k, tasks, args.threads,
+                                       work / f"{name}_{repeat}.mcap")
                 runs["in_process"].append(run)
-                if not repeat:
-                    row["model_alone"] = model_alone(pipeline, config, cache, tasks[0],
-                                                     config.batch)
-                del pipeline
                 if not args.no_graph and not graph_first:
                     runs["graph"].append(through_graph(agent, config, tasks,
                                                        work / f"{name}_{repeat}"))
