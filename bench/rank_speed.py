@@ -49,6 +49,7 @@ from phyre_bench.cache import SHIPPED_CACHE, ActionCache
 from phyre_bench.constants import INVALID, TASK_SET
 from phyre_bench.figures import cut
 from phyre_bench.folds import get_fold
+from phyre_bench.processes import tree_cpu_seconds
 from phyre_bench.revision import git_revision
 from phyre_bench.taskset import load_tasks
 from phyre_learning.checkpoints import shipped_for
@@ -122,12 +123,15 @@ def in_process(agent: Agent, config: SearchConfig, cache, tasks, pool, log: Path
     def record(rollout):  # with the pictures the search node's record_images (default) adds
         record_rollout(recorder, rollout, record_cdr(rollout, config, pipeline.classifier.name),
                        images=True)
+    cpu_before = tree_cpu_seconds(os.getpid())
     try:
         report = run_search(config, cache, pipeline, record=record, task_ids=tasks)
     finally:
         recorder.close()
     return {"actions_per_s": report["actions_scored_per_s"], "seconds": report["seconds"],
-            "auccess": report["auccess"]}, pipeline
+            "auccess": report["auccess"],
+            # with the pool's workers; the graph's is the sum of its nodes' node_cpu_s
+            "cpu_s": tree_cpu_seconds(os.getpid()) - cpu_before}, pipeline
 
 
 def in_fresh_process(name: str, k: int, tasks: list[str], threads: int, log: Path) -> dict:
@@ -295,6 +299,13 @@ def main():
                 row["graph_over_in_process_time"] = float(np.median(pairs))
                 row["graph_over_in_process_time_of_medians"] = (
                     row["in_process"]["actions_per_s"] / row["graph"]["actions_per_s"])
+                # The CPU time each side took for the same work (both keep the cores busy, so
+                # it is the time ratio less the idle cores'), per pair
+                row["graph_over_in_process_cpu_pairs"] = [
+                    sum(g["node_cpu_s"].values()) / i["cpu_s"]
+                    for i, g in zip(runs["in_process"], runs["graph"])]
+                row["graph_over_in_process_cpu"] = float(
+                    np.median(row["graph_over_in_process_cpu_pairs"]))
             rate = row.get("graph", row["in_process"])["actions_per_s"]
             row["projected_full_fold_min"] = full / rate / 60
             results["agents"][name] = row
@@ -330,7 +341,12 @@ def summary_line(name: str, row: dict) -> str:
             + (f", graph {cut(graph['actions_per_s'])} actions/s" if graph else "")
             + f", model alone {cut(row['model_alone']['actions_per_s'])} actions/s at "
               f"{cut(row['model_alone']['gflops_per_s'], 1)} GFLOP/s; full fold "
-              f"{cut(row['projected_full_fold_min'], 1)} min")
+              f"{cut(row['projected_full_fold_min'], 1)} min"
+            + (f"\n  graph/in-process time, each pair: "
+               f"{', '.join(cut(r, 2) for r in row['graph_over_in_process_time_pairs'])} "
+               f"(median {cut(row['graph_over_in_process_time'], 2)}); CPU time: "
+               f"{', '.join(cut(r, 2) for r in row['graph_over_in_process_cpu_pairs'])} "
+               f"(median {cut(row['graph_over_in_process_cpu'], 2)})" if graph else ""))
 
 
 if __name__ == "__main__":

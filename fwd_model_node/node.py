@@ -42,6 +42,8 @@ class ForwardModelNode(Node):
         # (SwappableBackend.use says why).
         serve(self, Rollout, "~/rollout", self.on_rollout, callback_group=ReentrantCallbackGroup())
         model = self.model.backend
+        if getattr(model, "reads_task", False):
+            _tasks()  # loaded now rather than in the first batch
         self.get_logger().info(f"forward model {model.name} ({model.version}) ready")
 
     def _batch(self, request, model) -> RolloutBatch:
@@ -89,10 +91,14 @@ class ForwardModelNode(Node):
         return response
 
 
-def _task(task_id: str):
-    """A task of the task set, loaded on first use: only the oracle's server needs it."""
+def _tasks() -> dict:
+    """The task set, loaded on first use: only the oracle's server needs it."""
     from phyre_bench.taskset import load_tasks
-    tasks = load_tasks()
+    return load_tasks()
+
+
+def _task(task_id: str):
+    tasks = _tasks()
     if task_id not in tasks:
         raise ValueError(f"unknown task {task_id!r}")
     return tasks[task_id]

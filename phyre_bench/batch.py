@@ -92,6 +92,15 @@ def worker_signals() -> None:
     die_with_parent(mp.parent_process().pid)
 
 
+def _start_worker() -> None:
+    """A spawned worker's start: its signals, and what its jobs need (the simulator's imports and
+    the task set, ~0.35 s) made ready as the pool starts, not in its first job, where it cost a
+    graph's first two batches ~250 ms to simulate where later ones took ~20 (ad hoc)."""
+    worker_signals()
+    load_tasks()
+
+
 def make_pool(workers: int | None = None):
-    """A process pool safe to create in a threaded (ROS) process: spawned, not forked."""
-    return mp.get_context("spawn").Pool(workers or mp.cpu_count(), initializer=worker_signals)
+    """A process pool safe to create in a threaded (ROS) process: spawned, not forked. Its workers
+    load the task set as they start (``_start_worker``)."""
+    return mp.get_context("spawn").Pool(workers or mp.cpu_count(), initializer=_start_worker)

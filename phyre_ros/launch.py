@@ -22,6 +22,7 @@ from pathlib import Path
 
 import yaml
 
+from phyre_bench.processes import process_stats, tree_cpu_seconds
 from ros_glue import latent_blocks
 from ros_glue.services import LAUNCHER_PID, compute_environment
 
@@ -158,22 +159,10 @@ class Launcher:
         """CPU time (user + system) each running node has used since it started, with its worker
         processes (the simulator's pool), from /proc: where a graph's time goes. A node restarted
         mid-run counts from its restart."""
-        stats = _process_stats()
-        children: dict[int, list[int]] = {}
-        for pid, (parent, _) in stats.items():
-            children.setdefault(parent, []).append(pid)
-        out = {}
+        stats = process_stats()
         with self._lock:
-            for name, proc in self.procs.items():
-                if proc.pid not in stats:
-                    continue
-                total, todo = 0.0, [proc.pid]
-                while todo:
-                    pid = todo.pop()
-                    total += stats[pid][1]
-                    todo += children.get(pid, [])
-                out[name] = total
-        return out
+            return {name: tree_cpu_seconds(proc.pid, stats) for name, proc in self.procs.items()
+                    if proc.pid in stats}
 
     def start(self, spec: NodeSpec) -> None:
         with self._lock:
@@ -221,20 +210,6 @@ class Launcher:
             _escalate(proc, timeout)
         remove_stale_shm_segments()
         latent_blocks.remove_orphans()  # those of a search that was killed
-
-
-def _process_stats() -> dict[int, tuple[int, float]]:
-    """pid → (parent pid, CPU seconds used) of every process this user can read in /proc."""
-    tick = os.sysconf("SC_CLK_TCK")
-    out = {}
-    for entry in Path("/proc").iterdir():
-        if not entry.name.isdigit():
-            continue
-        with contextlib.suppress(OSError, IndexError, ValueError):
-            # The fields after the command name, which is in parentheses and may hold spaces.
-            fields = (entry / "stat").read_text().rsplit(")", 1)[1].split()
-            out[int(entry.name)] = (int(fields[1]), (int(fields[11]) + int(fields[12])) / tick)
-    return out
 
 
 def _signal(proc: subprocess.Popen, sig) -> None:

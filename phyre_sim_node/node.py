@@ -49,6 +49,7 @@ class SimNode(Node):
         self.declare_parameter("stream_every", 1)
         workers = self.get_parameter("workers").value or None
         self.pool = None if workers == 1 else make_pool(workers)
+        load_tasks()  # which every request is checked against: now, not in the first one
         group = ReentrantCallbackGroup()
         serve(self, Simulate, "~/simulate", self.on_simulate,
                   callback_group=group)
