@@ -5,7 +5,7 @@ model makes of the machine.
                              [--repeats 1]
 
 For each agent, on the same test tasks of ball_within_template fold 0 (``--tasks`` of them, from
-templates spread over the 25) and the cache's first K actions:
+templates spread over the 25; 0: the whole fold) and the cache's first K actions:
 
 * **in-process**: ``run_search`` with the library pipeline and a pool of all cores for simulation,
   recording every rollout to an MCAP log exactly as the search node does. Each run is a process
@@ -216,9 +216,12 @@ def model_alone(pipeline: InProcessPipeline, config: SearchConfig, cache, task_i
 
 
 def spread_tasks(count: int) -> list[str]:
-    """``count`` test tasks of fold 0, one each from templates spread over the 25."""
-    firsts = select_tasks(SearchConfig(setup=SETUP, fold=FOLD, tasks_per_template=1),
+    """``count`` test tasks of fold 0, one each from templates spread over the 25; 0: every test
+    task of the fold (a full fold)."""
+    firsts = select_tasks(SearchConfig(setup=SETUP, fold=FOLD, tasks_per_template=int(bool(count))),
                           list(load_tasks()))
+    if not count:
+        return firsts
     picks = np.linspace(0, len(firsts) - 1, count).round().astype(int)
     return [firsts[i] for i in sorted(set(picks))]
 
@@ -230,7 +233,8 @@ def full_fold_actions(cache) -> int:
 
 def main():
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("--tasks", type=int, default=4, help="test tasks (from spread templates)")
+    ap.add_argument("--tasks", type=int, default=4,
+                    help="test tasks (from spread templates, at most 25); 0: all of fold 0's")
     ap.add_argument("--k", type=int, default=FULL_K)
     ap.add_argument("--agents", default=",".join(AGENTS))
     ap.add_argument("--no-graph", action="store_true", help="in-process and model-alone only")
@@ -242,6 +246,8 @@ def main():
     args = ap.parse_args()
     if args.repeats < 1:
         ap.error("--repeats must be at least 1")
+    if args.tasks < 0:
+        ap.error("--tasks must be 0 (a full fold) or more")
     names = args.agents.split(",")
     unknown = [n for n in names if n not in AGENTS]
     if unknown:
