@@ -115,7 +115,7 @@ def search_config(agent: Agent, k: int) -> SearchConfig:
                         context_resolution=context_resolution(*models))
 
 
-def in_process(agent: Agent, config: SearchConfig, cache, tasks, pool, log: Path):
+def in_process(agent: Agent, config: SearchConfig, cache, tasks, pool, log: Path) -> dict:
     """The search with the library pipeline, every rollout recorded as the search node does."""
     pipeline = InProcessPipeline(agent.fwd, agent.classifier, pool=pool)
     recorder = McapRecorder(log)
@@ -131,7 +131,7 @@ def in_process(agent: Agent, config: SearchConfig, cache, tasks, pool, log: Path
     return {"actions_per_s": report["actions_scored_per_s"], "seconds": report["seconds"],
             "auccess": report["auccess"],
             # with the pool's workers; the graph's is the sum of its nodes' node_cpu_s
-            "cpu_s": tree_cpu_seconds(os.getpid()) - cpu_before}, pipeline
+            "cpu_s": tree_cpu_seconds(os.getpid()) - cpu_before}
 
 
 def in_fresh_process(name: str, k: int, tasks: list[str], threads: int, log: Path) -> dict:
@@ -160,7 +160,7 @@ def _in_process_run(name, k, tasks, threads, log, send) -> None:
         # The workers start (imports, the task set) before the search, as the simulator node's
         # do while the graph starts, which its rate excludes.
         simulate_many(tasks[0], cache.actions[:4 * (os.cpu_count() or 1)], pool=pool)
-        send.send(in_process(agent, search_config(agent, k), cache, tasks, pool, log)[0])
+        send.send(in_process(agent, search_config(agent, k), cache, tasks, pool, log))
     except Exception as err:  # the parent reports it
         send.send(f"{type(err).__name__}: {err}")
         raise
