@@ -13,6 +13,7 @@ import numpy as np
 import pytest
 
 from phyre_bench.cache import ActionCache, build_cache
+from phyre_bench.processes import tree_cpu_seconds
 from phyre_bench.taskset import load_tasks
 from phyre_ros.faults import evaluate_with_fault, rollout_counts
 from phyre_ros.graph import DEFAULT_CONFIG, Graph
@@ -68,12 +69,6 @@ def test_a_killed_node_costs_the_run_nothing(graph, unfaulted, tmp_path, victim)
     assert outcome.stall_s is not None  # the kill came mid-run (bench/fault_injection.py times it)
 
 
-def _cpu_seconds(pid: int) -> float:
-    with open(f"/proc/{pid}/stat") as f:
-        fields = f.read().rsplit(")", 1)[1].split()
-    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
-
-
 @pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM])
 @pytest.mark.parametrize("workers", [1, 2])
 def test_a_busy_simulator_stops_within_a_second_of_a_signal(sig, workers):
@@ -91,11 +86,10 @@ def test_a_busy_simulator_stops_within_a_second_of_a_signal(sig, workers):
         try:
             client = open_client(node, Simulate, "/sim/simulate")
             assert client.wait_for_service(timeout_sec=60)
-            start = _cpu_seconds(sim.pid)
+            start = tree_cpu_seconds(sim.pid)  # the node and its workers, once they are up
             for _ in range(12):  # runs to their ends: several seconds of work
                 client.call_async(Simulate.Request(task_id="00000:000", actions=actions))
-            busy = lambda: sum(_cpu_seconds(p) for p in [sim.pid] + _children(sim.pid)  # noqa: E731
-                               if os.path.exists(f"/proc/{p}")) - start > 1.0
+            busy = lambda: tree_cpu_seconds(sim.pid) - start > 1.0  # noqa: E731
             until(busy, 60, "the simulator never got busy")
             workers_before = _children(sim.pid)
             sent = time.monotonic()
