@@ -397,6 +397,24 @@ def cmd_study(args):
           f"--out DIR` makes the tables and figures")
 
 
+def cmd_paper_study(args):
+    from .paper_study import PaperStudyConfig, run_paper_study, write_table
+    results = Path(args.results)
+    if args.table_only:
+        if not write_table(results)["per_fold"]:
+            raise UsageError(f"{results} holds no finished unit yet (run `phyre-ros paper-study`)")
+    else:
+        setups = tuple(s.strip() for s in args.setups.split(","))
+        unknown = [s for s in setups if s not in SETUPS]
+        if unknown:
+            raise UsageError(f"unknown setups {unknown}; known: {', '.join(SETUPS)}")
+        config = PaperStudyConfig(setups=setups, folds=tuple(parse_folds(args.folds)), k=args.k,
+                                  test_tasks=args.test_tasks)
+        run_paper_study(config, Path(args.work), results, device=args.device,
+                        keep_data=args.keep_data)
+    print((results / "table1.md").read_text())
+
+
 def cmd_report(args):
     out = Path(args.out)
     summary = build_report([Path(d) for d in args.studies], out, args.cache)
@@ -603,6 +621,24 @@ def build_parser() -> Parser:
     s.add_argument("--device", default="auto", help=DEVICE_HELP + " (training only)")
     s.add_argument("--out", required=True, metavar="DIR")
     s.set_defaults(func=cmd_study)
+
+    s = sub.add_parser("paper-study", help="Table 1 at the paper's scale: DQN and Dec[Joint] 1f "
+                       "for τ′ = 0 and 10, K = 1,000 on every test task of every fold and setup")
+    s.add_argument("--setups", default=",".join(SETUPS))
+    s.add_argument("--folds", default="0-9")
+    s.add_argument("--k", type=int, default=1000, help="actions ranked per task")
+    s.add_argument("--test-tasks", type=int, default=0,
+                   help="test tasks per fold, spread over its test templates (0: all, the paper's)")
+    s.add_argument("--work", default="runs/paper_study", metavar="DIR",
+                   help="training data, checkpoints and logs (not committed; rebuilt by this command)")
+    s.add_argument("--results", default="docs/results/paper_study", metavar="DIR",
+                   help="each finished unit's reports and Table 1 (small; meant to be committed)")
+    s.add_argument("--keep-data", action="store_true",
+                   help="keep each unit's training data (2.4 GB a fold) once its unit is done")
+    s.add_argument("--table-only", action="store_true",
+                   help="run nothing: write Table 1 from the finished units in --results")
+    s.add_argument("--device", default="auto", help=DEVICE_HELP + " (training only)")
+    s.set_defaults(func=cmd_paper_study)
 
     s = sub.add_parser("report", help="the paper's tables and figures from study directories")
     s.add_argument("studies", nargs="+", metavar="STUDY_DIR")

@@ -22,7 +22,7 @@ import numpy as np
 from phyre_bench import agents
 from phyre_bench.baselines import EvalConfig, mem_rankings, per_template
 from phyre_bench.cache import SHIPPED_CACHE, ActionCache
-from phyre_bench.figures import cut
+from phyre_bench.figures import cut, signed_cut
 from phyre_bench.folds import get_fold
 from phyre_bench.metrics import auccess, success_at
 from phyre_bench.taskset import load_tasks
@@ -79,7 +79,7 @@ def baselines(setup: str, fold: int, task_ids: list[str], cache: ActionCache, k:
            for n in sorted({k, cache.num_actions})}}
 
 
-def _metrics(attempts: dict) -> tuple[float, float]:
+def auccess_and_success(attempts: dict) -> tuple[float, float]:
     lists = list(attempts.values())
     return 100 * auccess(lists), 100 * success_at(lists, 10)
 
@@ -100,16 +100,17 @@ def build_report(studies: list[Path], out: Path, cache_path: str | None = None) 
             raise ValueError(f"{study} holds no evaluations (run `phyre-ros study` first)")
         name = SETUP_NAMES[setup]
         tasks = sorted(next(iter(next(iter(runs.values())).values()))["attempts"])
-        rows = {k: _metrics(v) for k, v in baselines(setup, fold, tasks, cache, config["k"]).items()}
+        rows = {k: auccess_and_success(v)
+                for k, v in baselines(setup, fold, tasks, cache, config["k"]).items()}
         for agent in ("dqn", "dqn_k1000"):
             if agent in runs:
                 run = runs[agent][0]
-                rows[f"DQN (K={run['config']['k']})"] = _metrics(run["attempts"])
+                rows[f"DQN (K={run['config']['k']})"] = auccess_and_success(run["attempts"])
         for agent, how in (("dec_joint_per_tau", "a model per τ′"),
                            ("dec_joint", "one model for all τ′")):
             for tau_prime in (0, 10):
                 if tau_prime in runs.get(agent, {}):
-                    rows[f"Dec[Joint] 1f, τ′={tau_prime} ({how})"] = _metrics(
+                    rows[f"Dec[Joint] 1f, τ′={tau_prime} ({how})"] = auccess_and_success(
                         runs[agent][tau_prime]["attempts"])
         for row, values in rows.items():
             table1.setdefault(row, {})[name] = values
@@ -204,7 +205,8 @@ def _gain_table(intervals: dict, names: dict) -> list[str]:
         return []
     lines = ["AUCCESS gain of τ′ = 10 over τ′ = 0 (95 % paired bootstrap interval over the test "
              "tasks):", "", "| agent | gain | 95 % interval |", "|---|---|---|"]
-    return lines + [f"| {names[agent]} | {gain:+.1f} | [{low:+.1f}, {high:+.1f}] |"
+    return lines + [f"| {names[agent]} | {signed_cut(gain, 1)} | [{signed_cut(low, 1)}, "
+                    f"{signed_cut(high, 1)}] |"
                     for agent, (gain, low, high) in intervals.items()]
 
 

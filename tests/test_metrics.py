@@ -102,3 +102,10 @@ def test_printed_figures_are_cut_never_rounded_up():
     assert cut(96.019, 2) == "96.01"
     assert cut(5.0, 2) == "5.00"
     assert cut(float("nan")) == "–"
+
+
+def test_gains_keep_their_sign_and_are_cut_toward_zero():
+    from phyre_bench.figures import signed_cut
+    assert signed_cut(2.04, 1) == "+2.0" and signed_cut(0.0, 1) == "+0.0"
+    assert signed_cut(-3.11, 1) == "-3.1"  # a loss is not made larger either
+    assert signed_cut(float("nan"), 1) == "–"
