@@ -17,13 +17,13 @@ from __future__ import annotations
 
 import hashlib
 import json
-import multiprocessing as mp
 from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING
 
 import numpy as np
 
+from phyre_bench.batch import make_pool
 from phyre_bench.constants import DEFAULT_STRIDE, INVALID, NOT_SOLVED, SCENE_SIZE, SHIPPED_CACHE, SOLVED
 from phyre_bench.folds import get_fold
 from phyre_bench.render import downsample
@@ -219,9 +219,13 @@ def build(config: DataConfig, root: Path | None = None, workers: int | None = No
     num_objects = np.load(root / "index.npz")["num_objects"].copy()
     n_max = states.shape[2]
     todo = [j for j in range(len(data.task_ids)) if not done[j]]
+    if not todo:  # built: start no workers
+        return data
     jobs = ((data.task_ids[j], data.actions[data.job_rows(j)], config.frames, config.resolution,
              n_max) for j in todo)
-    with mp.get_context("fork").Pool(workers or mp.cpu_count()) as pool:
+    # Spawned, not forked: a study forks here after torch started its threads, and a forked
+    # worker once hung for good on a lock one of them held, and its parent waiting for it.
+    with make_pool(workers) as pool:
         results = pool.imap(_simulate_job, jobs)  # in job order
         for n_done, (j, (_, f, s, n)) in enumerate(tqdm(
                 zip(todo, results), total=len(todo), unit="task",

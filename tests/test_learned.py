@@ -65,6 +65,27 @@ def test_an_interrupted_build_resumes_to_the_same_data(data, data_root):
     np.testing.assert_array_equal(np.asarray(rebuilt.frames), kept)
 
 
+def test_a_built_set_starts_no_workers_and_a_build_spawns_them(data, data_root, monkeypatch):
+    import phyre_learning.dataset as dataset
+    config = DataConfig(**TINY_DATA)
+    root = data_root / config.name
+    pools = []
+    real = dataset.make_pool
+
+    def counted(workers=None):
+        pool = real(workers)
+        pools.append(pool._ctx.get_start_method())
+        return pool
+    monkeypatch.setattr(dataset, "make_pool", counted)
+    assert build(config, root, workers=1, progress=False).complete
+    assert pools == []  # a study's training calls build again on a built set: no fork, no wait
+    done = np.load(root / "done.npy")
+    done[0] = False
+    np.save(root / "done.npy", done)
+    assert build(config, root, workers=1, progress=False).complete
+    assert pools == ["spawn"]  # safe in a process whose threads may hold locks
+
+
 def test_data_of_another_plan_is_never_reused(data, data_root):
     from phyre_bench.cache import ActionCache
     from phyre_learning.dataset import plan, plan_digest
