@@ -23,7 +23,6 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from phyre_bench.batch import make_pool
 from phyre_bench.constants import DEFAULT_STRIDE, INVALID, NOT_SOLVED, SCENE_SIZE, SHIPPED_CACHE, SOLVED
 from phyre_bench.folds import get_fold
 from phyre_bench.render import downsample
@@ -186,6 +185,9 @@ def build(config: DataConfig, root: Path | None = None, workers: int | None = No
     """Build (or finish building) the set for ``config``; returns it memory-mapped."""
     from tqdm import tqdm
 
+    # Here, not at the top: the learners import this module, and a model node serving object
+    # states must start without the task set that the simulation pool loads.
+    from phyre_bench.batch import make_pool
     from phyre_bench.cache import ActionCache
 
     cache = ActionCache.load(config.cache)

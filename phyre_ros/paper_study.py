@@ -282,7 +282,8 @@ def _plot(table: dict, path: Path) -> None:
         means = [table[r][setup]["auccess_mean"] if setup in table[r] else np.nan for r in rows]
         stds = [table[r][setup]["auccess_std"] if setup in table[r] else 0 for r in rows]
         folds = max(len(table[r][setup]["folds"]) for r in rows if setup in table[r])
-        ax.bar(xs, means, yerr=stds, capsize=3, color="tab:blue", label=f"ours ({folds} folds)")
+        ax.bar(xs, means, yerr=stds if folds > 1 else None, capsize=3, color="tab:blue",
+               label=f"ours ({folds} fold{'s' if folds > 1 else ''})")
         paper = [PAPER.get(r, {}).get(setup, (np.nan,))[0] for r in rows]
         ax.scatter(xs, paper, marker="_", s=300, color="black", zorder=3, label="paper (Box2D)")
         ax.set_xticks(xs, [r.replace("Dec[Joint] 1f, ", "Dec[Joint]\n") for r in rows],

@@ -66,17 +66,17 @@ def test_an_interrupted_build_resumes_to_the_same_data(data, data_root):
 
 
 def test_a_built_set_starts_no_workers_and_a_build_spawns_them(data, data_root, monkeypatch):
-    import phyre_learning.dataset as dataset
+    import phyre_bench.batch
     config = DataConfig(**TINY_DATA)
     root = data_root / config.name
     pools = []
-    real = dataset.make_pool
+    real = phyre_bench.batch.make_pool
 
     def counted(workers=None):
         pool = real(workers)
         pools.append(pool._ctx.get_start_method())
         return pool
-    monkeypatch.setattr(dataset, "make_pool", counted)
+    monkeypatch.setattr(phyre_bench.batch, "make_pool", counted)
     assert build(config, root, workers=1, progress=False).complete
     assert pools == []  # a study's training calls build again on a built set: no fork, no wait
     done = np.load(root / "done.npy")
