@@ -75,9 +75,8 @@ def unit_name(setup: str, fold: int) -> str:
 def _check_results_dir(config: PaperStudyConfig, results: Path) -> None:
     path = results / "paper_study.json"
     if path.exists():
-        held = {k: (tuple(v) if isinstance(v, list) else v)
-                for k, v in json.loads(path.read_text())["study"].items()}
-        wanted = {k: (tuple(v) if isinstance(v, list) else v) for k, v in config.same_study().items()}
+        held = json.loads(path.read_text())["study"]
+        wanted = json.loads(json.dumps(config.same_study()))  # as stored: tuples become lists
         if held != wanted:
             diff = {k: (held.get(k), v) for k, v in wanted.items() if held.get(k) != v}
             raise ValueError(f"{results} holds a paper study with other settings (held, asked): "
